@@ -97,7 +97,7 @@ class InputLimits:
     clip: bool = False
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.low) and math.isfinite(self.high) and self.low < self.high):
+        if not (self.low < self.high):  # also refuses NaN; +-inf means no limit on that side
             raise StickslipError(f"input range must have low < high, got [{self.low}, {self.high}]")
         if self.slew_per_s is not None and not (
             math.isfinite(self.slew_per_s) and self.slew_per_s > 0
@@ -138,11 +138,19 @@ class Feedforward:
 class NormalForm:
     """The normal-form coordinates of Eq. (8) and the internal dynamics of Eq. (9).
 
-    ``[xi; eta] = T x`` with xi = [C; CA; ...; CA^(r-1)] x and eta = N x (N B = 0), so that
-    ``eta' = a_eta eta + b_xi xi`` and ``u = (y^(r) - ca_r x) / cab``. Time in seconds.
+    Time is scaled by ``time_scale`` (rad/s, the geometric mean of the pole magnitudes) so that
+    all matrices are of order one: with tau = time_scale * t and
+    xi = [y, dy/dtau, ..., d^(r-1)y/dtau^(r-1)] = [C; CA_n; ...; CA_n^(r-1)] x, eta = N x
+    (N B = 0, A_n = A / time_scale), the internal dynamics is
+    ``d eta/dtau = a_eta eta + b_xi xi`` and Eq. (7) reads ``u = (d^r y/dtau^r - ca_r x) / cab``.
+    The eigenvalues of ``a_eta * time_scale`` are the model's zeros (rad/s).
+
+    Accuracy note: a zero that nearly cancels a pole makes T ill-conditioned, and the time-domain
+    inverse then loses digits in proportion to cond(T); the periodic inverse does not.
     """
 
     r: int
+    time_scale: float
     t: NDArray[np.float64]
     t_inv: NDArray[np.float64]
     a_eta: NDArray[np.float64]
@@ -153,7 +161,6 @@ class NormalForm:
     @classmethod
     def of(cls, model: ActuatorModel) -> NormalForm:
         ss = model.state_space()
-        a, b, c = ss.a, ss.b, ss.c
         n = ss.order
         r = model.relative_degree
         if r == 0:
@@ -161,28 +168,36 @@ class NormalForm:
                 "exact inversion in the time domain needs relative degree >= 1; this model is "
                 "biproper (u = (y - C x)/D): use the periodic inverse"
             )
+        w0 = float(np.exp(np.mean(np.log(np.abs(model.poles_rad_s())))))
+        a, b, c = ss.a / w0, ss.b / w0, ss.c
         rows = [c]
         for _ in range(r - 1):
             rows.append(rows[-1] @ a)
         xi_rows = np.vstack(rows)  # (r, n)
         cab = float((rows[-1] @ b)[0, 0])
-        # N: orthonormal rows orthogonal to B and to C, ..., CA^(r-2)
-        if r > 1:
-            basis = scipy.linalg.null_space(np.hstack([b, xi_rows[:-1].T]).T)
-        else:
-            basis = scipy.linalg.null_space(b.T)
-        nmat = basis.T  # (n - r, n)
-        t = np.vstack([xi_rows, nmat]) if n > r else xi_rows
+        # N: n - r orthonormal rows orthogonal to B and to C, ..., CA^(r-2) (each normalized
+        # first, so that their scales do not decide what counts as independent)
+        vecs = np.hstack([b, xi_rows[:-1].T]) if r > 1 else b
+        vecs = vecs / np.linalg.norm(vecs, axis=0)
+        _, _, vt = np.linalg.svd(vecs.T)
+        nmat = vt[r:]  # (n - r, n)
+        t = np.vstack([xi_rows, nmat])
         t_inv = np.linalg.inv(t)
         ca_r = rows[-1] @ a
         nat = nmat @ a @ t_inv
         return cls(
-            r=r, t=t, t_inv=t_inv, a_eta=nat[:, r:], b_xi=nat[:, :r], ca_r=ca_r, cab=cab
+            r=r, time_scale=w0, t=t, t_inv=t_inv, a_eta=nat[:, r:], b_xi=nat[:, :r],
+            ca_r=ca_r, cab=cab,
         )
 
     @property
     def n_internal(self) -> int:
         return int(self.a_eta.shape[0])
+
+    def scale_derivatives(self, derivatives: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Rows d^k y/dt^k -> d^k y/dtau^k."""
+        k = np.arange(derivatives.shape[0]).reshape(-1, 1)
+        return np.asarray(derivatives / self.time_scale**k)
 
 
 @dataclass(frozen=True)
@@ -204,7 +219,7 @@ class InversePlan:
                 "noncausal stable inverse"
             )
         form = NormalForm.of(model)
-        h = 1.0 / sample_rate_hz
+        h = form.time_scale / sample_rate_hz  # step in scaled time
         if form.n_internal:
             phi, gammas = polynomial_hold(form.a_eta, form.b_xi, h, degree=5)
             weights = quintic_hermite_weights(gammas, h)
@@ -217,13 +232,15 @@ class InversePlan:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Input over one block and the internal states at its samples.
 
-        ``derivatives`` has rows y_d, y_d', ..., y_d^(r+1) (at least r + 2 rows): the internal
-        dynamics is integrated with a quintic Hermite hold on xi_d = [y_d, ..., y_d^(r-1)].
+        ``derivatives`` has rows y_d, y_d', ..., y_d^(r+1) (at least r + 2 rows, time in s):
+        the internal dynamics is integrated with a quintic Hermite hold on
+        xi_d = [y_d, ..., y_d^(r-1)].
         """
         r = self.form.r
-        xi = derivatives[:r].T  # (N, r)
-        dxi = derivatives[1 : r + 1].T
-        ddxi = derivatives[2 : r + 2].T
+        d = self.form.scale_derivatives(derivatives[: r + 2])
+        xi = d[:r].T  # (N, r)
+        dxi = d[1 : r + 1].T
+        ddxi = d[2 : r + 2].T
         steps = xi.shape[0] - 1
         w0, w1, w2, w3, w4, w5 = self.weights
         if self.form.n_internal:
@@ -231,31 +248,39 @@ class InversePlan:
                 xi[:-1] @ w0.T + dxi[:-1] @ w1.T + ddxi[:-1] @ w2.T
                 + xi[1:] @ w3.T + dxi[1:] @ w4.T + ddxi[1:] @ w5.T
             )
-            eta = lti_recursion(self.phi, w.reshape(steps, -1), eta0)
+            eta = lti_recursion(self.phi, w.reshape(steps, self.form.n_internal), eta0)
         else:
             eta = np.zeros((xi.shape[0], 0))
         x = np.hstack([xi, eta]) @ self.form.t_inv.T
-        u = (derivatives[r] - x @ self.form.ca_r[0]) / self.form.cab
+        u = (d[r] - x @ self.form.ca_r[0]) / self.form.cab
         return u, eta
 
     def reference_state(self, derivatives_at_0: NDArray[np.float64],
                         eta0: NDArray[np.float64]) -> NDArray[np.float64]:
-        xi = derivatives_at_0[: self.form.r]
+        """Model state at the first sample: x_ref = T^-1 [xi_d(0); eta(0)]."""
+        xi = self.form.scale_derivatives(derivatives_at_0.reshape(-1, 1))[: self.form.r, 0]
         return np.asarray(self.form.t_inv @ np.concatenate([xi, eta0]))
+
+
+def _periodic_solution(
+    a: NDArray[np.float64], drive: NDArray[np.complex128], omega: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """x(0) of the periodic solution of x' = a x + sum_k 2 Re[drive_k e^{j omega_k t}]."""
+    n = a.shape[0]
+    mats = 1j * omega[:, None, None] * np.eye(n)[None] - a[None]
+    v = np.linalg.solve(mats, drive[..., None])[..., 0]  # (K, n)
+    weights = np.where(omega == 0, 1.0, 2.0)
+    return np.asarray(np.real(weights @ v))
 
 
 def periodic_internal_state(form: NormalForm, spectrum: Spectrum) -> NDArray[np.float64]:
     """eta(0) on the periodic steady state of the internal dynamics driven by xi_d."""
     if not form.n_internal:
         return np.zeros(0)
-    w = 2 * np.pi * spectrum.frequencies_hz
-    xi = np.stack([spectrum.derivative_coefficients(m) for m in range(form.r)], axis=1)  # (K, r)
-    eye = np.eye(form.n_internal)
-    total = np.zeros(form.n_internal, dtype=complex)
-    for k in range(w.size):
-        v = np.linalg.solve(1j * w[k] * eye - form.a_eta, form.b_xi @ xi[k])
-        total += v if k == 0 else 2 * v
-    return np.real(total)
+    w = 2 * np.pi * spectrum.frequencies_hz / form.time_scale  # per unit of scaled time
+    xi = np.stack([spectrum.derivative_coefficients(m) / form.time_scale**m
+                   for m in range(form.r)], axis=1)  # (K, r)
+    return _periodic_solution(form.a_eta, xi @ form.b_xi.T, w)
 
 
 def exact_inverse_blocks(
@@ -388,13 +413,8 @@ def periodic_state(model: ActuatorModel, input_spectrum: Spectrum) -> NDArray[np
     """Model state at t = 0 on the periodic steady state driven by the input series."""
     ss = model.state_space()
     w = 2 * np.pi * input_spectrum.frequencies_hz
-    c = input_spectrum.coefficients
-    eye = np.eye(ss.order)
-    total = np.zeros(ss.order, dtype=complex)
-    for k in range(w.size):
-        v = np.linalg.solve(1j * w[k] * eye - ss.a, ss.b[:, 0] * c[k])
-        total += v if k == 0 else 2 * v
-    return np.real(total)
+    drive = input_spectrum.coefficients[:, None] * ss.b[:, 0][None, :]
+    return _periodic_solution(ss.a, drive, w)
 
 
 def apply_limits(

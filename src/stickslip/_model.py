@@ -312,7 +312,7 @@ class ActuatorModel:
         # ZOH preserves the DC gain: G(z=1) = G(0).
         shape = _eval_zpk(np.ones(1), zeros, poles, 1.0)[0].real
         gain = self.dc_gain / shape if shape != 0 else float(ss.d)
-        sos = scipy.signal.zpk2sos(zeros, poles, gain)
+        sos = _discrete_sos(zeros, poles, gain)
         return DiscreteModel(
             a=_readonly(ad),
             b=_readonly(bd),
@@ -513,6 +513,27 @@ class ActuatorModel:
             f"poles={np.round(self.poles, 6).tolist()}, gain={self.gain:.6g}, "
             f"s_unit={self.s_unit!r}, unit={self.unit!r}, name={self.name!r})"
         )
+
+
+def _discrete_sos(
+    zeros: NDArray[np.complex128], poles: NDArray[np.complex128], gain: float
+) -> NDArray[np.float64]:
+    """Second-order sections of k prod(z - zi) / prod(z - pi) with fewer zeros than poles.
+
+    :func:`scipy.signal.zpk2sos` adds the missing zeros at the origin, which multiplies the
+    response by z**(np - nz); each added origin zero is turned back into a one-sample delay.
+    """
+    missing = poles.size - zeros.size
+    padded = np.concatenate([zeros, np.zeros(missing)])
+    sos = scipy.signal.zpk2sos(padded, poles, gain)
+    for _ in range(missing):
+        for row in sos:
+            if row[2] == 0.0 and row[0] != 0.0:
+                row[:3] = [0.0, row[0], row[1]]
+                break
+        else:  # pragma: no cover - zpk2sos always keeps an origin zero as an exact 0
+            raise ModelError("could not build second-order sections for this model")
+    return np.asarray(sos)
 
 
 # ---------------------------------------------------------------------- realization helpers

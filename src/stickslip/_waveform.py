@@ -129,7 +129,7 @@ class Sawtooth:
     ``duty = 1.0`` is the ideal instantaneous retrace of the paper's Fig. 1.
     """
 
-    duty: float = 0.8
+    duty: float = 1.0
     name: str = field(default="sawtooth", init=False)
 
     def __post_init__(self) -> None:
@@ -150,7 +150,7 @@ class Hybrid:
     ``blend = 0`` is the sawtooth, ``blend = 1`` the parabolic waveform; linear retrace.
     """
 
-    duty: float = 0.8
+    duty: float = 1.0
     blend: float = 0.5
     name: str = field(default="hybrid", init=False)
 
@@ -173,7 +173,7 @@ class Hybrid:
 class Parabolic:
     """Constant-acceleration ramp y = (tau/d)**2 (the mass is pushed with constant force)."""
 
-    duty: float = 0.8
+    duty: float = 1.0
     name: str = field(default="parabolic", init=False)
 
     def __post_init__(self) -> None:
@@ -193,7 +193,7 @@ class Cycloidal:
     """Cycloidal ramp y = x - sin(2 pi x)/(2 pi), x = tau/d: zero velocity and acceleration at
     both ends of the ramp; linear retrace."""
 
-    duty: float = 0.8
+    duty: float = 1.0
     name: str = field(default="cycloidal", init=False)
 
     def __post_init__(self) -> None:
@@ -541,7 +541,7 @@ def finite_move(
     if not (math.isfinite(settle_s) and settle_s >= 0):
         raise WaveformError(f"settle_s must be a non-negative number of seconds, got {settle_s!r}")
     period = 1.0 / frequency_hz
-    pre = smoothing.tail_s()
+    pre = math.ceil(smoothing.tail_s() * sample_rate_hz) / sample_rate_hz  # whole samples
     n = math.ceil((cycles * period + 2 * pre + settle_s) * sample_rate_hz)
     window = n / sample_rate_hz
     k_max = harmonic_count(window, sample_rate_hz)

@@ -1,0 +1,1162 @@
+"""Stick-slip device simulator: a body driven through friction by imposed actuator-tip motion.
+
+Two devices are modelled:
+
+* :class:`RotaryDisk` -- the paper's device (Section II-A, Fig. 2): a glass disk resting on
+  steel balls carried by ``n_actuators`` piezo actuators at equal angles (three at 120°), all
+  driven with the same voltage. Actuator tip ``i`` moves tangentially by ``x_tip,i(t)`` (m) at
+  the contact radius ``R`` (m). With disk angle ``theta`` (rad) and rotational inertia ``J``
+  (kg·m²)::
+
+      J theta'' = R * sum_i F_i,      v_rel,i = R theta' - x_tip,i'(t),
+
+  where ``F_i`` is the friction force on the disk at contact ``i`` (opposing ``v_rel,i``). The
+  normal force per contact is ``N_i = (m g + preload_n) / n_actuators`` with ``g = 9.81 m/s²``.
+* :class:`LinearSlider` -- a mass ``m`` (kg) on one or more actuators: ``m x'' = sum_i F_i``
+  with ``v_rel,i = x' - x_tip,i'(t)``.
+
+Internally both are the same problem in *contact coordinates*: ``s = R theta`` (or ``s = x``),
+an effective mass ``m_eff = J / R²`` (or ``m``), and ``m_eff s'' = sum_i F_i``.
+
+Actuator coupling: the reaction of friction on the actuators is neglected, as in the paper;
+the tip motion is an imposed input (kinematic drive). A compliant actuator would add its own
+states driven by ``-F_i``; the place where that coupling would enter is marked
+``COUPLING`` in the kernels below (the tip velocity used in each contact law).
+
+Numerical schemes (``scheme`` argument of :func:`simulate_device`):
+
+* ``"event"`` -- Coulomb friction, identical actuators. Within a tip sample interval the tip
+  motion is the cubic Hermite interpolant of the sampled position and velocity, so the tip
+  acceleration is linear in time and every phase is solved in closed form: while stuck the
+  body follows the tip (``s'' = a_tip``) as long as ``m_eff |a_tip| <= mu_s N_total``
+  (breakaway located exactly, it is a linear equation); while slipping
+  ``m_eff s'' = -mu_k N_total sign(v_rel) - c_total v_rel`` is integrated exactly (phi-functions
+  for the viscous term) and the zero crossing of ``v_rel`` is located to machine precision by a
+  safeguarded Newton iteration (``v_rel`` is convex or concave on each interval, so every
+  crossing is found). At a crossing the body re-sticks if ``m_eff |a_tip| <= mu_s N_total``,
+  otherwise it slips the other way. The scheme is exact for the interpolated tip motion; the
+  only discretisation error is the Hermite interpolation of the tip (acceleration error
+  ``O(H²)``), which makes positions converge with order 2 in the sample interval ``H``.
+* ``"timestep"`` -- Coulomb friction, actuators that may differ (a Karnopp-type treatment of
+  stiction, written as an implicit Moreau-Jean time-stepping): each substep solves, exactly,
+  the one-dimensional inclusion ``m_eff (v+ - v)/h in sum_i F_i(v+ - v_tip,i)`` with each
+  contact's force set-valued at zero relative velocity (``|F_i| <= mu_s N_i``) and
+  ``-mu_k N_i sign - c v_rel`` otherwise; sticking solutions are preferred (stiction).
+  Position uses the trapezoidal rule. First order in the substep ``h``.
+* ``"sdirk2"`` -- LuGre friction: the two-stage, stiffly accurate, L-stable SDIRK method of
+  order 2 (``gamma = 1 - 1/sqrt(2)``) on ``(v, z_1..z_n)``; each stage is solved by Newton on
+  the velocity with every bristle state eliminated exactly (the stage equation is linear in
+  ``z_i`` for given velocity), safeguarded by bisection. Order 2 in the substep ``h`` away from
+  the kinks of ``|v_rel|``.
+
+Everything inside the time loop is compiled with numba and allocation-free.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ._errors import StickslipError
+from ._friction import Coulomb, FrictionModel, LuGre, lugre_rate
+
+__all__ = [
+    "G_M_PER_S2",
+    "DeviceResult",
+    "LinearSlider",
+    "RotaryDisk",
+    "simulate_device",
+]
+
+G_M_PER_S2 = 9.81
+"""Gravitational acceleration used for the normal force (m/s²)."""
+
+_MAX_EVENTS_PER_INTERVAL = 16
+_LUGRE_STICK_FRACTION = 0.1  # LuGre "stick" diagnostic: |v_rel| < 10 % of the Stribeck velocity
+
+
+# =============================================================================================
+# Devices
+# =============================================================================================
+
+
+def _positive(name: str, value: Any, fix: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise StickslipError(f"{name} must be a number, got {value!r}; {fix}") from None
+    if not (math.isfinite(x) and x > 0.0):
+        raise StickslipError(f"{name} must be finite and > 0, got {value!r}; {fix}")
+    return x
+
+
+def _nonnegative(name: str, value: Any, fix: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise StickslipError(f"{name} must be a number, got {value!r}; {fix}") from None
+    if not (math.isfinite(x) and x >= 0.0):
+        raise StickslipError(f"{name} must be finite and >= 0, got {value!r}; {fix}")
+    return x
+
+
+def _count(name: str, value: Any, fix: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise StickslipError(f"{name} must be an integer >= 1, got {value!r}; {fix}")
+    return int(value)
+
+
+@dataclass(frozen=True, slots=True)
+class RotaryDisk:
+    """A disk resting on ``n_actuators`` actuator tips at contact radius ``R`` (the paper's device).
+
+    Args:
+        inertia_kg_m2: rotational inertia ``J`` about the axis (kg·m²). A uniform disk of mass
+            ``m`` and radius ``a`` has ``J = m a² / 2``.
+        contact_radius_m: radius ``R`` of the contact points (m); of the order of 1-2 cm for the
+            paper's device.
+        mass_kg: disk mass ``m`` (kg); sets the normal force.
+        preload_n: extra normal force pressing the disk on the contacts, total over all
+            contacts (N); default 0 (the disk rests under its own weight).
+        n_actuators: number of actuators (contacts); default 3 (the paper's 120° layout).
+
+    The disk sticks to identical tips while the tip acceleration stays below
+    ``mu_s g (R / R_g)² (1 + preload / (m g))`` with ``J = m R_g²``
+    (see :meth:`stick_acceleration_limit_m_per_s2`).
+    """
+
+    inertia_kg_m2: float
+    contact_radius_m: float
+    mass_kg: float
+    preload_n: float = 0.0
+    n_actuators: int = 3
+
+    def __post_init__(self) -> None:
+        _positive("inertia_kg_m2", self.inertia_kg_m2, "give J in kg m^2, e.g. 2.5e-5")
+        _positive("contact_radius_m", self.contact_radius_m, "give R in metres, e.g. 0.02")
+        _positive("mass_kg", self.mass_kg, "give the disk mass in kg, e.g. 0.034")
+        _nonnegative("preload_n", self.preload_n, "use 0 for a disk resting under its weight")
+        _count("n_actuators", self.n_actuators, "use 3 for the paper's device")
+
+    @classmethod
+    def paper_like(cls) -> RotaryDisk:
+        """A plausible version of the paper's device (not measured values).
+
+        Glass disk (density 2500 kg/m³) of radius 38 mm and thickness 3 mm: mass 0.0340 kg,
+        ``J = m a² / 2 = 2.45e-5 kg·m²`` (radius of gyration 26.9 mm); contacts at
+        ``R = 20 mm`` on three actuators; no preload. With ``mu_s = 0.5`` the stick limit is
+        about 2.7 m/s² (PHYSICS.md: 2.5-3 m/s²).
+        """
+        radius, thickness, density = 0.038, 0.003, 2500.0
+        mass = density * math.pi * radius**2 * thickness
+        return cls(
+            inertia_kg_m2=0.5 * mass * radius**2,
+            contact_radius_m=0.020,
+            mass_kg=mass,
+            preload_n=0.0,
+            n_actuators=3,
+        )
+
+    @property
+    def lever_m(self) -> float:
+        """Contact displacement per unit of body coordinate: ``R`` (m/rad)."""
+        return float(self.contact_radius_m)
+
+    @property
+    def effective_mass_kg(self) -> float:
+        """Mass seen at the contact radius, ``J / R²`` (kg)."""
+        return float(self.inertia_kg_m2) / float(self.contact_radius_m) ** 2
+
+    @property
+    def normal_force_n(self) -> float:
+        """Total normal force on all contacts, ``m g + preload`` (N)."""
+        return float(self.mass_kg) * G_M_PER_S2 + float(self.preload_n)
+
+    @property
+    def position_unit(self) -> str:
+        return "rad"
+
+    @property
+    def velocity_unit(self) -> str:
+        return "rad/s"
+
+    def stick_acceleration_limit_m_per_s2(self, friction: FrictionModel | None = None) -> float:
+        """Largest tip acceleration (m/s², tangential) the disk follows without slipping.
+
+        ``mu_s (m g + preload) / (J / R²) = mu_s g (R/R_g)² (1 + preload/(m g))`` for identical
+        tips; ``friction`` defaults to ``Coulomb()``.
+        """
+        mu_s = (friction or Coulomb()).mu_static
+        return mu_s * self.normal_force_n / self.effective_mass_kg
+
+
+@dataclass(frozen=True, slots=True)
+class LinearSlider:
+    """A mass carried by ``n_actuators`` tips moving along one axis.
+
+    Args:
+        mass_kg: slider mass ``m`` (kg).
+        n_actuators: number of actuators (contacts); default 1.
+        preload_n: extra normal force pressing the slider on the contacts, total (N); default 0.
+
+    Stick limit for identical tips: ``mu_s g (1 + preload / (m g))``.
+    """
+
+    mass_kg: float
+    n_actuators: int = 1
+    preload_n: float = 0.0
+
+    def __post_init__(self) -> None:
+        _positive("mass_kg", self.mass_kg, "give the slider mass in kg, e.g. 0.01")
+        _count("n_actuators", self.n_actuators, "use 1 for a slider on one actuator")
+        _nonnegative("preload_n", self.preload_n, "use 0 for a slider resting under its weight")
+
+    @property
+    def lever_m(self) -> float:
+        """Contact displacement per unit of body coordinate: 1 (m/m)."""
+        return 1.0
+
+    @property
+    def effective_mass_kg(self) -> float:
+        return float(self.mass_kg)
+
+    @property
+    def normal_force_n(self) -> float:
+        """Total normal force on all contacts, ``m g + preload`` (N)."""
+        return float(self.mass_kg) * G_M_PER_S2 + float(self.preload_n)
+
+    @property
+    def position_unit(self) -> str:
+        return "m"
+
+    @property
+    def velocity_unit(self) -> str:
+        return "m/s"
+
+    def stick_acceleration_limit_m_per_s2(self, friction: FrictionModel | None = None) -> float:
+        """Largest tip acceleration (m/s²) the slider follows without slipping (identical tips)."""
+        mu_s = (friction or Coulomb()).mu_static
+        return mu_s * self.normal_force_n / self.effective_mass_kg
+
+
+Device = RotaryDisk | LinearSlider
+
+
+# =============================================================================================
+# Result
+# =============================================================================================
+
+
+def _frozen(a: NDArray[Any]) -> NDArray[Any]:
+    a = np.ascontiguousarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True, slots=True)
+class DeviceResult:
+    """Body motion sampled at the tip sample times.
+
+    Attributes:
+        t_s: sample times (s), ``k / sample_rate_hz``.
+        position: body position at ``t_s`` (rad for a disk, m for a slider).
+        velocity: body velocity at ``t_s`` (rad/s or m/s).
+        position_unit, velocity_unit: ``"rad"``/``"rad/s"`` or ``"m"``/``"m/s"``.
+        friction_force_n: total friction force on the body along the positive direction at the
+            contacts (N; multiply by ``R`` for the torque on a disk). For Coulomb while stuck it
+            is the force needed to follow the tip.
+        stick: ``True`` where the body sticks to (at least one) actuator tip at ``t_s``. For
+            LuGre this is a diagnostic: ``|v_rel| < 10 %`` of the Stribeck velocity.
+        transition_t_s: times (s) at which the body switched between stick and slip; exact for
+            the ``"event"`` scheme, at substep resolution otherwise.
+        transition_to_stick: ``True`` where that switch was slip -> stick.
+        transitions_truncated: ``True`` if more transitions occurred than could be recorded.
+        scheme: ``"event"``, ``"timestep"`` or ``"sdirk2"`` (see the module docstring).
+        period_s: drive period given to :func:`simulate_device` (s), or ``None``.
+        cycle_start_s: start time of each complete cycle (s); empty without ``period_s``.
+        cycle_step: net advance per complete cycle (rad or m), ``position(t+T) - position(t)``
+            with positions at cycle boundaries from cubic Hermite interpolation of the samples.
+        cycle_back_slip: backward travel within each cycle, the sum of the decreases of the
+            sampled position (rad or m, >= 0; "backward" is the negative direction).
+    """
+
+    t_s: NDArray[np.float64]
+    position: NDArray[np.float64]
+    velocity: NDArray[np.float64]
+    position_unit: str
+    velocity_unit: str
+    friction_force_n: NDArray[np.float64]
+    stick: NDArray[np.bool_]
+    transition_t_s: NDArray[np.float64]
+    transition_to_stick: NDArray[np.bool_]
+    transitions_truncated: bool
+    scheme: str
+    period_s: float | None = None
+    cycle_start_s: NDArray[np.float64] = field(default_factory=lambda: _frozen(np.empty(0)))
+    cycle_step: NDArray[np.float64] = field(default_factory=lambda: _frozen(np.empty(0)))
+    cycle_back_slip: NDArray[np.float64] = field(default_factory=lambda: _frozen(np.empty(0)))
+
+    @property
+    def n_cycles(self) -> int:
+        """Number of complete drive cycles in the record."""
+        return int(self.cycle_step.size)
+
+    @property
+    def stick_fraction(self) -> float:
+        """Fraction of the samples at which the body sticks."""
+        return float(np.mean(self.stick))
+
+    def mean_speed(self, steady_cycles: int | None = None) -> float:
+        """Mean speed over the last ``steady_cycles`` complete cycles (rad/s or m/s).
+
+        ``None`` uses the last half of the cycles (at least one). Needs ``period_s``.
+        """
+        if self.period_s is None:
+            raise StickslipError("mean_speed needs cycles; pass period_s to simulate_device")
+        n = self.n_cycles
+        if n == 0:
+            raise StickslipError(
+                "the record holds no complete cycle; simulate for longer than period_s"
+            )
+        if steady_cycles is None:
+            steady_cycles = max(1, n // 2)
+        k = _count("steady_cycles", steady_cycles, f"use 1..{n} (the record has {n} cycles)")
+        if k > n:
+            raise StickslipError(
+                f"steady_cycles={k} exceeds the {n} complete cycles; use 1..{n} or simulate longer"
+            )
+        return float(np.sum(self.cycle_step[n - k :]) / (k * self.period_s))
+
+    def stick_intervals(self) -> NDArray[np.float64]:
+        """Stick intervals as a ``(k, 2)`` array of ``[start, end]`` times (s)."""
+        t0, t1 = float(self.t_s[0]), float(self.t_s[-1])
+        starts: list[float] = [t0] if bool(self.stick[0]) else []
+        ends: list[float] = []
+        for t, to_stick in zip(self.transition_t_s, self.transition_to_stick, strict=True):
+            if to_stick:
+                starts.append(float(t))
+            elif starts and len(ends) < len(starts):
+                ends.append(float(t))
+        if len(ends) < len(starts):
+            ends.append(t1)
+        return np.column_stack([np.asarray(starts), np.asarray(ends)]).reshape(-1, 2)
+
+
+# =============================================================================================
+# Compiled helpers
+# =============================================================================================
+
+
+@numba.njit(cache=True, inline="always")
+def _hermite(p0: float, v0: float, p1: float, v1: float, h: float) -> tuple[float, float]:
+    """Return ``(c2, c3)`` of ``x(t) = p0 + v0 t + c2 t² + c3 t³`` on ``[0, h]``."""
+    d = (p1 - p0) / h
+    c2 = (3.0 * d - 2.0 * v0 - v1) / h
+    c3 = (v0 + v1 - 2.0 * d) / (h * h)
+    return c2, c3
+
+
+@numba.njit(cache=True)
+def _phi123(z: float) -> tuple[float, float, float]:
+    """phi_1, phi_2, phi_3 of ``z`` (z <= 0): ``phi_k(z) = sum_i z^i / (i + k)!``."""
+    if abs(z) < 0.5:
+        acc = 1.0
+        for k in range(19, 3, -1):
+            acc = 1.0 + z * acc / k
+        p3 = acc / 6.0
+        p2 = 0.5 + z * p3
+        p1 = 1.0 + z * p2
+        return p1, p2, p3
+    e = math.expm1(z)
+    return e / z, (e - z) / (z * z), (e - z - 0.5 * z * z) / (z * z * z)
+
+
+@numba.njit(cache=True)
+def _seg(
+    r: float, ua: float, b: float, jk: float, lam: float
+) -> tuple[float, float, float, float]:
+    """Relative velocity in a slip phase ``r`` seconds after its start.
+
+    Solves ``u' = -lam u - b - jk r`` from ``u(0) = ua``; returns ``(u, u', u'', int_0^r u)``.
+    """
+    p1, p2, p3 = _phi123(-lam * r)
+    u = ua * math.exp(-lam * r) - b * r * p1 - jk * r * r * p2
+    iu = ua * r * p1 - b * r * r * p2 - jk * r * r * r * p3
+    du = -lam * u - b - jk * r
+    ddu = -lam * du - jk
+    return u, du, ddu, iu
+
+
+@numba.njit(cache=True)
+def _root(
+    ua: float, b: float, jk: float, lam: float, lo: float, hi: float, deriv: bool
+) -> float:
+    """Root of ``u`` (or of ``u'`` if ``deriv``) on a sign-changing bracket ``[lo, hi]``."""
+    u, du, ddu, _ = _seg(lo, ua, b, jk, lam)
+    flo = du if deriv else u
+    u, du, ddu, _ = _seg(hi, ua, b, jk, lam)
+    fhi = du if deriv else u
+    if flo == 0.0:
+        return lo
+    if fhi == 0.0:
+        return hi
+    if flo > 0.0:  # orient so that f(lo) < 0 < f(hi)
+        sgn = -1.0
+    else:
+        sgn = 1.0
+    x = 0.5 * (lo + hi)
+    for _ in range(200):
+        u, du, ddu, _ = _seg(x, ua, b, jk, lam)
+        f = sgn * (du if deriv else u)
+        df = sgn * (ddu if deriv else du)
+        if f == 0.0:
+            return x
+        if f < 0.0:
+            lo = x
+        else:
+            hi = x
+        if hi - lo <= 4e-16 * hi:
+            break
+        xn = x - f / df if df != 0.0 else 0.5 * (lo + hi)
+        if not (lo < xn < hi):
+            xn = 0.5 * (lo + hi)
+        if abs(xn - x) <= 1e-16 * hi:
+            x = xn
+            break
+        x = xn
+    return x
+
+
+@numba.njit(cache=True)
+def _first_crossing(ua: float, b: float, jk: float, lam: float, sig: float, rmax: float) -> float:
+    """First ``r`` in ``[0, rmax]`` where ``w = sig * u`` (>= 0 at r = 0) reaches zero; -1 if none.
+
+    ``u'`` is monotone on the interval (``u''`` has a constant sign), so ``w`` is convex or
+    concave and has at most two roots; both shapes are handled.
+    """
+    w0 = sig * ua
+    wp0 = sig * (-lam * ua - b)
+    if w0 == 0.0 and wp0 < 0.0 and -wp0 <= 1e-12 * (abs(b) + abs(lam * ua) + 1e-300):
+        wp0 = 0.0  # rounding at the onset of slip
+    u1, du1, _, _ = _seg(rmax, ua, b, jk, lam)
+    w1 = sig * u1
+    wp1 = sig * du1
+    if wp0 >= 0.0 and wp1 >= 0.0:
+        return -1.0
+    if wp0 <= 0.0 and wp1 <= 0.0:
+        if w1 > 0.0:
+            return -1.0
+        if w0 <= 0.0:
+            return 0.0
+        return _root(ua, b, jk, lam, 0.0, rmax, False)
+    re = _root(ua, b, jk, lam, 0.0, rmax, True)
+    if wp0 < 0.0:  # convex: minimum at re
+        ue, _, _, _ = _seg(re, ua, b, jk, lam)
+        if sig * ue > 0.0:
+            return -1.0
+        if w0 <= 0.0:
+            return 0.0
+        return _root(ua, b, jk, lam, 0.0, re, False)
+    # concave: maximum at re
+    if w1 > 0.0:
+        return -1.0
+    return _root(ua, b, jk, lam, re, rmax, False)
+
+
+@numba.njit(cache=True)
+def _coulomb_event_kernel(
+    p: NDArray[np.float64],
+    vt: NDArray[np.float64],
+    h: float,
+    m: float,
+    fs: float,
+    fk: float,
+    c: float,
+    s0: float,
+    v0: float,
+    out_s: NDArray[np.float64],
+    out_v: NDArray[np.float64],
+    out_f: NDArray[np.float64],
+    out_stick: NDArray[np.bool_],
+    ev_t: NDArray[np.float64],
+    ev_stick: NDArray[np.bool_],
+) -> int:
+    """Exact stick/slip for identical tips; returns the number of transitions (may exceed cap)."""
+    n = p.size
+    a_s = fs / m
+    a_k = fk / m
+    lam = c / m
+    tol = 1e-12
+    cap = ev_t.size
+    nrec = 0
+    s = s0
+    v = v0
+    if n >= 2:
+        c2, c3 = _hermite(p[0], vt[0], p[1], vt[1], h)
+    else:
+        c2, c3 = 0.0, 0.0
+    u0 = v - vt[0]
+    d = 0.0
+    sig = 1.0
+    if u0 != 0.0:
+        stuck = False
+        sig = 1.0 if u0 > 0.0 else -1.0
+    elif abs(2.0 * c2) <= a_s * (1.0 + tol):
+        stuck = True
+        d = s - p[0]
+    else:
+        stuck = False
+        sig = -1.0 if c2 > 0.0 else 1.0
+    out_s[0] = s
+    out_v[0] = v
+    out_stick[0] = stuck
+    out_f[0] = m * 2.0 * c2 if stuck else -sig * fk - c * u0
+    for k in range(n - 1):
+        pk = p[k]
+        vk = vt[k]
+        c2, c3 = _hermite(pk, vk, p[k + 1], vt[k + 1], h)
+        jk = 6.0 * c3
+        tau = 0.0
+        nev = 0
+        while True:
+            if stuck:
+                a_now = 2.0 * c2 + jk * tau
+                if abs(a_now) > a_s * (1.0 + tol):
+                    tb = tau
+                elif jk > 0.0:
+                    tb = max(tau, (a_s - 2.0 * c2) / jk)
+                elif jk < 0.0:
+                    tb = max(tau, (-a_s - 2.0 * c2) / jk)
+                else:
+                    tb = 2.0 * h
+                if tb >= h or nev >= _MAX_EVENTS_PER_INTERVAL:
+                    s = p[k + 1] + d
+                    v = vt[k + 1]
+                    break
+                tau = tb
+                s = pk + tau * (vk + tau * (c2 + tau * c3)) + d
+                v = vk + tau * (2.0 * c2 + 3.0 * c3 * tau)
+                a_b = 2.0 * c2 + jk * tau
+                sig = -1.0 if a_b > 0.0 else 1.0
+                stuck = False
+                nev += 1
+                if nrec < cap:
+                    ev_t[nrec] = (k + tau / h) * h
+                    ev_stick[nrec] = False
+                nrec += 1
+            else:
+                # COUPLING: a compliant actuator would make vk, c2, c3 states, not inputs.
+                vtip = vk + tau * (2.0 * c2 + 3.0 * c3 * tau)
+                ua = v - vtip
+                aa = 2.0 * c2 + jk * tau
+                b = sig * a_k + aa
+                rmax = h - tau
+                if nev >= _MAX_EVENTS_PER_INTERVAL:
+                    r = -1.0
+                else:
+                    r = _first_crossing(ua, b, jk, lam, sig, rmax)
+                xa = pk + tau * (vk + tau * (c2 + tau * c3))
+                if r < 0.0:
+                    u, _, _, iu = _seg(rmax, ua, b, jk, lam)
+                    s = s + (p[k + 1] - xa) + iu
+                    v = vt[k + 1] + u
+                    break
+                _, _, _, iu = _seg(r, ua, b, jk, lam)
+                tau = tau + r
+                xb = pk + tau * (vk + tau * (c2 + tau * c3))
+                s = s + (xb - xa) + iu
+                v = vk + tau * (2.0 * c2 + 3.0 * c3 * tau)
+                nev += 1
+                aa = 2.0 * c2 + jk * tau
+                if abs(aa) <= a_s * (1.0 + tol):
+                    stuck = True
+                    d = s - xb
+                    if nrec < cap:
+                        ev_t[nrec] = (k + tau / h) * h
+                        ev_stick[nrec] = True
+                    nrec += 1
+                else:
+                    sig = -1.0 if aa > 0.0 else 1.0
+        out_s[k + 1] = s
+        out_v[k + 1] = v
+        out_stick[k + 1] = stuck
+        if stuck:
+            out_f[k + 1] = m * (2.0 * c2 + jk * h)
+        else:
+            out_f[k + 1] = -sig * fk - c * (v - vt[k + 1])
+    return nrec
+
+
+@numba.njit(cache=True)
+def _coulomb_step_kernel(
+    p: NDArray[np.float64],
+    vt: NDArray[np.float64],
+    h_sample: float,
+    substeps: int,
+    m: float,
+    fs: float,
+    fk: float,
+    c: float,
+    s0: float,
+    v0: float,
+    out_s: NDArray[np.float64],
+    out_v: NDArray[np.float64],
+    out_f: NDArray[np.float64],
+    out_stick: NDArray[np.bool_],
+    ev_t: NDArray[np.float64],
+    ev_stick: NDArray[np.bool_],
+    cc1: NDArray[np.float64],
+    cc2: NDArray[np.float64],
+    cc3: NDArray[np.float64],
+    bt: NDArray[np.float64],
+) -> int:
+    """Moreau-Jean time-stepping for Coulomb contacts with tips ``p[i, :]`` (per-contact fs, fk)."""
+    nc, n = p.shape
+    h = h_sample / substeps
+    mh = m / h
+    cap = ev_t.size
+    nrec = 0
+    s = s0
+    v = v0
+    stuck = False
+    for i in range(nc):
+        if v == vt[i, 0]:
+            stuck = True
+    out_s[0] = s
+    out_v[0] = v
+    out_stick[0] = stuck
+    f = 0.0
+    for i in range(nc):
+        w = v - vt[i, 0]
+        if w != 0.0:
+            f -= fk * (1.0 if w > 0.0 else -1.0) + c * w
+    out_f[0] = f
+    for k in range(n - 1):
+        for i in range(nc):
+            c2, c3 = _hermite(p[i, k], vt[i, k], p[i, k + 1], vt[i, k + 1], h_sample)
+            cc1[i] = vt[i, k]
+            cc2[i] = c2
+            cc3[i] = c3
+        for q in range(substeps):
+            tau = (q + 1) * h
+            for i in range(nc):
+                if q == substeps - 1:
+                    bt[i] = vt[i, k + 1]
+                else:
+                    bt[i] = cc1[i] + tau * (2.0 * cc2[i] + 3.0 * cc3[i] * tau)  # COUPLING
+            # stick solutions: v+ = bt[j] with the set-valued force of the contacts at bt[j]
+            best = 0.0
+            bestdist = math.inf
+            for j in range(nc):
+                bj = bt[j]
+                phi = mh * (bj - v)
+                lsum = 0.0
+                for i in range(nc):
+                    dd = bj - bt[i]
+                    if dd > 0.0:
+                        phi += fk + c * dd
+                    elif dd < 0.0:
+                        phi += -fk + c * dd
+                    else:
+                        lsum += fs
+                if -lsum <= phi <= lsum:
+                    dist = abs(bj - v)
+                    if dist < bestdist:
+                        bestdist = dist
+                        best = bj
+            if bestdist < math.inf:
+                vnew = best
+                now_stuck = True
+            else:
+                # unique slip solution; the side of every breakpoint is known from phi's sign
+                num = mh * v
+                den = mh
+                for j in range(nc):
+                    bj = bt[j]
+                    phi = mh * (bj - v)
+                    for i in range(nc):
+                        dd = bj - bt[i]
+                        if dd > 0.0:
+                            phi += fk + c * dd
+                        elif dd < 0.0:
+                            phi += -fk + c * dd
+                    sj = 1.0 if phi < 0.0 else -1.0  # v+ > bj if Phi(bj) < 0
+                    num += -fk * sj + c * bj
+                    den += c
+                vnew = num / den
+                now_stuck = False
+            s += 0.5 * h * (v + vnew)
+            f = mh * (vnew - v)
+            v = vnew
+            if now_stuck != stuck:
+                if nrec < cap:
+                    ev_t[nrec] = (k + tau / h_sample) * h_sample
+                    ev_stick[nrec] = now_stuck
+                nrec += 1
+                stuck = now_stuck
+        out_s[k + 1] = s
+        out_v[k + 1] = v
+        out_stick[k + 1] = stuck
+        out_f[k + 1] = f  # total force of the last substep, m (v+ - v) / h
+    return nrec
+
+
+@numba.njit(cache=True)
+def _lugre_stage(
+    bv: float,
+    bz: NDArray[np.float64],
+    bt: NDArray[np.float64],
+    gh: float,
+    vguess: float,
+    m: float,
+    fc: float,
+    fs: float,
+    s0: float,
+    s1: float,
+    s2: float,
+    vs: float,
+    zout: NDArray[np.float64],
+) -> float:
+    """Solve ``v = bv + gh f_v``, ``z_i = bz_i + gh f_z,i`` at tip velocities ``bt``.
+
+    For a given ``v`` every ``z_i`` follows in closed form (the stage equation is linear in
+    ``z_i``), leaving one increasing scalar equation ``r(v) = 0`` with kinks at ``v = bt_i``.
+    Newton with one-sided derivatives at the kinks, never stepping over a kink, safeguarded by
+    the Illinois false-position method on the bracket found so far.
+    """
+    nc = bt.size
+    v = vguess
+    lo = -math.inf
+    hi = math.inf
+    rlo = 0.0
+    rhi = 0.0
+    side = 0
+    vtol = 1e-14 * (abs(bv) + vs)
+    for _ in range(60):
+        r = v - bv
+        dr = 1.0
+        kink = 0.0
+        for i in range(nc):
+            w = v - bt[i]
+            lam, dlam = lugre_rate(w, fc, fs, s0, vs)
+            den = 1.0 + gh * lam
+            zi = (bz[i] + gh * w) / den
+            dzi = gh * (1.0 - zi * dlam) / den
+            zdot = w - lam * zi
+            dzdot = 1.0 - dlam * zi - lam * dzi
+            r += gh / m * (s0 * zi + s1 * zdot + s2 * w)
+            dr += gh / m * (s0 * dzi + s1 * dzdot + s2)
+            if w == 0.0:  # derivative for w -> 0- differs by this amount
+                kink += gh / m * 2.0 * zi * dlam * (s0 * gh + s1)
+        if r == 0.0:
+            break
+        if r > 0.0:
+            hi = v
+            rhi = r
+            dr += kink  # the root lies at lower v: use the left derivative
+        else:
+            lo = v
+            rlo = r
+        vn = v - r / dr if dr > 0.0 else v - r
+        # never step over a kink of |v_rel|: stop at the nearest one crossed
+        for i in range(nc):
+            if (v - bt[i]) * (vn - bt[i]) < 0.0:
+                vn = bt[i]
+        if not (lo < vn < hi):
+            if math.isfinite(lo) and math.isfinite(hi):
+                # Illinois false position
+                vn = (lo * rhi - hi * rlo) / (rhi - rlo)
+                if r > 0.0:
+                    if side == 1:
+                        rlo *= 0.5
+                    side = 1
+                else:
+                    if side == -1:
+                        rhi *= 0.5
+                    side = -1
+                if not (lo < vn < hi):
+                    vn = 0.5 * (lo + hi)
+            elif math.isfinite(lo):
+                vn = lo + 2.0 * abs(r / dr) + vtol
+            else:
+                vn = hi - 2.0 * abs(r / dr) - vtol
+        if abs(vn - v) <= vtol or hi - lo <= vtol:
+            v = vn
+            break
+        v = vn
+    for i in range(nc):
+        w = v - bt[i]
+        lam, _ = lugre_rate(w, fc, fs, s0, vs)
+        zout[i] = (bz[i] + gh * w) / (1.0 + gh * lam)
+    return v
+
+
+@numba.njit(cache=True)
+def _lugre_kernel(
+    p: NDArray[np.float64],
+    vt: NDArray[np.float64],
+    h_sample: float,
+    substeps: int,
+    m: float,
+    fc: float,
+    fs: float,
+    s0: float,
+    s1: float,
+    s2: float,
+    vs: float,
+    sp0: float,
+    v0: float,
+    z: NDArray[np.float64],
+    out_s: NDArray[np.float64],
+    out_v: NDArray[np.float64],
+    out_f: NDArray[np.float64],
+    out_stick: NDArray[np.bool_],
+    ev_t: NDArray[np.float64],
+    ev_stick: NDArray[np.bool_],
+    cc1: NDArray[np.float64],
+    cc2: NDArray[np.float64],
+    cc3: NDArray[np.float64],
+    bt: NDArray[np.float64],
+    bz: NDArray[np.float64],
+    z1: NDArray[np.float64],
+) -> int:
+    """SDIRK2 (L-stable, order 2) for ``(v, z_i)`` with trapezoid-consistent position update."""
+    nc, n = p.shape
+    h = h_sample / substeps
+    gam = 1.0 - 1.0 / math.sqrt(2.0)
+    gh = gam * h
+    vtol = _LUGRE_STICK_FRACTION * vs
+    cap = ev_t.size
+    nrec = 0
+    s = sp0
+    v = v0
+
+    stuck = True
+    f = 0.0
+    for i in range(nc):
+        w = v - vt[i, 0]
+        if abs(w) >= vtol:
+            stuck = False
+        lam, _ = lugre_rate(w, fc, fs, s0, vs)
+        f -= s0 * z[i] + s1 * (w - lam * z[i]) + s2 * w
+    out_s[0] = s
+    out_v[0] = v
+    out_f[0] = f
+    out_stick[0] = stuck
+    for k in range(n - 1):
+        for i in range(nc):
+            c2, c3 = _hermite(p[i, k], vt[i, k], p[i, k + 1], vt[i, k + 1], h_sample)
+            cc1[i] = vt[i, k]
+            cc2[i] = c2
+            cc3[i] = c3
+        for q in range(substeps):
+            t1 = q * h + gh
+            for i in range(nc):
+                bt[i] = cc1[i] + t1 * (2.0 * cc2[i] + 3.0 * cc3[i] * t1)  # COUPLING
+            v1 = _lugre_stage(v, z, bt, gh, v, m, fc, fs, s0, s1, s2, vs, z1)
+            # stage-2 base: Y_n + (1 - gam) h k1 with k1 = (Y1 - Y_n) / (gam h)
+            ratio = (1.0 - gam) / gam
+            bv = v + ratio * (v1 - v)
+            for i in range(nc):
+                bz[i] = z[i] + ratio * (z1[i] - z[i])
+            t2 = (q + 1) * h
+            for i in range(nc):
+                if q == substeps - 1:
+                    bt[i] = vt[i, k + 1]
+                else:
+                    bt[i] = cc1[i] + t2 * (2.0 * cc2[i] + 3.0 * cc3[i] * t2)
+            v2 = _lugre_stage(bv, bz, bt, gh, v + (v1 - v) / gam, m, fc, fs, s0, s1, s2, vs, z)
+            s += h * ((1.0 - gam) * v1 + gam * v2)
+            v = v2
+            now_stuck = True
+            for i in range(nc):
+                if abs(v - bt[i]) >= vtol:
+                    now_stuck = False
+            if now_stuck != stuck:
+                if nrec < cap:
+                    ev_t[nrec] = (k + t2 / h_sample) * h_sample
+                    ev_stick[nrec] = now_stuck
+                nrec += 1
+                stuck = now_stuck
+        f = 0.0
+        for i in range(nc):
+            w = v - vt[i, k + 1]
+            lam, _ = lugre_rate(w, fc, fs, s0, vs)
+            f -= s0 * z[i] + s1 * (w - lam * z[i]) + s2 * w
+        out_s[k + 1] = s
+        out_v[k + 1] = v
+        out_f[k + 1] = f
+        out_stick[k + 1] = stuck
+    return nrec
+
+
+# =============================================================================================
+# Cycle metrics and entry point
+# =============================================================================================
+
+
+def _hermite_at(
+    t: NDArray[np.float64], x: NDArray[np.float64], v: NDArray[np.float64], tq: NDArray[Any]
+) -> NDArray[np.float64]:
+    h = t[1] - t[0]
+    idx = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, t.size - 2)
+    th = (tq - t[idx]) / h
+    h00 = (1 + 2 * th) * (1 - th) ** 2
+    h10 = th * (1 - th) ** 2
+    h01 = th**2 * (3 - 2 * th)
+    h11 = th**2 * (th - 1)
+    return h00 * x[idx] + h10 * h * v[idx] + h01 * x[idx + 1] + h11 * h * v[idx + 1]
+
+
+def _cycle_metrics(
+    t: NDArray[np.float64], x: NDArray[np.float64], v: NDArray[np.float64], period: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    n_cycles = int(math.floor((t[-1] - t[0]) / period * (1.0 + 1e-12) + 1e-9))
+    if n_cycles < 1 or t.size < 2:
+        e = np.empty(0)
+        return e, e, e
+    tb = t[0] + period * np.arange(n_cycles + 1)
+    tb[-1] = min(tb[-1], t[-1])
+    xb = _hermite_at(t, x, v, tb)
+    step = np.diff(xb)
+    tt = np.concatenate([t, tb])
+    xx = np.concatenate([x, xb])
+    order = np.argsort(tt, kind="stable")
+    back = np.concatenate([[0.0], np.cumsum(np.maximum(-np.diff(xx[order]), 0.0))])
+    pos = np.empty(order.size, dtype=np.int64)
+    pos[order] = np.arange(order.size)
+    cb = back[pos[t.size :]]
+    return tb[:-1], step, np.diff(cb)
+
+
+def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    elif arr.ndim != 2 or arr.shape[0] != n_act:
+        raise StickslipError(
+            f"{name} has shape {arr.shape}; give (n_samples,) or (n_actuators={n_act}, n_samples)"
+        )
+    if arr.shape[1] < 2:
+        raise StickslipError(f"{name} has {arr.shape[1]} samples; give at least 2")
+    if not np.all(np.isfinite(arr)):
+        raise StickslipError(f"{name} contains NaN or inf; pass finite tip samples")
+    return np.ascontiguousarray(arr)
+
+
+def simulate_device(
+    device: RotaryDisk | LinearSlider,
+    tip_position_m: ArrayLike,
+    tip_velocity_m_per_s: ArrayLike,
+    sample_rate_hz: float,
+    *,
+    friction: FrictionModel = Coulomb(),  # noqa: B008 (frozen, immutable default)
+    substeps: int | None = None,
+    period_s: float | None = None,
+    initial_position: float = 0.0,
+    initial_velocity: float = 0.0,
+    scheme: str = "auto",
+) -> DeviceResult:
+    """Simulate the body of a stick-slip device driven by sampled actuator-tip motion.
+
+    Args:
+        device: a :class:`RotaryDisk` or :class:`LinearSlider`.
+        tip_position_m: tangential tip displacement (m), shape ``(n_samples,)`` (all actuators
+            identical) or ``(n_actuators, n_samples)``.
+        tip_velocity_m_per_s: tip velocity (m/s), same shape. Between samples the tip motion is
+            the cubic Hermite interpolant of position and velocity.
+        sample_rate_hz: tip sample rate (Hz); samples are at ``k / sample_rate_hz``.
+        friction: :class:`~stickslip._friction.Coulomb` (default) or
+            :class:`~stickslip._friction.LuGre`, same law at every contact.
+        substeps: integration substeps per sample interval. Ignored by the exact ``"event"``
+            scheme; default 4 for ``"timestep"`` (first order) and 2 for ``"sdirk2"`` (second
+            order; at 100 kHz tip samples this resolves the bristle dynamics of the defaults).
+        period_s: drive period (s); enables ``cycle_step``, ``cycle_back_slip`` and
+            :meth:`DeviceResult.mean_speed`.
+        initial_position: body position at t = 0 (rad or m).
+        initial_velocity: body velocity at t = 0 (rad/s or m/s). Coulomb: the body starts stuck
+            if this equals the tip velocity (and the tip acceleration is within the stick
+            limit). LuGre: the bristles start undeflected (z = 0).
+        scheme: ``"auto"`` (``"event"`` for Coulomb with identical tips, ``"timestep"`` for
+            Coulomb with differing tips, ``"sdirk2"`` for LuGre), or one of those names.
+
+    Returns:
+        A :class:`DeviceResult`. The reaction of friction on the actuators is neglected: the
+        tip motion is an imposed input.
+    """
+    if not isinstance(device, (RotaryDisk, LinearSlider)):
+        raise StickslipError(
+            f"device must be a RotaryDisk or LinearSlider, got {type(device).__name__}"
+        )
+    if not isinstance(friction, (Coulomb, LuGre)):
+        raise StickslipError(
+            f"friction must be Coulomb(...) or LuGre(...), got {type(friction).__name__}"
+        )
+    n_act = device.n_actuators
+    p = _as_tips(tip_position_m, "tip_position_m", n_act)
+    vt = _as_tips(tip_velocity_m_per_s, "tip_velocity_m_per_s", n_act)
+    if p.shape != vt.shape:
+        raise StickslipError(
+            f"tip_position_m {p.shape} and tip_velocity_m_per_s {vt.shape} differ in shape; "
+            "give both the same shape"
+        )
+    fs_hz = _positive("sample_rate_hz", sample_rate_hz, "give the tip sample rate in Hz")
+    if period_s is not None:
+        period_s = _positive("period_s", period_s, "give the drive period in seconds or None")
+    for name, val in (("initial_position", initial_position), ("initial_velocity", initial_velocity)):
+        if not math.isfinite(float(val)):
+            raise StickslipError(f"{name} must be finite, got {val!r}")
+    identical = p.shape[0] == 1 or (
+        bool(np.all(p == p[:1])) and bool(np.all(vt == vt[:1]))
+    )
+    valid = ("auto", "event", "timestep", "sdirk2")
+    if scheme not in valid:
+        raise StickslipError(f"scheme={scheme!r} is unknown; use one of {valid}")
+    if scheme == "auto":
+        if isinstance(friction, LuGre):
+            scheme = "sdirk2"
+        else:
+            scheme = "event" if identical else "timestep"
+    if scheme == "sdirk2" and not isinstance(friction, LuGre):
+        raise StickslipError("scheme='sdirk2' is for LuGre friction; use 'event' or 'timestep'")
+    if scheme in ("event", "timestep") and not isinstance(friction, Coulomb):
+        raise StickslipError(f"scheme={scheme!r} is for Coulomb friction; use 'sdirk2' for LuGre")
+    if scheme == "event" and not identical:
+        raise StickslipError("scheme='event' needs identical tips; use 'timestep' or 'auto'")
+    if substeps is None:
+        substeps = {"event": 1, "timestep": 4, "sdirk2": 2}[scheme]
+    substeps = _count("substeps", substeps, "use e.g. 4")
+
+    n = p.shape[1]
+    h = 1.0 / fs_hz
+    lever = device.lever_m
+    m = device.effective_mass_kg
+    n_tot = device.normal_force_n
+    s0 = float(initial_position) * lever
+    v0 = float(initial_velocity) * lever
+    # an initial velocity equal to a tip velocity up to unit-conversion rounding means "stuck"
+    d_v = np.abs(v0 - vt[:, 0])
+    j_near = int(np.argmin(d_v))
+    if d_v[j_near] <= 1e-12 * max(abs(v0), abs(float(vt[j_near, 0]))):
+        v0 = float(vt[j_near, 0])
+    out_s = np.empty(n)
+    out_v = np.empty(n)
+    out_f = np.empty(n)
+    out_stick = np.empty(n, dtype=np.bool_)
+    cap = max(64, n // 2 + 64)
+    ev_t = np.empty(cap)
+    ev_stick = np.empty(cap, dtype=np.bool_)
+
+    if scheme == "event":
+        assert isinstance(friction, Coulomb)
+        nrec = _coulomb_event_kernel(
+            p[0],
+            vt[0],
+            h,
+            m,
+            friction.mu_static * n_tot,
+            friction.mu_kinetic * n_tot,
+            friction.viscous_n_s_per_m * n_act,
+            s0,
+            v0,
+            out_s,
+            out_v,
+            out_f,
+            out_stick,
+            ev_t,
+            ev_stick,
+        )
+    else:
+        # identical tips collapse into one contact carrying the totals
+        nc = 1 if identical else n_act
+        pc = p[:1] if identical else p
+        vc = vt[:1] if identical else vt
+        n_i = n_tot / nc
+        scale = n_act / nc
+        cc1, cc2, cc3, bt = (np.empty(nc) for _ in range(4))
+        if scheme == "timestep":
+            assert isinstance(friction, Coulomb)
+            nrec = _coulomb_step_kernel(
+                pc,
+                vc,
+                h,
+                substeps,
+                m,
+                friction.mu_static * n_i,
+                friction.mu_kinetic * n_i,
+                friction.viscous_n_s_per_m * scale,
+                s0,
+                v0,
+                out_s,
+                out_v,
+                out_f,
+                out_stick,
+                ev_t,
+                ev_stick,
+                cc1,
+                cc2,
+                cc3,
+                bt,
+            )
+        else:
+            assert isinstance(friction, LuGre)
+            z = np.zeros(nc)
+            nrec = _lugre_kernel(
+                pc,
+                vc,
+                h,
+                substeps,
+                m,
+                friction.mu_kinetic * n_i,
+                friction.mu_static * n_i,
+                friction.sigma0_n_per_m * scale,
+                friction.sigma1_n_s_per_m * scale,
+                friction.sigma2_n_s_per_m * scale,
+                friction.stribeck_velocity_m_per_s,
+                s0,
+                v0,
+                z,
+                out_s,
+                out_v,
+                out_f,
+                out_stick,
+                ev_t,
+                ev_stick,
+                cc1,
+                cc2,
+                cc3,
+                bt,
+                np.empty(nc),
+                np.empty(nc),
+            )
+
+    t = np.arange(n) * h
+    pos = out_s / lever
+    vel = out_v / lever
+    kept = min(nrec, cap)
+    if period_s is not None:
+        c_start, c_step, c_back = _cycle_metrics(t, pos, vel, period_s)
+    else:
+        c_start = c_step = c_back = np.empty(0)
+    return DeviceResult(
+        t_s=_frozen(t),
+        position=_frozen(pos),
+        velocity=_frozen(vel),
+        position_unit=device.position_unit,
+        velocity_unit=device.velocity_unit,
+        friction_force_n=_frozen(out_f),
+        stick=_frozen(out_stick),
+        transition_t_s=_frozen(ev_t[:kept].copy()),
+        transition_to_stick=_frozen(ev_stick[:kept].copy()),
+        transitions_truncated=bool(nrec > cap),
+        scheme=scheme,
+        period_s=period_s,
+        cycle_start_s=_frozen(c_start),
+        cycle_step=_frozen(c_step),
+        cycle_back_slip=_frozen(c_back),
+    )

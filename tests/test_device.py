@@ -1,0 +1,477 @@
+"""Tests of the stick-slip device simulator (stickslip._device, stickslip._friction).
+
+Reference solutions are independent of the simulator: the tip motion is an exact Fourier series
+(not the Hermite interpolant of samples), Coulomb is integrated by solve_ivp (DOP853) with event
+location for re-stick and root finding on the exact tip acceleration for breakaway, and LuGre
+by solve_ivp (Radau) with an analytic Jacobian.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import brentq
+
+from stickslip._device import G_M_PER_S2, LinearSlider, RotaryDisk, simulate_device
+from stickslip._friction import Coulomb, LuGre
+
+DISK = RotaryDisk.paper_like()
+R = DISK.contact_radius_m
+M_EFF = DISK.effective_mass_kg
+N_TOT = DISK.normal_force_n
+FS_HZ = 100e3
+
+
+# ---------------------------------------------------------------------------------------------
+# Tip motion: sawtooth (0..A, ramp fraction rho) through a zero-phase Butterworth magnitude
+# ---------------------------------------------------------------------------------------------
+
+
+class Sawtooth:
+    """Fourier series of a sawtooth filtered by ``1/sqrt(1 + (f/fc)^(2 order))``; exact derivatives."""
+
+    def __init__(self, amplitude_m, freq_hz, rho=0.8, fc_hz=500.0, order=4, kmax_factor=20):
+        self.f = freq_hz
+        w = 2 * math.pi * freq_hz
+        k = np.arange(1, int(math.ceil(kmax_factor * fc_hz / freq_hz)) + 1)
+        period = 1.0 / freq_hz
+        # complex Fourier coefficients of y' (piecewise constant), then of y
+        dy = (
+            amplitude_m
+            * (1 - np.exp(-2j * np.pi * k * rho))
+            / (1j * k * w * period**2 * rho * (1 - rho))
+        )
+        gain = 1.0 / np.sqrt(1.0 + (k * freq_hz / fc_hz) ** (2 * order))
+        self.c = 2 * dy / (1j * k * w) * gain
+        self.kw = k * w
+        self.mean = amplitude_m / 2
+
+    def _e(self, t):
+        return np.exp(1j * np.outer(np.atleast_1d(t), self.kw))
+
+    def pos(self, t):
+        return self.mean + (self._e(t) @ self.c).real
+
+    def vel(self, t):
+        return (self._e(t) @ (1j * self.kw * self.c)).real
+
+    def acc(self, t):
+        return (self._e(t) @ (-(self.kw**2) * self.c)).real
+
+    def samples(self, fs_hz, duration_s):
+        t = np.arange(int(math.floor(duration_s * fs_hz * (1 + 1e-12))) + 1) / fs_hz
+        return t, self.pos(t), self.vel(t)
+
+
+def coulomb_reference(saw, m, f_s, f_k, duration):
+    """Exact-tip Coulomb reference; returns a function t -> contact position (m)."""
+    period = 1.0 / saw.f
+    grid = 2e-7
+    tg = np.arange(0.0, period, grid)
+    ag = saw.acc(tg)
+    a_s, a_k = f_s / m, f_k / m
+    acc = lambda t: saw.acc(t)[0]  # noqa: E731
+    vel = lambda t: saw.vel(t)[0]  # noqa: E731
+    end = duration * (1 + 1e-9) + 1e-9
+    t, s, v = 0.0, 0.0, vel(0.0)
+    stuck = abs(acc(0.0)) <= a_s
+    sig = -np.sign(acc(0.0))
+    segs = []
+    while t < end:
+        if stuck:
+            d = s - saw.pos(t)[0]
+            base = t - t % period
+            tb = None
+            for rep in range(3):  # first grid point after t with |a| > a_s, refined by brentq
+                tt = tg + base + rep * period
+                over = np.nonzero((np.abs(ag) > a_s) & (tt > t))[0]
+                if over.size:
+                    i = over[0]
+                    lo = max(t, tt[i] - grid)
+                    sg = np.sign(ag[i])
+                    tb = brentq(lambda q, sg=sg: acc(q) - sg * a_s, lo, tt[i], xtol=1e-16)
+                    break
+            if tb is None or tb >= end:
+                segs.append((t, end, "stick", d))
+                break
+            segs.append((t, tb, "stick", d))
+            t, s, v, sig, stuck = tb, saw.pos(tb)[0] + d, vel(tb), -np.sign(acc(tb)), False
+        else:
+
+            def rhs(tt, y, sig=sig):
+                return [y[1], -sig * a_k]
+
+            def ev(tt, y):
+                return y[1] - vel(tt)
+
+            ev.terminal, ev.direction = True, -sig
+            sol = solve_ivp(
+                rhs,
+                (t, end),
+                [s, v],
+                method="DOP853",
+                rtol=1e-13,
+                atol=[1e-18, 1e-15],
+                events=ev,
+                dense_output=True,
+                first_step=1e-9,
+                max_step=2e-5,  # well below the 0.3 ms features of the tip: no missed crossing
+            )
+            segs.append((t, sol.t[-1], "slip", sol.sol))
+            t, s = sol.t[-1], sol.y[0, -1]
+            if sol.status == 1:
+                v = vel(t)
+                if abs(acc(t)) <= a_s:
+                    stuck = True
+                else:
+                    sig = -np.sign(acc(t))
+
+    def position(tq):
+        tq = np.atleast_1d(tq)
+        out = np.full(tq.size, np.nan)
+        for a, b, kind, data in segs:
+            sel = (tq >= a) & (tq <= b)
+            if sel.any():
+                out[sel] = saw.pos(tq[sel]) + data if kind == "stick" else data(tq[sel])[0]
+        return out
+
+    return position
+
+
+def lugre_reference(saw, m, fr: LuGre, n_tot, n_contacts, duration):
+    """Exact-tip LuGre reference (Radau); identical contacts lumped; returns t -> position (m)."""
+    fc, fs = fr.mu_kinetic * n_tot, fr.mu_static * n_tot
+    s0, s1, s2 = (n_contacts * x for x in (fr.sigma0_n_per_m, fr.sigma1_n_s_per_m, fr.sigma2_n_s_per_m))
+    vs = fr.stribeck_velocity_m_per_s
+
+    def parts(t, y):
+        w = y[1] - saw.vel(t)[0]
+        e = math.exp(-((w / vs) ** 2))
+        g = fc + (fs - fc) * e
+        lam = s0 * abs(w) / g
+        dlam = s0 * (math.copysign(1.0, w) * g - abs(w) * (fs - fc) * e * (-2 * w / vs**2)) / g**2
+        return w, lam, dlam
+
+    def rhs(t, y):
+        w, lam, _ = parts(t, y)
+        zd = w - lam * y[2]
+        return [y[1], -(s0 * y[2] + s1 * zd + s2 * w) / m, zd]
+
+    def jac(t, y):
+        w, lam, dlam = parts(t, y)
+        dzv = 1 - dlam * y[2]
+        return [[0, 1, 0], [0, -(s1 * dzv + s2) / m, -(s0 - s1 * lam) / m], [0, dzv, -lam]]
+
+    sol = solve_ivp(
+        rhs,
+        (0.0, duration * (1 + 1e-9) + 1e-9),
+        [0.0, saw.vel(0.0)[0], 0.0],
+        method="Radau",
+        rtol=1e-10,
+        atol=[1e-14, 1e-12, 1e-15],
+        jac=jac,
+        dense_output=True,
+    )
+    assert sol.success
+    return lambda tq: sol.sol(tq)[0]
+
+
+CYCLES = {50: 4, 120: 8, 200: 10}
+
+
+@functools.lru_cache(maxsize=None)
+def _case(model: str, freq: int):
+    saw = Sawtooth(50e-6, freq)
+    dur = CYCLES[freq] / freq
+    fr = Coulomb() if model == "coulomb" else LuGre()
+    if model == "coulomb":
+        ref = coulomb_reference(saw, M_EFF, fr.mu_static * N_TOT, fr.mu_kinetic * N_TOT, dur)
+    else:
+        ref = lugre_reference(saw, M_EFF, fr, N_TOT, DISK.n_actuators, dur)
+    return saw, dur, fr, ref
+
+
+def _ref_speed(ref, freq):
+    n = CYCLES[freq]
+    tb = np.array([n // 2, n]) / freq
+    xb = ref(tb)
+    return (xb[1] - xb[0]) / (tb[1] - tb[0]) / R
+
+
+def _sim(saw, dur, fr, fs_hz=FS_HZ, **kw):
+    t, x, v = saw.samples(fs_hz, dur)
+    return simulate_device(
+        DISK, x, v, fs_hz, friction=fr, period_s=1 / saw.f, initial_velocity=v[0] / R, **kw
+    )
+
+
+def _slope(steps, errors):
+    """Least-squares order p in error ~ step^p."""
+    return float(np.polyfit(np.log(steps), np.log(errors), 1)[0])
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed-form physics
+# ---------------------------------------------------------------------------------------------
+
+
+def test_paper_like_disk_stick_limit_matches_formula():
+    r_g = math.sqrt(DISK.inertia_kg_m2 / DISK.mass_kg)
+    expected = 0.5 * G_M_PER_S2 * (R / r_g) ** 2
+    assert DISK.stick_acceleration_limit_m_per_s2() == pytest.approx(expected, rel=1e-12)
+    assert 2.5 <= expected <= 3.0  # PHYSICS.md: stick limit about 2.5-3 m/s²
+    loaded = dataclasses.replace(DISK, preload_n=0.1)
+    factor = 1 + 0.1 / (DISK.mass_kg * G_M_PER_S2)
+    assert loaded.stick_acceleration_limit_m_per_s2() == pytest.approx(expected * factor)
+
+
+@pytest.mark.parametrize("preload", [0.0, 0.2])
+def test_sinusoid_sticks_below_limit_and_slips_above(preload):
+    disk = dataclasses.replace(DISK, preload_n=preload)
+    a_lim = disk.stick_acceleration_limit_m_per_s2()
+    amp = 20e-6
+    t = np.arange(4001) / FS_HZ
+    for ratio, expect_stick in ((0.95, True), (1.05, False)):
+        w = math.sqrt(ratio * a_lim / amp)
+        x, v = amp * np.sin(w * t), amp * w * np.cos(w * t)
+        res = simulate_device(disk, x, v, FS_HZ, initial_velocity=amp * w / R)
+        err = np.abs(res.position * R - x).max()
+        if expect_stick:
+            assert res.stick.all() and res.transition_t_s.size == 0
+            assert err < 1e-15
+        else:
+            assert not res.stick.all() and err > 1e-3 * amp
+        lug = simulate_device(disk, x, v, FS_HZ, friction=LuGre(), initial_velocity=amp * w / R)
+        pre_slide = disk.normal_force_n * 0.5 / (3 * LuGre().sigma0_n_per_m)  # F_s / sigma0
+        lug_err = np.abs(lug.position * R - x).max()
+        if expect_stick:  # LuGre: only pre-sliding (bristle) displacement and its drift
+            assert lug_err < 5 * pre_slide
+        else:
+            assert lug_err > 20 * pre_slide
+
+
+def test_sinusoid_slip_onset_time_is_exact():
+    """Above the limit the first breakaway is where amp*w^2*|sin| first reaches the limit."""
+    a_lim = DISK.stick_acceleration_limit_m_per_s2()
+    amp, ratio = 20e-6, 1.5
+    w = math.sqrt(ratio * a_lim / amp)
+    t = np.arange(3001) / FS_HZ
+    res = simulate_device(
+        DISK, amp * np.sin(w * t), amp * w * np.cos(w * t), FS_HZ, initial_velocity=amp * w / R
+    )
+    t_break = math.asin(1 / ratio) / w
+    # Hermite acceleration error is O(H^2 amp w^4); breakaway time error is that over the jerk
+    tol = 2 * (1 / FS_HZ) ** 2 * w**2 / math.sqrt(1 - 1 / ratio**2)
+    assert not res.transition_to_stick[0]
+    assert res.transition_t_s[0] == pytest.approx(t_break, abs=tol)
+
+
+def _ideal_sawtooth(amp, n_ramp, n_ret, n_cycles):
+    """Linear ramp over n_ramp samples, linear retrace over n_ret samples, C1 at the corners.
+
+    Ramp samples carry the ramp velocity (also at both corners), retrace samples the retrace
+    velocity; between them the Hermite interpolant is a smooth, very fast turn-around.
+    """
+    h = 1 / FS_HZ
+    v_r, v_b = amp / (n_ramp * h), -amp / (n_ret * h)
+    k = np.arange(n_ramp + n_ret)
+    x1 = np.where(k <= n_ramp, v_r * k * h, amp + v_b * (k - n_ramp) * h)
+    v1 = np.where((k <= n_ramp), v_r, v_b)
+    x = np.concatenate([np.tile(x1, n_cycles), [0.0]])
+    v = np.concatenate([np.tile(v1, n_cycles), [v_r]])
+    return x, v, v_r
+
+
+def test_ideal_sawtooth_advances_by_ramp_amplitude():
+    amp, n_ramp, n_ret = 50e-6, 1998, 2  # 50 Hz at 100 kHz, retrace 20 µs (2.5 m/s)
+    x, v, v_r = _ideal_sawtooth(amp, n_ramp, n_ret, 6)
+    period = (n_ramp + n_ret) / FS_HZ
+    res = simulate_device(
+        DISK, x, v, FS_HZ, period_s=period, initial_velocity=v_r / R, initial_position=0.0
+    )
+    steps = res.cycle_step * R
+    # Stuck on the ramp (speed v_r); the slip lasts at most twice the retrace time delta,
+    # with body acceleration <= a_k, so the loss is at most 2 a_k delta^2; the ramp speed is
+    # A/T_ramp, so the step is A T/T_ramp - loss: |step - A| <= A delta/T_ramp + 2 a_k delta^2.
+    delta = n_ret / FS_HZ
+    a_k = Coulomb().mu_kinetic * N_TOT / M_EFF
+    assert res.n_cycles == 6
+    assert np.all(steps <= v_r * period * (1 + 1e-9))
+    assert np.all(steps >= v_r * period - 2 * a_k * delta**2)
+    assert np.all(np.abs(steps - amp) <= amp * n_ret / n_ramp + 2 * a_k * delta**2)
+    assert np.all(res.cycle_back_slip == 0.0)  # the body never moves backwards
+    assert res.mean_speed() == pytest.approx(amp / period / R, rel=2 * n_ret / n_ramp)
+    assert 0.99 < res.stick_fraction < 1.0
+
+
+@pytest.mark.parametrize(
+    "device",
+    [LinearSlider(mass_kg=0.01, preload_n=0.05), DISK],
+    ids=["slider", "disk"],
+)
+def test_velocity_jump_slip_time_and_distance(device):
+    """Tip jumps from rest to speed V: the body slips with a_k = mu_k N / m_eff until v = V.
+
+    Slip time t* = V / a_k (= V / (mu_k g_eff), g_eff = g (1 + P/(m g)) (R/R_g)^2 for a disk),
+    body travel a_k t*^2 / 2, tip travel V t*, so the tip leads by V^2 / (2 a_k) afterwards.
+    """
+    fr = Coulomb(mu_static=0.5, mu_kinetic=0.3)
+    a_k = fr.mu_kinetic * device.normal_force_n / device.effective_mass_kg
+    vel = 5e-3
+    t = np.arange(2001) / FS_HZ
+    lever = device.lever_m
+    res = simulate_device(device, vel * t, np.full_like(t, vel), FS_HZ, friction=fr)
+    t_star = vel / a_k
+    assert res.transition_t_s.size == 1 and res.transition_to_stick[0]
+    assert res.transition_t_s[0] == pytest.approx(t_star, rel=1e-12)
+    lag = vel * t - res.position * lever
+    after = t > t_star
+    assert np.allclose(lag[after], vel**2 / (2 * a_k), rtol=1e-10, atol=0)
+    assert np.allclose(res.friction_force_n[~after], a_k * device.effective_mass_kg, rtol=1e-12)
+    # the differing-actuator (time-stepping) scheme converges to the same answer
+    if device.n_actuators > 1:
+        tips = np.tile(vel * t, (device.n_actuators, 1))
+        errs = []
+        for sub in (2, 8, 32):
+            r2 = simulate_device(
+                device, tips, np.full_like(tips, vel), FS_HZ, friction=fr, substeps=sub,
+                scheme="timestep",
+            )
+            errs.append(np.abs(r2.position - res.position).max() * lever)
+        # first order in general; here the only event is a re-stick with the tip at constant
+        # speed, where sticking up to (a_s/a_k) substeps early costs O(h^2)
+        assert errs[-1] < 1e-6 * vel**2 / (2 * a_k)
+        assert _slope(1 / np.array([2, 8, 32]), errs) > 0.8
+
+
+@pytest.mark.parametrize("model", ["coulomb", "lugre"])
+def test_free_deceleration_energy_balance(model):
+    """Tip at rest, body launched: the work of friction equals the kinetic energy lost."""
+    fs_hz, v0 = 1e6, 10e-3  # m/s at the contact radius
+    t = np.arange(12001) / fs_hz
+    zeros = np.zeros_like(t)
+    if model == "coulomb":
+        fr = Coulomb(viscous_n_s_per_m=1.0)
+    else:
+        fr = LuGre()
+    res = simulate_device(DISK, zeros, zeros, fs_hz, friction=fr, initial_velocity=v0 / R)
+    power = res.friction_force_n * res.velocity * R  # W
+    work = float(np.sum(0.5 * (power[1:] + power[:-1])) / fs_hz)
+    ke_lost = 0.5 * DISK.inertia_kg_m2 * (res.velocity[0] ** 2 - res.velocity[-1] ** 2)
+    assert ke_lost > 0.99 * 0.5 * M_EFF * v0**2  # the body has (almost) stopped
+    assert -work == pytest.approx(ke_lost, rel=1e-5)
+    if model == "coulomb":  # closed form with viscous damping lam = c/m
+        a_k = fr.mu_kinetic * N_TOT / M_EFF
+        lam = fr.viscous_n_s_per_m * DISK.n_actuators / M_EFF
+        t_stop = math.log1p(lam * v0 / a_k) / lam
+        assert res.transition_t_s[0] == pytest.approx(t_stop, rel=1e-12)
+        assert res.position[-1] * R == pytest.approx((v0 - a_k * t_stop) / lam, rel=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# Agreement with high-accuracy references, and convergence
+# ---------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("freq", [50, 120, 200])
+@pytest.mark.parametrize("model", ["coulomb", "lugre"])
+def test_mean_speed_agrees_with_reference(model, freq):
+    saw, dur, fr, ref = _case(model, freq)
+    res = _sim(saw, dur, fr)
+    v_ref = _ref_speed(ref, freq)
+    assert abs(v_ref) > 0.05  # rad/s: a meaningful speed, as in Fig. 8
+    assert res.mean_speed(CYCLES[freq] // 2) == pytest.approx(v_ref, rel=0.01)
+    # whole trajectories agree too (to < 0.1 % of the travel)
+    x_ref = ref(res.t_s)
+    assert np.abs(res.position * R - x_ref).max() < 1e-3 * np.abs(x_ref).max()
+
+
+def test_coulomb_event_scheme_converges_with_order_two():
+    """The event scheme is exact for the Hermite-interpolated tip, whose acceleration error is
+    O(H^2): breakaway times, hence positions, converge with order 2 in the sample interval."""
+    saw, dur, fr, ref = _case("coulomb", 120)
+    rates = np.array([25e3, 50e3, 100e3, 200e3])
+    errs = [np.abs(_sim(saw, dur, fr, fs).position * R - ref(_sim(saw, dur, fr, fs).t_s)).max()
+            for fs in rates]
+    assert all(e1 < e0 for e0, e1 in zip(errs, errs[1:], strict=False))
+    assert 1.6 < _slope(1 / rates, errs) < 2.8
+
+
+@pytest.mark.parametrize("freq", [120, 200])
+def test_lugre_sdirk2_converges_with_order_two(freq):
+    """Self-convergence in the substep at fixed tip sampling isolates the integrator's order."""
+    saw, dur, fr, _ = _case("lugre", freq)
+    fine = _sim(saw, dur, fr, substeps=64).position
+    subs = np.array([1, 2, 4, 8, 16])
+    errs = [np.abs(_sim(saw, dur, fr, substeps=int(s)).position - fine).max() for s in subs]
+    print("lugre", freq, "errors", errs, "order", _slope(1 / subs, errs))
+    assert errs[-1] < 1e-3 * errs[0]
+    assert 1.5 < _slope(1 / subs, errs) < 3.0
+
+
+# ---------------------------------------------------------------------------------------------
+# API behaviour
+# ---------------------------------------------------------------------------------------------
+
+
+def test_result_is_immutable_and_labelled():
+    saw, dur, fr, _ = _case("coulomb", 200)
+    res = _sim(saw, dur, fr)
+    assert (res.position_unit, res.velocity_unit, res.scheme) == ("rad", "rad/s", "event")
+    for arr in (res.t_s, res.position, res.velocity, res.stick, res.cycle_step):
+        with pytest.raises(ValueError):
+            arr[0] = 0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.period_s = 1.0  # type: ignore[misc]
+    assert res.n_cycles == CYCLES[200]
+    assert np.all(res.cycle_back_slip >= 0)
+    assert np.allclose(np.sum(res.cycle_step), res.position[-1] - res.position[0], atol=1e-12)
+    iv = res.stick_intervals()
+    assert iv.shape[1] == 2 and np.all(iv[:, 1] >= iv[:, 0])
+    slider = simulate_device(LinearSlider(0.01), saw.pos(res.t_s), saw.vel(res.t_s), FS_HZ)
+    assert (slider.position_unit, slider.velocity_unit) == ("m", "m/s")
+    with pytest.raises(ValueError, match="period_s"):
+        slider.mean_speed()
+
+
+def test_differing_actuators_use_time_stepping():
+    saw = Sawtooth(50e-6, 120)
+    t, x, v = saw.samples(FS_HZ, 4 / 120)
+    same = simulate_device(DISK, np.tile(x, (3, 1)), np.tile(v, (3, 1)), FS_HZ, period_s=1 / 120,
+                           initial_velocity=v[0] / R)
+    assert same.scheme == "event"  # identical rows collapse to the exact scheme
+    dead = np.vstack([x, x, np.zeros_like(x)])  # one actuator does not move
+    dv = np.vstack([v, v, np.zeros_like(v)])
+    res = simulate_device(DISK, dead, dv, FS_HZ, period_s=1 / 120, initial_velocity=v[0] / R)
+    assert res.scheme == "timestep"
+    assert 0 < res.mean_speed() < same.mean_speed()
+
+
+@pytest.mark.parametrize(
+    ("make", "match"),
+    [
+        (lambda: RotaryDisk(-1.0, 0.02, 0.03), "inertia_kg_m2"),
+        (lambda: RotaryDisk(2e-5, 0.0, 0.03), "contact_radius_m"),
+        (lambda: RotaryDisk(2e-5, 0.02, 0.03, n_actuators=0), "n_actuators"),
+        (lambda: LinearSlider(0.01, preload_n=-1.0), "preload_n"),
+        (lambda: Coulomb(mu_static=0.2, mu_kinetic=0.3), "mu_static"),
+        (lambda: LuGre(stribeck_velocity_m_per_s=0.0), "stribeck"),
+        (lambda: simulate_device(DISK, np.zeros(10), np.zeros(9), 1e5), "shape"),
+        (lambda: simulate_device(DISK, np.zeros((2, 10)), np.zeros((2, 10)), 1e5), "n_actuators"),
+        (lambda: simulate_device(DISK, np.zeros(10), np.zeros(10), 1e5, substeps=0), "substeps"),
+        (
+            lambda: simulate_device(DISK, np.zeros(10), np.zeros(10), 1e5, friction=LuGre(),
+                                    scheme="event"),
+            "scheme",
+        ),
+    ],
+)
+def test_validation_messages(make, match):
+    with pytest.raises(ValueError, match=match) as info:
+        make()
+    assert "\n" not in str(info.value)
