@@ -209,13 +209,8 @@ def min_phase_models(draw):
         else:
             poles.append(-w)
     zeros = []
-    pole_f = np.abs(poles) / (2 * np.pi)
     for _ in range(n_zero_pairs):
-        # keep zeros >= 15 % away from every pole in frequency: a near pole-zero cancellation
-        # makes the normal-form transformation ill-conditioned (accuracy then degrades as its
-        # condition number grows, see the note in NormalForm)
-        f = draw(st.floats(200.0, 3000.0).filter(
-            lambda f: bool(np.all(np.abs(np.log(pole_f / f)) > np.log(1.15)))))
+        f = draw(st.floats(200.0, 3000.0))
         zeta = draw(st.floats(0.03, 0.9))
         w = 2 * np.pi * f
         z = -zeta * w + 1j * w * np.sqrt(1 - zeta**2)

@@ -578,36 +578,62 @@ def _sections(
 def _section_ss(
     zs: list[complex], ps: list[complex]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
-    """Real realization of prod(s - z)/prod(s - p) for one section (len(zs) <= len(ps) <= 2)."""
+    """Balanced real realization of g * prod(s - z)/prod(s - p) for one section (order <= 2).
+
+    The section is scaled by g so that its gain at its natural frequency is one, and the state
+    is scaled so that its size is that of the section's output; the overall gain is put back by
+    the caller. This keeps every entry of a cascade of order-one size relative to the poles,
+    whatever the unit of s.
+    """
     num = np.real(np.poly(zs)) if zs else np.array([1.0])
     den = np.real(np.poly(ps))
     if len(ps) == 1:
         a0 = den[1]
-        b = np.pad(num, (1 - (len(num) - 1), 0))  # b1 s + b0
-        d = b[0]
-        c0 = b[1] - d * a0
-        return np.array([[-a0]]), np.array([[1.0]]), np.array([[c0]]), float(d)
-    a1, a0 = den[1], den[2]
-    bb = np.pad(num, (3 - len(num), 0))  # b2 s^2 + b1 s + b0
-    d = bb[0]
-    c1 = bb[1] - d * a1
-    c0 = bb[2] - d * a0
-    w0 = math.sqrt(a0)  # a0 = p1 p2 > 0 for stable real pairs and complex pairs
-    a = np.array([[0.0, w0], [-w0, -a1]])
-    b = np.array([[0.0], [1.0]])
-    c = np.array([[c0 / w0, c1]])
-    return a, b, c, float(d)
+        bb = np.pad(num, (2 - len(num), 0))  # b1 s + b0
+        d = bb[0]
+        a = np.array([[-a0]])
+        b = np.array([[a0]])
+        c = np.array([[(bb[1] - d * a0) / a0]])
+        w0 = abs(a0)
+    else:
+        a1, a0 = den[1], den[2]
+        bb = np.pad(num, (3 - len(num), 0))  # b2 s^2 + b1 s + b0
+        d = bb[0]
+        c1 = bb[1] - d * a1
+        c0 = bb[2] - d * a0
+        w0 = math.sqrt(a0)  # a0 = p1 p2 > 0 for stable real pairs and complex pairs
+        a = np.array([[0.0, w0], [-w0, -a1]])
+        b = np.array([[0.0], [w0]])
+        c = np.array([[c0 / w0**2, c1 / w0]])
+    h = abs(_eval_zpk(np.array([1j * w0]), np.array(zs, dtype=complex),
+                      np.array(ps, dtype=complex), 1.0)[0])
+    g = 1.0 / h if h > 0 else 1.0
+    return a, b, c * g, float(d * g)
+
+
+def _section_gain(zs: list[complex], ps: list[complex]) -> float:
+    """The factor g that :func:`_section_ss` applied to the section."""
+    w0 = abs(ps[0]) if len(ps) == 1 else math.sqrt(abs(ps[0] * ps[1]))
+    h = abs(_eval_zpk(np.array([1j * w0]), np.array(zs, dtype=complex),
+                      np.array(ps, dtype=complex), 1.0)[0])
+    return 1.0 / h if h > 0 else 1.0
 
 
 def _cascade_realization(
     zeros: NDArray[np.complex128], poles: NDArray[np.complex128], gain: float, s_scale: float
 ) -> StateSpace:
+    sections = _sections(zeros, poles)
+    # what is left of the gain after each section's normalization, spread evenly
+    rest = gain / math.prod(_section_gain(zs, ps) for zs, ps in sections)
+    share = abs(rest) ** (1.0 / len(sections))
     a = np.zeros((0, 0))
     b = np.zeros((0, 1))
     c = np.zeros((1, 0))
     d = 1.0
-    for zs, ps in _sections(zeros, poles):
+    for i, (zs, ps) in enumerate(sections):
         a2, b2, c2, d2 = _section_ss(zs, ps)
+        k = share * (np.sign(rest) if i == len(sections) - 1 else 1.0)
+        c2, d2 = c2 * k, d2 * k
         n1, n2 = a.shape[0], a2.shape[0]
         a_new = np.zeros((n1 + n2, n1 + n2))
         a_new[:n1, :n1] = a
@@ -621,6 +647,6 @@ def _cascade_realization(
     return StateSpace(
         a=_readonly(a * s_scale),
         b=_readonly(b * s_scale),
-        c=_readonly(c * gain),
-        d=float(d * gain),
+        c=_readonly(c),
+        d=float(d),
     )
