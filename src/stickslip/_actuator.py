@@ -22,7 +22,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from ._errors import StickslipError
-from ._kernels import lti_recursion
+from ._kernels import simulate_recursion
 from ._model import ActuatorModel
 
 Hold = Literal["zoh", "foh", "cubic"]
@@ -104,34 +104,37 @@ def quintic_hermite_weights(
 
 @dataclass(frozen=True)
 class ActuatorResponse:
-    """Simulated actuator output ``y`` (model output unit) at ``t_s``, and the states."""
+    """Simulated actuator output ``y`` (model output unit) and its rate ``dy`` (unit/s) at
+    ``t_s``; ``final_state`` is the state at the last sample (to continue a simulation, start
+    the next block from it, repeating that sample)."""
 
     t_s: NDArray[np.float64]
     y: NDArray[np.float64]
     dy: NDArray[np.float64]
-    states: NDArray[np.float64]
+    final_state: NDArray[np.float64]
     unit: str
     hold: str
 
-    @property
-    def final_state(self) -> NDArray[np.float64]:
-        """State at the last sample (start the next block from it, repeating that sample)."""
-        return self.states[-1]
-
 
 def _pad_input(u: NDArray[np.float64], lag: int, count: int) -> NDArray[np.float64]:
-    """Extend u by cubic extrapolation: lag samples before, enough after."""
+    """Extend u by cubic extrapolation (through the 4 end samples): lag before, count after.
+
+    The hold's cubic on the first and last intervals is then the one-sided cubic through the
+    four end samples, so the 4th-order accuracy holds up to the ends.
+    """
     if u.size < 4:
-        if lag or count:
-            return np.concatenate([np.full(lag, u[0]), u, np.full(count, u[-1])])
-        return u
-    before = [3 * u[0] - 3 * u[1] + u[2]] if lag else []
-    after = []
-    tail = list(u[-3:])
-    for _ in range(count):
-        nxt = 3 * tail[-1] - 3 * tail[-2] + tail[-3]
-        after.append(nxt)
-        tail = [*tail[1:], nxt]
+        return np.concatenate([np.full(lag, u[0]), u, np.full(count, u[-1])])
+
+    def extend(tail: list[float], k: int) -> list[float]:
+        out = []
+        for _ in range(k):
+            nxt = 4 * tail[-1] - 6 * tail[-2] + 4 * tail[-3] - tail[-4]
+            out.append(nxt)
+            tail = [*tail[1:], nxt]
+        return out
+
+    before = extend(list(u[3::-1]), lag)[::-1]
+    after = extend(list(u[-4:]), count)
     return np.concatenate([before, u, after])
 
 
@@ -160,20 +163,26 @@ def simulate(
     x_init = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).ravel()
     if x_init.size != n:
         raise StickslipError(f"initial state must have {n} entries for this model, got {x_init.size}")
+    # Run the recursion in block-diagonal coordinates when they are well conditioned (fewer
+    # operations per sample); states in and out are those of model.state_space().
+    modal = model.modal_state_space()
+    t_modal = None
+    if modal is not None:
+        ss, t_modal = modal
+        x_init = t_modal @ x_init
     h = 1.0 / sample_rate_hz
     phi, gammas = polynomial_hold(ss.a, ss.b, h)
     weights, lag = _hold_weights(hold, gammas)
     width = len(weights)
-    steps = u.size - 1
     up = _pad_input(u, lag, max(0, width - lag - 1))
-    # forcing w[k] = sum_j W_j u[k - lag + j]  (vectorized)
-    w = np.zeros((steps, n))
-    for j, wj in enumerate(weights):
-        w += np.outer(up[j : j + steps], wj[:, 0])
-    states = lti_recursion(phi, w, x_init)
-    y = states @ ss.c[0] + ss.d * u
-    dy = states @ (ss.c @ ss.a)[0] + (ss.c @ ss.b)[0, 0] * u
+    y, dy, x_end = simulate_recursion(
+        phi, np.stack([wj[:, 0] for wj in weights]), ss.c[0], (ss.c @ ss.a)[0], ss.d,
+        float((ss.c @ ss.b)[0, 0]), up, lag, x_init, u.size,
+    )
+    if t_modal is not None:
+        x_end = np.linalg.solve(t_modal, x_end)
     t = np.arange(u.size) * h
-    for arr in (t, y, dy, states):
+    for arr in (t, y, dy, x_end):
         arr.setflags(write=False)
-    return ActuatorResponse(t_s=t, y=y, dy=dy, states=states, unit=model.output_unit, hold=hold)
+    return ActuatorResponse(t_s=t, y=y, dy=dy, final_state=x_end, unit=model.output_unit,
+                            hold=hold)

@@ -265,7 +265,10 @@ def _cmd_model(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # usage errors (code 2), --help and --version (code 0)
+        return int(exc.code) if isinstance(exc.code, int) else 2
     handlers = {"reproduce": _cmd_reproduce, "invert": _cmd_invert, "model": _cmd_model}
     try:
         return handlers[args.command](args)

@@ -377,9 +377,7 @@ def _phi123(z: float) -> tuple[float, float, float]:
 
 
 @numba.njit(cache=True)
-def _seg(
-    r: float, ua: float, b: float, jk: float, lam: float
-) -> tuple[float, float, float, float]:
+def _seg(r: float, ua: float, b: float, jk: float, lam: float) -> tuple[float, float, float, float]:
     """Relative velocity in a slip phase ``r`` seconds after its start.
 
     Solves ``u' = -lam u - b - jk r`` from ``u(0) = ua``; returns ``(u, u', u'', int_0^r u)``.
@@ -393,9 +391,7 @@ def _seg(
 
 
 @numba.njit(cache=True)
-def _root(
-    ua: float, b: float, jk: float, lam: float, lo: float, hi: float, deriv: bool
-) -> float:
+def _root(ua: float, b: float, jk: float, lam: float, lo: float, hi: float, deriv: bool) -> float:
     """Root of ``u`` (or of ``u'`` if ``deriv``) on a sign-changing bracket ``[lo, hi]``."""
     u, du, ddu, _ = _seg(lo, ua, b, jk, lam)
     flo = du if deriv else u
@@ -916,7 +912,7 @@ def _hermite_at(
 def _cycle_metrics(
     t: NDArray[np.float64], x: NDArray[np.float64], v: NDArray[np.float64], period: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    n_cycles = int(math.floor((t[-1] - t[0]) / period * (1.0 + 1e-12) + 1e-9))
+    n_cycles = math.floor((t[-1] - t[0]) / period * (1.0 + 1e-12) + 1e-9)
     if n_cycles < 1 or t.size < 2:
         e = np.empty(0)
         return e, e, e
@@ -981,7 +977,8 @@ def simulate_device(
         initial_position: body position at t = 0 (rad or m).
         initial_velocity: body velocity at t = 0 (rad/s or m/s). Coulomb: the body starts stuck
             if this equals the tip velocity (and the tip acceleration is within the stick
-            limit). LuGre: the bristles start undeflected (z = 0).
+            limit). LuGre: the bristles start undeflected (z = 0) if the body moves with the tip,
+            otherwise in steady sliding (``z = sign(v_rel) g(v_rel) / sigma0``).
         scheme: ``"auto"`` (``"event"`` for Coulomb with identical tips, ``"timestep"`` for
             Coulomb with differing tips, ``"sdirk2"`` for LuGre), or one of those names.
 
@@ -1008,12 +1005,13 @@ def simulate_device(
     fs_hz = _positive("sample_rate_hz", sample_rate_hz, "give the tip sample rate in Hz")
     if period_s is not None:
         period_s = _positive("period_s", period_s, "give the drive period in seconds or None")
-    for name, val in (("initial_position", initial_position), ("initial_velocity", initial_velocity)):
+    for name, val in (
+        ("initial_position", initial_position),
+        ("initial_velocity", initial_velocity),
+    ):
         if not math.isfinite(float(val)):
             raise StickslipError(f"{name} must be finite, got {val!r}")
-    identical = p.shape[0] == 1 or (
-        bool(np.all(p == p[:1])) and bool(np.all(vt == vt[:1]))
-    )
+    identical = p.shape[0] == 1 or (bool(np.all(p == p[:1])) and bool(np.all(vt == vt[:1])))
     valid = ("auto", "event", "timestep", "sdirk2")
     if scheme not in valid:
         raise StickslipError(f"scheme={scheme!r} is unknown; use one of {valid}")
@@ -1105,7 +1103,16 @@ def simulate_device(
             )
         else:
             assert isinstance(friction, LuGre)
+            # bristles: undeflected at rest, else steady sliding z = sign(w) g(w) / sigma0
             z = np.zeros(nc)
+            fc_i, fs_i = friction.mu_kinetic * n_i, friction.mu_static * n_i
+            for i in range(nc):
+                w0 = v0 - float(vc[i, 0])
+                if w0 != 0.0:
+                    g0 = fc_i + (fs_i - fc_i) * math.exp(
+                        -((w0 / friction.stribeck_velocity_m_per_s) ** 2)
+                    )
+                    z[i] = math.copysign(g0, w0) / (friction.sigma0_n_per_m * scale)
             nrec = _lugre_kernel(
                 pc,
                 vc,
@@ -1135,9 +1142,9 @@ def simulate_device(
                 np.empty(nc),
             )
 
-    t = np.arange(n) * h
-    pos = out_s / lever
-    vel = out_v / lever
+    t: NDArray[np.float64] = np.arange(n, dtype=np.float64) * h
+    pos: NDArray[np.float64] = out_s / lever
+    vel: NDArray[np.float64] = out_v / lever
     kept = min(nrec, cap)
     if period_s is not None:
         c_start, c_step, c_back = _cycle_metrics(t, pos, vel, period_s)

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from ._actuator import polynomial_hold, quintic_hermite_weights
 from ._errors import InputLimitError, ModelError, StickslipError
-from ._kernels import lti_recursion, slew_limit
+from ._kernels import inverse_recursion, slew_limit
 from ._model import ActuatorModel
 from ._spectral import Spectrum, sample_series
 from ._waveform import Trajectory
@@ -230,30 +230,17 @@ class InversePlan:
     def run(
         self, derivatives: NDArray[np.float64], eta0: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Input over one block and the internal states at its samples.
+        """Input over one block and the internal state at its last sample.
 
         ``derivatives`` has rows y_d, y_d', ..., y_d^(r+1) (at least r + 2 rows, time in s):
         the internal dynamics is integrated with a quintic Hermite hold on
-        xi_d = [y_d, ..., y_d^(r-1)].
+        xi_d = [y_d, ..., y_d^(r-1)] (6th-order accurate), and Eq. (7) gives the input.
         """
         r = self.form.r
         d = self.form.scale_derivatives(derivatives[: r + 2])
-        xi = d[:r].T  # (N, r)
-        dxi = d[1 : r + 1].T
-        ddxi = d[2 : r + 2].T
-        steps = xi.shape[0] - 1
-        w0, w1, w2, w3, w4, w5 = self.weights
-        if self.form.n_internal:
-            w = (
-                xi[:-1] @ w0.T + dxi[:-1] @ w1.T + ddxi[:-1] @ w2.T
-                + xi[1:] @ w3.T + dxi[1:] @ w4.T + ddxi[1:] @ w5.T
-            )
-            eta = lti_recursion(self.phi, w.reshape(steps, self.form.n_internal), eta0)
-        else:
-            eta = np.zeros((xi.shape[0], 0))
-        x = np.hstack([xi, eta]) @ self.form.t_inv.T
-        u = (d[r] - x @ self.form.ca_r[0]) / self.form.cab
-        return u, eta
+        k = self.form.ca_r[0] @ self.form.t_inv  # u = (y^(r) - k [xi; eta]) / cab
+        weights = np.stack(self.weights) if self.form.n_internal else np.zeros((6, 0, r))
+        return inverse_recursion(self.phi, weights, k[:r], k[r:], self.form.cab, d, eta0)
 
     def reference_state(self, derivatives_at_0: NDArray[np.float64],
                         eta0: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -309,12 +296,10 @@ def exact_inverse_blocks(
         if block.shape[1] == 0:
             continue
         if last is None:
-            u, etas = plan.run(block, eta)
+            u, eta = plan.run(block, eta)
         else:
-            joined = np.hstack([last, block])
-            u, etas = plan.run(joined, eta)
+            u, eta = plan.run(np.hstack([last, block]), eta)
             u = u[1:]
-        eta = etas[-1]
         last = block[:, -1:]
         yield u
 

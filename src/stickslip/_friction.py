@@ -39,7 +39,7 @@ class FrictionModel(Protocol):
 
     Attributes:
         mu_static: static friction coefficient (dimensionless), ``F_S = mu_static * N``.
-        mu_kinetic: kinetic (Coulomb) friction coefficient (dimensionless), ``F_C = mu_kinetic * N``.
+        mu_kinetic: kinetic (Coulomb) coefficient (dimensionless), ``F_C = mu_kinetic * N``.
         name: short model name (``"coulomb"`` or ``"lugre"``).
     """
 
@@ -138,9 +138,7 @@ class LuGre:
 
     def __post_init__(self) -> None:
         _check_finite("sigma0_n_per_m", self.sigma0_n_per_m, positive=True, fix="use e.g. 1e6")
-        _check_finite(
-            "sigma1_n_s_per_m", self.sigma1_n_s_per_m, positive=False, fix="use e.g. 100"
-        )
+        _check_finite("sigma1_n_s_per_m", self.sigma1_n_s_per_m, positive=False, fix="use e.g. 100")
         _check_finite("sigma2_n_s_per_m", self.sigma2_n_s_per_m, positive=False, fix="use 0")
         _check_mu(self.mu_static, self.mu_kinetic)
         _check_finite(

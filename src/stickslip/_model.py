@@ -181,6 +181,9 @@ class ActuatorModel:
     output_unit: str = "um"
     name: str = ""
     _ss: StateSpace = field(init=False, repr=False, compare=False)
+    _modal: tuple[StateSpace, NDArray[np.float64]] | None = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         if self.s_unit not in S_UNITS:
@@ -214,7 +217,9 @@ class ActuatorModel:
         object.__setattr__(self, "zeros", _readonly(zeros))
         object.__setattr__(self, "poles", _readonly(poles))
         object.__setattr__(self, "gain", gain)
-        object.__setattr__(self, "_ss", _cascade_realization(zeros, poles, gain, S_UNITS[self.s_unit]))
+        ss, sizes = _cascade_realization(zeros, poles, gain, S_UNITS[self.s_unit])
+        object.__setattr__(self, "_ss", ss)
+        object.__setattr__(self, "_modal", _block_diagonalize(ss, sizes))
 
     # ------------------------------------------------------------------ basic facts
     @property
@@ -288,6 +293,15 @@ class ActuatorModel:
     def state_space(self) -> StateSpace:
         """A minimal real state-space realization (cascade of sections), time in seconds."""
         return self._ss
+
+    def modal_state_space(self) -> tuple[StateSpace, NDArray[np.float64]] | None:
+        """The realization made block diagonal (one block per section), and the transform.
+
+        Returns ``(ss_modal, t)`` with ``x_modal = t @ x`` for the states of
+        :meth:`state_space`, or None when the sections' poles are too close for a
+        well-conditioned transform (then use the cascade as it is).
+        """
+        return self._modal
 
     def discretize(self, sample_rate_hz: float) -> DiscreteModel:
         """Exact zero-order-hold discretization at ``sample_rate_hz``.
@@ -619,9 +633,41 @@ def _section_gain(zs: list[complex], ps: list[complex]) -> float:
     return 1.0 / h if h > 0 else 1.0
 
 
+def _block_diagonalize(
+    ss: StateSpace, sizes: list[int], max_condition: float = 1e6
+) -> tuple[StateSpace, NDArray[np.float64]] | None:
+    """Block-diagonalize a block lower-triangular A by Sylvester equations, section by section.
+
+    With T = [[I, 0], [X, I]] and A22 X - X A11 = A21 the first block decouples; recurse on
+    the rest. Returns None when the transform would be ill-conditioned (close poles).
+    """
+    n = ss.order
+    t = np.eye(n)
+    a = np.array(ss.a, dtype=float)
+    start = 0
+    for size in sizes[:-1]:
+        s1 = slice(start, start + size)
+        s2 = slice(start + size, n)
+        x = scipy.linalg.solve_sylvester(a[s2, s2], -a[s1, s1], a[s2, s1])
+        step = np.eye(n)
+        step[s2, s1] = x
+        t = step @ t
+        a = step @ a @ np.linalg.inv(step)
+        a[s2, s1] = 0.0
+        a[s1, s2] = 0.0
+        start += size
+    t_inv = np.linalg.inv(t)
+    if not np.all(np.isfinite(t)) or np.linalg.cond(t) > max_condition:
+        return None
+    modal = StateSpace(
+        a=_readonly(a), b=_readonly(t @ ss.b), c=_readonly(ss.c @ t_inv), d=ss.d
+    )
+    return modal, _readonly(t)
+
+
 def _cascade_realization(
     zeros: NDArray[np.complex128], poles: NDArray[np.complex128], gain: float, s_scale: float
-) -> StateSpace:
+) -> tuple[StateSpace, list[int]]:
     sections = _sections(zeros, poles)
     # what is left of the gain after each section's normalization, spread evenly
     rest = gain / math.prod(_section_gain(zs, ps) for zs, ps in sections)
@@ -644,9 +690,10 @@ def _cascade_realization(
         d = d2 * d
         a = a_new
     # Time in seconds: x' = s_scale * (A x + B u) when A, B are written per unit of s.
-    return StateSpace(
+    ss = StateSpace(
         a=_readonly(a * s_scale),
         b=_readonly(b * s_scale),
         c=_readonly(c),
         d=float(d),
     )
+    return ss, [len(ps) for _, ps in sections]

@@ -1,0 +1,62 @@
+"""Time the device simulator on the intended sweep: 18 frequencies x 0.3 s at 100 kHz samples.
+
+Run: ``python benchmarks/bench_device.py``. The tip follows a sawtooth (50 µm, ramp fraction 0.8)
+smoothed by a zero-phase 4th-order 500 Hz Butterworth magnitude, built as a Fourier series.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from stickslip._device import RotaryDisk, simulate_device
+from stickslip._friction import Coulomb, LuGre
+
+
+def smoothed_sawtooth(freq_hz, fs_hz, duration_s, amp=50e-6, rho=0.8, fc=500.0, order=4):
+    w = 2 * np.pi * freq_hz
+    k = np.arange(1, int(np.ceil(20 * fc / freq_hz)) + 1)
+    dy = amp * (1 - np.exp(-2j * np.pi * k * rho)) * freq_hz**2 / (1j * k * w * rho * (1 - rho))
+    c = 2 * dy / (1j * k * w) / np.sqrt(1 + (k * freq_hz / fc) ** (2 * order))
+    t = np.arange(int(duration_s * fs_hz) + 1) / fs_hz
+    x = np.empty(t.size)
+    v = np.empty(t.size)
+    for i in range(0, t.size, 2048):
+        e = np.exp(1j * np.outer(t[i : i + 2048], k * w))
+        x[i : i + 2048] = amp / 2 + (e @ c).real
+        v[i : i + 2048] = (e @ (1j * k * w * c)).real
+    return x, v
+
+
+def main() -> None:
+    disk = RotaryDisk.paper_like()
+    fs_hz, dur = 100e3, 0.3
+    freqs = np.linspace(30, 200, 18)
+    tips = [smoothed_sawtooth(f, fs_hz, dur) for f in freqs]
+    for fr in (Coulomb(), LuGre()):
+        x, v = tips[0]
+        simulate_device(disk, x[:100], v[:100], fs_hz, friction=fr)  # compile / load cache
+        t0 = time.perf_counter()
+        speeds = [
+            simulate_device(
+                disk,
+                x,
+                v,
+                fs_hz,
+                friction=fr,
+                period_s=1 / f,
+                initial_velocity=v[0] / disk.contact_radius_m,
+            ).mean_speed()
+            for f, (x, v) in zip(freqs, tips, strict=True)
+        ]
+        dt = time.perf_counter() - t0
+        n = sum(x.size for x, _ in tips)
+        print(
+            f"{fr.name:8s} {dt * 1e3:8.1f} ms for 18 x {dur} s ({dt / n * 1e9:.0f} ns/sample); "
+            f"speeds rad/s: {np.round(speeds, 3)}"
+        )
+
+
+if __name__ == "__main__":
+    main()
