@@ -32,8 +32,9 @@ def bench_simulate() -> None:
     """Actuator simulation vs control.forced_response (same model, input, linear hold)."""
     model = ss.paper_model()
     fs = 100_000.0
-    traj = ss.periodic_trajectory(ss.Sawtooth(0.8), frequency_hz=200, amplitude=50,
-                                  sample_rate_hz=fs, cycles=200)  # 1 s, 100 000 samples
+    traj = ss.periodic_trajectory(
+        ss.Sawtooth(0.8), frequency_hz=200, amplitude=50, sample_rate_hz=fs, cycles=200
+    )  # 1 s, 100 000 samples
     u = ss.feedforward(model, traj, ss.DCGain()).input
     t = traj.t_s
     sys_c = model.to_control()
@@ -55,13 +56,15 @@ def bench_inverse() -> None:
     """Exact inverse throughput and the cost per sample."""
     model = ss.paper_model()
     fs = 100_000.0
-    traj = ss.periodic_trajectory(ss.Sawtooth(0.8), frequency_hz=200, amplitude=50,
-                                  sample_rate_hz=fs, cycles=200)
+    traj = ss.periodic_trajectory(
+        ss.Sawtooth(0.8), frequency_hz=200, amplitude=50, sample_rate_hz=fs, cycles=200
+    )
     ss.feedforward(model, traj, ss.ExactInverse())
     ex = best_of(lambda: ss.feedforward(model, traj, ss.ExactInverse()))
     pe = best_of(lambda: ss.feedforward(model, traj, ss.PeriodicInverse()))
     print(f"feedforward: {traj.n_samples} samples")
-    print(f"  exact inverse (Eqs. 6-9)  {ex * 1e3:9.2f} ms  ({ex / traj.n_samples * 1e9:.0f} ns/sample)")
+    per_sample = ex / traj.n_samples * 1e9
+    print(f"  exact inverse (Eqs. 6-9)  {ex * 1e3:9.2f} ms  ({per_sample:.0f} ns/sample)")
     print(f"  periodic inverse          {pe * 1e3:9.2f} ms")
 
 

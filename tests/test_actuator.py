@@ -50,10 +50,10 @@ def test_cubic_hold_converges_at_fourth_order(paper):
         u = np.sin(2 * np.pi * 700 * t) * (1 - np.cos(2 * np.pi * 50 * t))
         return ss.simulate(paper, u, fs).y, int(fs // 10_000)
 
-    ref, step = run(640_000.0)
+    ref, _step = run(640_000.0)
     errs = []
     for fs in (20_000.0, 40_000.0, 80_000.0):
-        y, k = run(fs)
+        y, _k = run(fs)
         stride = int(640_000 / fs)
         errs.append(np.max(np.abs(y - ref[::stride][: y.size])))
     orders = np.log2(np.array(errs[:-1]) / np.array(errs[1:]))

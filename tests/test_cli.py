@@ -13,8 +13,19 @@ import pytest
 import stickslip as ss
 from stickslip._cli import main
 
-INVERT = ["invert", "--waveform", "sawtooth", "--frequency-hz", "200", "--amplitude", "50",
-          "--duty", "0.8", "--cycles", "4"]
+INVERT = [
+    "invert",
+    "--waveform",
+    "sawtooth",
+    "--frequency-hz",
+    "200",
+    "--amplitude",
+    "50",
+    "--duty",
+    "0.8",
+    "--cycles",
+    "4",
+]
 
 
 def run(args, capsys):
@@ -25,7 +36,7 @@ def run(args, capsys):
 
 def test_invert_end_to_end(tmp_path, capsys):
     out = tmp_path / "drive.csv"
-    code, stdout, err = run([*INVERT, "-o", str(out)], capsys)
+    code, _stdout, err = run([*INVERT, "-o", str(out)], capsys)
     assert code == 0, err
     with out.open() as fh:
         rows = list(csv.reader(fh))
@@ -56,7 +67,8 @@ def test_invert_methods_and_starts(tmp_path, capsys, method, start):
     code, _, err = run([*INVERT, "--method", method, "--start", start, "-o", str(out)], capsys)
     assert code == 0, err
     assert json.loads(out.with_suffix(".json").read_text())["settings"]["periodic"] == (
-        start == "periodic")
+        start == "periodic"
+    )
 
 
 def test_invert_with_model_file_and_csv_waveform(tmp_path, capsys):
@@ -66,9 +78,24 @@ def test_invert_with_model_file_and_csv_waveform(tmp_path, capsys):
     vals = np.r_[np.linspace(0, 1, 40, endpoint=False), np.linspace(1, 0, 10, endpoint=False)]
     wave.write_text("position\n" + "\n".join(map(str, vals)))
     out = tmp_path / "o.csv"
-    code, _, err = run(["invert", "--model", str(model), "--waveform", "csv", "--waveform-file",
-                        str(wave), "--frequency-hz", "100", "--amplitude", "20", "-o", str(out)],
-                       capsys)
+    code, _, err = run(
+        [
+            "invert",
+            "--model",
+            str(model),
+            "--waveform",
+            "csv",
+            "--waveform-file",
+            str(wave),
+            "--frequency-hz",
+            "100",
+            "--amplitude",
+            "20",
+            "-o",
+            str(out),
+        ],
+        capsys,
+    )
     assert code == 0, err
     assert out.exists()
 
@@ -95,7 +122,7 @@ def test_bad_invert_inputs(tmp_path, capsys, extra, message):
     out = tmp_path / "o.csv"
     bad_model = tmp_path / "bad.toml"
     bad_model.write_text("[model]\ns_unit='rad/s'\ngain=1.0\npoles=[1.0]\n")
-    code, stdout, err = run([*INVERT, *extra, "-o", str(out)], capsys)
+    code, _stdout, err = run([*INVERT, *extra, "-o", str(out)], capsys)
     assert code == 2
     assert message in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
@@ -103,10 +130,11 @@ def test_bad_invert_inputs(tmp_path, capsys, extra, message):
 
 
 def test_malformed_and_unstable_model_files(tmp_path, capsys):
-    for text, message in [("not toml [", "not valid TOML"),
-                          ("[model]\ns_unit='rad/s'\ngain=1.0\npoles=[1.0]\n", "unstable"),
-                          ("[model]\ns_unit='rad/s'\ngain=1.0\nzeros=[-1.0,-2.0]\npoles=[-1.0]\n",
-                           "improper")]:
+    for text, message in [
+        ("not toml [", "not valid TOML"),
+        ("[model]\ns_unit='rad/s'\ngain=1.0\npoles=[1.0]\n", "unstable"),
+        ("[model]\ns_unit='rad/s'\ngain=1.0\nzeros=[-1.0,-2.0]\npoles=[-1.0]\n", "improper"),
+    ]:
         p = tmp_path / "m.toml"
         p.write_text(text)
         code, _, err = run([*INVERT, "--model", str(p), "-o", str(tmp_path / "o.csv")], capsys)
@@ -127,16 +155,19 @@ def test_model_command(tmp_path, capsys):
 
 def test_console_script_exit_code_no_traceback(tmp_path):
     exe = Path(sys.executable).with_name("stickslip")
-    res = subprocess.run([str(exe), *INVERT[:-2], "--amplitude", "-3", "-o",
-                          str(tmp_path / "x.csv")], capture_output=True, text=True,
-                         env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "nb")})
+    res = subprocess.run(
+        [str(exe), *INVERT[:-2], "--amplitude", "-3", "-o", str(tmp_path / "x.csv")],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "nb")},
+    )
     assert res.returncode == 2 and "Traceback" not in res.stderr
     assert len(res.stderr.strip().splitlines()) == 1
 
 
 def test_reproduce_end_to_end(tmp_path, capsys):
     out = tmp_path / "rep"
-    code, stdout, err = run(["reproduce", "--out", str(out)], capsys)
+    code, _stdout, err = run(["reproduce", "--out", str(out)], capsys)
     assert code == 0, err
     assert "tracking at 200 Hz" in err  # progress on the terminal
     m = json.loads((out / "metrics.json").read_text())

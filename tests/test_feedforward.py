@@ -1,5 +1,6 @@
 """Feedforward: closed forms, paper model agreement, streaming, limits, properties."""
 
+import itertools
 import warnings
 
 import numpy as np
@@ -13,8 +14,14 @@ FS = 100_000.0
 
 
 def _traj(f=200.0, cycles=40, duty=0.8, amplitude=50.0, **kw):
-    return ss.periodic_trajectory(ss.Sawtooth(duty), frequency_hz=f, amplitude=amplitude,
-                                  sample_rate_hz=FS, cycles=cycles, **kw)
+    return ss.periodic_trajectory(
+        ss.Sawtooth(duty),
+        frequency_hz=f,
+        amplitude=amplitude,
+        sample_rate_hz=FS,
+        cycles=cycles,
+        **kw,
+    )
 
 
 def test_dc_gain_is_eq1(paper):
@@ -29,8 +36,9 @@ def test_first_order_inverse_closed_form():
     m = ss.ActuatorModel.from_zpk([], [-1 / tau], k / tau)
     tr = _traj(f=100, cycles=2)
     ff = ss.feedforward(m, tr, ss.ExactInverse())
-    np.testing.assert_allclose(ff.input, (tau * tr.derivative(1) + tr.y) / k, rtol=1e-10,
-                               atol=1e-10)
+    np.testing.assert_allclose(
+        ff.input, (tau * tr.derivative(1) + tr.y) / k, rtol=1e-10, atol=1e-10
+    )
 
 
 def test_second_order_inverse_closed_form():
@@ -51,9 +59,14 @@ def test_internal_dynamics_closed_form():
     assert ss.NormalForm.of(m).n_internal == 1
     nf = ss.NormalForm.of(m)
     np.testing.assert_allclose(np.linalg.eigvals(nf.a_eta) * nf.time_scale, [-a])
-    tr = ss.periodic_trajectory(ss.Sawtooth(0.5), frequency_hz=100, amplitude=1,
-                                sample_rate_hz=FS, cycles=3,
-                                smoothing=ss.Smoothing(150, "gaussian"))
+    tr = ss.periodic_trajectory(
+        ss.Sawtooth(0.5),
+        frequency_hz=100,
+        amplitude=1,
+        sample_rate_hz=FS,
+        cycles=3,
+        smoothing=ss.Smoothing(150, "gaussian"),
+    )
     ff = ss.feedforward(m, tr, ss.ExactInverse())
     per = ss.feedforward(m, tr, ss.PeriodicInverse())
     assert np.max(np.abs(ff.input - per.input)) < 1e-9 * np.ptp(per.input)
@@ -94,8 +107,9 @@ def test_dc_gain_rings_at_200hz_not_at_50hz(paper):
 
 
 def test_finite_move_tracks_from_rest(paper):
-    mv = ss.finite_move(ss.Sawtooth(0.8), frequency_hz=200, amplitude=50, sample_rate_hz=FS,
-                        cycles=10)
+    mv = ss.finite_move(
+        ss.Sawtooth(0.8), frequency_hz=200, amplitude=50, sample_rate_hz=FS, cycles=10
+    )
     ff = ss.feedforward(paper, mv, ss.ExactInverse())
     assert np.max(np.abs(ff.initial_state)) < 1e-9
     y = ss.simulate(paper, ff.input, FS).y
@@ -103,12 +117,13 @@ def test_finite_move_tracks_from_rest(paper):
 
 
 def test_streaming_equals_one_shot(paper):
-    mv = ss.finite_move(ss.Sawtooth(0.8), frequency_hz=150, amplitude=20, sample_rate_hz=FS,
-                        cycles=6)
+    mv = ss.finite_move(
+        ss.Sawtooth(0.8), frequency_hz=150, amplitude=20, sample_rate_hz=FS, cycles=6
+    )
     whole = ss.feedforward(paper, mv, ss.ExactInverse()).input
     d = mv.derivatives
     edges = [0, 1, 777, 5000, 5001, 9000, mv.n_samples]
-    blocks = (d[:, a:b] for a, b in zip(edges[:-1], edges[1:], strict=True))
+    blocks = (d[:, a:b] for a, b in itertools.pairwise(edges))
     streamed = np.concatenate(list(ss.exact_inverse_blocks(paper, blocks, FS)))
     np.testing.assert_allclose(streamed, whole, rtol=1e-12, atol=1e-12 * np.ptp(whole))
 
@@ -134,8 +149,7 @@ def test_discrete_inverse_would_diverge_but_ours_does_not(paper):
 
 
 def _nmp_model():
-    return ss.ActuatorModel.from_zpk([2000.0], [-1500.0, -3000.0 + 4000j, -3000.0 - 4000j],
-                                     -1.0e7)
+    return ss.ActuatorModel.from_zpk([2000.0], [-1500.0, -3000.0 + 4000j, -3000.0 - 4000j], -1.0e7)
 
 
 def test_nmp_causal_inverse_refused_periodic_works():
@@ -180,8 +194,9 @@ def test_slew_limit(paper):
         ss.feedforward(paper, tr, ss.DCGain(), limits=ss.InputLimits(slew_per_s=peak / 2))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", ss.StickslipWarning)
-        c = ss.feedforward(paper, tr, ss.DCGain(),
-                           limits=ss.InputLimits(slew_per_s=peak / 2, clip=True))
+        c = ss.feedforward(
+            paper, tr, ss.DCGain(), limits=ss.InputLimits(slew_per_s=peak / 2, clip=True)
+        )
     assert np.max(np.abs(np.diff(c.input))) * FS <= peak / 2 * (1 + 1e-9)
     ss.feedforward(paper, tr, ss.DCGain(), limits=ss.InputLimits(slew_per_s=peak * 1.01))
 
@@ -223,8 +238,13 @@ def min_phase_models(draw):
 @given(min_phase_models(), st.floats(40.0, 250.0), st.floats(0.6, 0.95))
 def test_model_reproduces_target_from_its_inverse_input(model, f, duty):
     tr = ss.periodic_trajectory(
-        ss.Sawtooth(duty), frequency_hz=round(f), amplitude=10.0, sample_rate_hz=FS, cycles=2,
-        smoothing=ss.Smoothing(400.0, "butterworth", 5), derivatives=model.relative_degree + 1,
+        ss.Sawtooth(duty),
+        frequency_hz=round(f),
+        amplitude=10.0,
+        sample_rate_hz=FS,
+        cycles=2,
+        smoothing=ss.Smoothing(400.0, "butterworth", 5),
+        derivatives=model.relative_degree + 1,
     )
     ex = ss.feedforward(model, tr, ss.ExactInverse())
     pe = ss.feedforward(model, tr, ss.PeriodicInverse())
@@ -239,5 +259,4 @@ def test_state_space_round_trip_property(model):
     st_ = model.state_space()
     again = ss.ActuatorModel.from_state_space(st_.a, st_.b, st_.c, st_.d, s_unit="rad/s")
     f = np.linspace(0, 3000, 61)
-    np.testing.assert_allclose(again.frequency_response(f), model.frequency_response(f),
-                               rtol=1e-6)
+    np.testing.assert_allclose(again.frequency_response(f), model.frequency_response(f), rtol=1e-6)

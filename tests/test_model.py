@@ -74,8 +74,9 @@ def test_second_order_closed_form_and_units():
     m = ss.ActuatorModel.from_zpk([], [p, np.conj(p)], wn**2)
     f = np.linspace(0, 2000, 101)
     s = 1j * 2 * np.pi * f
-    np.testing.assert_allclose(m.frequency_response(f), wn**2 / (s**2 + 2 * zeta * wn * s + wn**2),
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        m.frequency_response(f), wn**2 / (s**2 + 2 * zeta * wn * s + wn**2), rtol=1e-12
+    )
     ms = m.with_s_unit("rad/ms")
     np.testing.assert_allclose(ms.frequency_response(f), m.frequency_response(f), rtol=1e-12)
     assert ms.gain == pytest.approx(wn**2 / 1e6)
@@ -93,10 +94,12 @@ def test_state_space_realization_matches_zpk(paper):
 def test_from_state_space_round_trip(paper):
     st = paper.state_space()
     again = ss.ActuatorModel.from_state_space(st.a, st.b, st.c, st.d, s_unit="rad/s")
-    np.testing.assert_allclose(again.frequency_response(F_2K), paper.frequency_response(F_2K),
-                               rtol=1e-8)
-    np.testing.assert_allclose(np.sort_complex(again.poles_rad_s()),
-                               np.sort_complex(paper.poles_rad_s()), rtol=1e-7)
+    np.testing.assert_allclose(
+        again.frequency_response(F_2K), paper.frequency_response(F_2K), rtol=1e-8
+    )
+    np.testing.assert_allclose(
+        np.sort_complex(again.poles_rad_s()), np.sort_complex(paper.poles_rad_s()), rtol=1e-7
+    )
 
 
 def test_python_control_and_scipy_interop(paper):
@@ -104,22 +107,34 @@ def test_python_control_and_scipy_interop(paper):
     resp = sys_c(1j * 2 * np.pi * F_2K[::100])
     np.testing.assert_allclose(np.squeeze(resp), paper.frequency_response(F_2K[::100]), rtol=1e-10)
     back = ss.ActuatorModel.from_control(sys_c)
-    np.testing.assert_allclose(back.frequency_response(F_2K), paper.frequency_response(F_2K),
-                               rtol=1e-8)
+    np.testing.assert_allclose(
+        back.frequency_response(F_2K), paper.frequency_response(F_2K), rtol=1e-8
+    )
     tf = control.tf([2.0, 2000.0], [1.0, 300.0, 1e6])
     m = ss.ActuatorModel.from_control(tf)
-    np.testing.assert_allclose(m.frequency_response([0.0, 100.0]),
-                               np.squeeze(tf(1j * 2 * np.pi * np.array([0.0, 100.0]))), rtol=1e-12)
+    np.testing.assert_allclose(
+        m.frequency_response([0.0, 100.0]),
+        np.squeeze(tf(1j * 2 * np.pi * np.array([0.0, 100.0]))),
+        rtol=1e-12,
+    )
     zpk = paper.to_scipy()
     _, h = scipy.signal.freqresp(zpk, w=2 * np.pi * F_2K[::100])
     np.testing.assert_allclose(h, paper.frequency_response(F_2K[::100]), rtol=1e-10)
     back = ss.ActuatorModel.from_scipy(zpk)
-    np.testing.assert_allclose(back.frequency_response(F_2K), paper.frequency_response(F_2K),
-                               rtol=1e-12)
-    sss = scipy.signal.StateSpace(*[np.asarray(x) for x in (paper.state_space().a,
-                                  paper.state_space().b, paper.state_space().c, [[0.0]])])
-    np.testing.assert_allclose(ss.ActuatorModel.from_scipy(sss).frequency_response(F_2K),
-                               paper.frequency_response(F_2K), rtol=1e-8)
+    np.testing.assert_allclose(
+        back.frequency_response(F_2K), paper.frequency_response(F_2K), rtol=1e-12
+    )
+    sss = scipy.signal.StateSpace(
+        *[
+            np.asarray(x)
+            for x in (paper.state_space().a, paper.state_space().b, paper.state_space().c, [[0.0]])
+        ]
+    )
+    np.testing.assert_allclose(
+        ss.ActuatorModel.from_scipy(sss).frequency_response(F_2K),
+        paper.frequency_response(F_2K),
+        rtol=1e-8,
+    )
 
 
 @pytest.mark.parametrize("fs, zero", [(1e4, -3.84), (1e5, -1.65), (2e5, -1.31)])
@@ -136,8 +151,9 @@ def test_zoh_discretization_against_python_control(paper):
     np.testing.assert_allclose(d.a, ref.A, rtol=1e-10, atol=1e-14)
     np.testing.assert_allclose(d.b, ref.B, rtol=1e-10, atol=1e-16)
     f = np.array([0.0, 50.0, 454.0, 5000.0])
-    np.testing.assert_allclose(d.frequency_response(f),
-                               np.squeeze(ref(np.exp(1j * 2 * np.pi * f / fs))), rtol=1e-6)
+    np.testing.assert_allclose(
+        d.frequency_response(f), np.squeeze(ref(np.exp(1j * 2 * np.pi * f / fs))), rtol=1e-6
+    )
     # second-order sections give the same response
     _, h = scipy.signal.sosfreqz(d.sos, worN=f, fs=fs)
     np.testing.assert_allclose(h, d.frequency_response(f), rtol=1e-6)

@@ -41,8 +41,10 @@ def test_no_overwrite_without_force(tmp_path, paper):
         ('[model]\ns_unit = "rad/s"\npoles = [-1.0]\n', "missing key 'gain'"),
         ('[model]\ns_unit = "rad/s"\ngain = 1.0\npoles = ["a"]\n', r"poles\[0\]"),
         ('[model]\ns_unit = "rad/s"\ngain = 1.0\npoles = [1.0]\n', "unstable"),
-        ('[model]\ns_unit = "rad/s"\ngain = 1.0\nzeros = [-1.0, -2.0]\npoles = [-1.0]\n',
-         "improper"),
+        (
+            '[model]\ns_unit = "rad/s"\ngain = 1.0\nzeros = [-1.0, -2.0]\npoles = [-1.0]\n',
+            "improper",
+        ),
         ('[model]\ns_unit = "rad/s"\ngain = 1.0\npoles = [-1.0]\nextra = 3\n', "unknown key"),
         ('[model]\ns_unit = "Hz"\ngain = 1.0\npoles = [-1.0]\n', "unknown s unit"),
     ],

@@ -19,8 +19,13 @@ def test_sawtooth_coefficients_closed_form():
 
 @pytest.mark.parametrize(
     "wf",
-    [ss.Sawtooth(0.8), ss.Parabolic(0.7), ss.Cycloidal(0.8), ss.Hybrid(0.8, 0.3),
-     ss.Cycloidal(0.5)],
+    [
+        ss.Sawtooth(0.8),
+        ss.Parabolic(0.7),
+        ss.Cycloidal(0.8),
+        ss.Hybrid(0.8, 0.3),
+        ss.Cycloidal(0.5),
+    ],
 )
 def test_coefficients_match_quadrature(wf):
     # independent reference: high-resolution trapezoid of the (continuous) cycle
@@ -41,8 +46,9 @@ def test_shapes_start_at_zero_peak_at_one():
 def test_derivatives_are_exact_for_a_single_harmonic():
     # a cycle whose smoothed series we can write down: the Gaussian-smoothed sawtooth at
     # low order compared with the analytic series evaluated directly
-    tr = ss.periodic_trajectory(ss.Sawtooth(0.8), frequency_hz=200, amplitude=10,
-                                sample_rate_hz=FS, cycles=1, derivatives=3)
+    tr = ss.periodic_trajectory(
+        ss.Sawtooth(0.8), frequency_hz=200, amplitude=10, sample_rate_hz=FS, cycles=1, derivatives=3
+    )
     c = tr.spectrum.coefficients
     w = 2 * np.pi * tr.spectrum.frequencies_hz
     t = tr.t_s[::37]
@@ -50,13 +56,15 @@ def test_derivatives_are_exact_for_a_single_harmonic():
         direct = np.real(c[0] * (m == 0)) + 2 * np.real(
             np.exp(1j * np.outer(t, w[1:])) @ (c[1:] * (1j * w[1:]) ** m)
         )
-        np.testing.assert_allclose(tr.derivative(m)[::37], direct, rtol=1e-9,
-                                   atol=1e-9 * np.max(np.abs(direct)))
+        np.testing.assert_allclose(
+            tr.derivative(m)[::37], direct, rtol=1e-9, atol=1e-9 * np.max(np.abs(direct))
+        )
 
 
 def test_derivative_consistent_with_integral():
-    tr = ss.periodic_trajectory(ss.Cycloidal(0.8), frequency_hz=120, amplitude=30,
-                                sample_rate_hz=FS, cycles=2)
+    tr = ss.periodic_trajectory(
+        ss.Cycloidal(0.8), frequency_hz=120, amplitude=30, sample_rate_hz=FS, cycles=2
+    )
     # Simpson-like check: the integral of y' reproduces y (to integration-rule accuracy)
     from scipy.integrate import cumulative_simpson
 
@@ -66,8 +74,9 @@ def test_derivative_consistent_with_integral():
 
 def test_zero_phase_smoothing_does_not_delay():
     # a symmetric triangle stays symmetric about its peak after zero-phase smoothing
-    tr = ss.periodic_trajectory(ss.Sawtooth(0.5), frequency_hz=100, amplitude=1,
-                                sample_rate_hz=FS, cycles=1)
+    tr = ss.periodic_trajectory(
+        ss.Sawtooth(0.5), frequency_hz=100, amplitude=1, sample_rate_hz=FS, cycles=1
+    )
     n = tr.n_samples
     assert int(np.argmax(tr.y)) == n // 2
     np.testing.assert_allclose(tr.y[1 : n // 2], tr.y[n - 1 : n // 2 : -1], atol=1e-12)
@@ -88,14 +97,16 @@ def test_direction_backward_is_mirror():
 
 
 def test_finite_move_starts_and_ends_at_rest():
-    mv = ss.finite_move(ss.Sawtooth(0.8), frequency_hz=200, amplitude=50, sample_rate_hz=FS,
-                        cycles=20)
+    mv = ss.finite_move(
+        ss.Sawtooth(0.8), frequency_hz=200, amplitude=50, sample_rate_hz=FS, cycles=20
+    )
     for m in range(3):
         d = mv.derivative(m)
         assert abs(d[0]) < 1e-9 * np.max(np.abs(d)) and abs(d[-1]) < 1e-9 * np.max(np.abs(d))
     # in the middle, far (> the smoothing tail) from both ends, it is the periodic trajectory
-    per = ss.periodic_trajectory(ss.Sawtooth(0.8), frequency_hz=200, amplitude=50,
-                                 sample_rate_hz=FS, cycles=1)
+    per = ss.periodic_trajectory(
+        ss.Sawtooth(0.8), frequency_hz=200, amplitude=50, sample_rate_hz=FS, cycles=1
+    )
     start = round(mv.settings["pre_roll_s"] * FS) + 10 * 500
     np.testing.assert_allclose(mv.y[start : start + 500], per.y, atol=1e-6)
 
@@ -105,10 +116,12 @@ def test_user_samples(tmp_path):
     vals = np.r_[np.linspace(0, 1, 80, endpoint=False), np.linspace(1, 0, 20, endpoint=False)]
     p.write_text("position\n" + "\n".join(f"{v:.12g}" for v in 3 * vals + 7))
     wf = ss.Samples.from_csv(p)
-    tr_user = ss.periodic_trajectory(wf, frequency_hz=100, amplitude=10, sample_rate_hz=FS,
-                                     cycles=1)
-    tr_saw = ss.periodic_trajectory(ss.Sawtooth(0.8), frequency_hz=100, amplitude=10,
-                                    sample_rate_hz=FS, cycles=1)
+    tr_user = ss.periodic_trajectory(
+        wf, frequency_hz=100, amplitude=10, sample_rate_hz=FS, cycles=1
+    )
+    tr_saw = ss.periodic_trajectory(
+        ss.Sawtooth(0.8), frequency_hz=100, amplitude=10, sample_rate_hz=FS, cycles=1
+    )
     # piecewise-linear samples of a sawtooth are that sawtooth
     np.testing.assert_allclose(tr_user.y, tr_saw.y, atol=1e-9)
     bad = tmp_path / "bad.csv"
@@ -119,22 +132,40 @@ def test_user_samples(tmp_path):
 
 def test_sample_rate_too_low_says_what_is_needed():
     with pytest.raises(ss.WaveformError, match=r"at least \d+ Hz"):
-        ss.periodic_trajectory(ss.Sawtooth(0.8), frequency_hz=200, amplitude=50,
-                               sample_rate_hz=1000)
+        ss.periodic_trajectory(
+            ss.Sawtooth(0.8), frequency_hz=200, amplitude=50, sample_rate_hz=1000
+        )
     need = ss.required_sample_rate_hz(ss.Sawtooth(0.8), 200, ss.Smoothing())
     assert need > 2 * 500
-    ss.periodic_trajectory(ss.Sawtooth(0.8), frequency_hz=200, amplitude=50,
-                           sample_rate_hz=np.ceil(need / 1000) * 1000, cycles=1)
+    ss.periodic_trajectory(
+        ss.Sawtooth(0.8),
+        frequency_hz=200,
+        amplitude=50,
+        sample_rate_hz=np.ceil(need / 1000) * 1000,
+        cycles=1,
+    )
 
 
 def test_unbounded_derivative_refused():
     # an ideal retrace (jump) smoothed by an order-2 filter has an unbounded 3rd derivative
     with pytest.raises(ss.WaveformError, match="unbounded"):
-        ss.periodic_trajectory(ss.Sawtooth(1.0), frequency_hz=100, amplitude=1, sample_rate_hz=FS,
-                               smoothing=ss.Smoothing(500, "butterworth", 2), derivatives=3)
+        ss.periodic_trajectory(
+            ss.Sawtooth(1.0),
+            frequency_hz=100,
+            amplitude=1,
+            sample_rate_hz=FS,
+            smoothing=ss.Smoothing(500, "butterworth", 2),
+            derivatives=3,
+        )
     with pytest.raises(ss.WaveformError, match="smooth"):
-        ss.periodic_trajectory(ss.Sawtooth(1.0), frequency_hz=100, amplitude=1, sample_rate_hz=FS,
-                               smoothing=ss.Smoothing(kind="none"), derivatives=0)
+        ss.periodic_trajectory(
+            ss.Sawtooth(1.0),
+            frequency_hz=100,
+            amplitude=1,
+            sample_rate_hz=FS,
+            smoothing=ss.Smoothing(kind="none"),
+            derivatives=0,
+        )
 
 
 @pytest.mark.parametrize(
@@ -162,8 +193,9 @@ def test_bad_duty(duty):
 
 def test_non_integer_samples_per_period():
     # 30 Hz at 100 kHz: 3333.3 samples per period; the series is still exact at every sample
-    tr = ss.periodic_trajectory(ss.Sawtooth(0.8), frequency_hz=30, amplitude=1, sample_rate_hz=FS,
-                                cycles=3)
+    tr = ss.periodic_trajectory(
+        ss.Sawtooth(0.8), frequency_hz=30, amplitude=1, sample_rate_hz=FS, cycles=3
+    )
     c, w = tr.spectrum.coefficients, 2 * np.pi * tr.spectrum.frequencies_hz
     t = tr.t_s[::997]
     direct = c[0].real + 2 * np.real(np.exp(1j * np.outer(t, w[1:])) @ c[1:])

@@ -105,8 +105,8 @@ __all__ = [
     "paper_model_path",
     "paper_state_space_model",
     "periodic_trajectory",
-    "required_sample_rate_hz",
     "reproduce",
+    "required_sample_rate_hz",
     "save_model",
     "simulate",
 ]

@@ -97,9 +97,7 @@ def quintic_hermite_weights(
     6th-order accurate. ``gammas`` must come from :func:`polynomial_hold` with degree 5.
     """
     scale = np.array([1.0, h, h * h, 1.0, h, h * h])
-    return tuple(
-        sum(gammas[m] * _QUINTIC[m, j] for m in range(6)) * scale[j] for j in range(6)
-    )
+    return tuple(sum(gammas[m] * _QUINTIC[m, j] for m in range(6)) * scale[j] for j in range(6))
 
 
 @dataclass(frozen=True)
@@ -162,7 +160,9 @@ def simulate(
     n = ss.order
     x_init = np.zeros(n) if x0 is None else np.asarray(x0, dtype=float).ravel()
     if x_init.size != n:
-        raise StickslipError(f"initial state must have {n} entries for this model, got {x_init.size}")
+        raise StickslipError(
+            f"initial state must have {n} entries for this model, got {x_init.size}"
+        )
     # Run the recursion in block-diagonal coordinates when they are well conditioned (fewer
     # operations per sample); states in and out are those of model.state_space().
     modal = model.modal_state_space()
@@ -176,13 +176,20 @@ def simulate(
     width = len(weights)
     up = _pad_input(u, lag, max(0, width - lag - 1))
     y, dy, x_end = simulate_recursion(
-        phi, np.stack([wj[:, 0] for wj in weights]), ss.c[0], (ss.c @ ss.a)[0], ss.d,
-        float((ss.c @ ss.b)[0, 0]), up, lag, x_init, u.size,
+        phi,
+        np.stack([wj[:, 0] for wj in weights]),
+        ss.c[0],
+        (ss.c @ ss.a)[0],
+        ss.d,
+        float((ss.c @ ss.b)[0, 0]),
+        up,
+        lag,
+        x_init,
+        u.size,
     )
     if t_modal is not None:
-        x_end = np.linalg.solve(t_modal, x_end)
-    t = np.arange(u.size) * h
+        x_end = np.asarray(np.linalg.solve(t_modal, x_end), dtype=np.float64)
+    t = (np.arange(u.size) * h).astype(np.float64)
     for arr in (t, y, dy, x_end):
         arr.setflags(write=False)
-    return ActuatorResponse(t_s=t, y=y, dy=dy, final_state=x_end, unit=model.output_unit,
-                            hold=hold)
+    return ActuatorResponse(t_s=t, y=y, dy=dy, final_state=x_end, unit=model.output_unit, hold=hold)

@@ -89,43 +89,83 @@ def build_parser() -> argparse.ArgumentParser:
 
     inv = sub.add_parser("invert", help="compute a feedforward input for a driving waveform")
     inv.add_argument("--model", type=Path, help="model file (TOML); default: the paper's model")
-    inv.add_argument("--waveform", required=True,
-                     choices=["sawtooth", "parabolic", "cycloidal", "hybrid", "csv"])
-    inv.add_argument("--waveform-file", type=Path,
-                     help="with --waveform csv: one period of positions (header row)")
+    inv.add_argument(
+        "--waveform", required=True, choices=["sawtooth", "parabolic", "cycloidal", "hybrid", "csv"]
+    )
+    inv.add_argument(
+        "--waveform-file",
+        type=Path,
+        help="with --waveform csv: one period of positions (header row)",
+    )
     inv.add_argument("--frequency-hz", required=True, type=_positive("frequency"))
-    inv.add_argument("--amplitude", required=True, type=_positive("amplitude"),
-                     help="peak-to-peak of the ramp, in the model's output unit (um)")
-    inv.add_argument("--duty", type=_duty, default=1.0,
-                     help="ramp fraction of the period, in (0, 1]; 1.0 = instant retrace")
+    inv.add_argument(
+        "--amplitude",
+        required=True,
+        type=_positive("amplitude"),
+        help="peak-to-peak of the ramp, in the model's output unit (um)",
+    )
+    inv.add_argument(
+        "--duty",
+        type=_duty,
+        default=1.0,
+        help="ramp fraction of the period, in (0, 1]; 1.0 = instant retrace",
+    )
     inv.add_argument("--blend", type=float, default=0.5, help="hybrid: parabolic share in [0, 1]")
     inv.add_argument("--direction", choices=["forward", "backward"], default="forward")
-    inv.add_argument("--cutoff-hz", type=_positive("cutoff"), default=500.0,
-                     help="smoothing cutoff (Remark 2), default 500 Hz")
-    inv.add_argument("--filter", choices=["butterworth", "bessel", "gaussian", "none"],
-                     default="butterworth", help="zero-phase smoothing filter")
+    inv.add_argument(
+        "--cutoff-hz",
+        type=_positive("cutoff"),
+        default=500.0,
+        help="smoothing cutoff (Remark 2), default 500 Hz",
+    )
+    inv.add_argument(
+        "--filter",
+        choices=["butterworth", "bessel", "gaussian", "none"],
+        default="butterworth",
+        help="zero-phase smoothing filter",
+    )
     inv.add_argument("--filter-order", type=int, default=4)
     inv.add_argument("--sample-rate-hz", type=_positive("sample rate"), default=100_000.0)
     inv.add_argument("--cycles", type=_cycles, default=10)
-    inv.add_argument("--start", choices=["rest", "periodic"], default="rest",
-                     help="rest: a finite move from and to rest (default); periodic: "
-                     "periodic steady state")
+    inv.add_argument(
+        "--start",
+        choices=["rest", "periodic"],
+        default="rest",
+        help="rest: a finite move from and to rest (default); periodic: periodic steady state",
+    )
     inv.add_argument("--method", choices=["inverse", "periodic", "dc-gain"], default="inverse")
-    inv.add_argument("--input-range", type=_range, default=(-150.0, 150.0),
-                     help="amplifier range LOW:HIGH in the input unit (default -150:150), or none")
-    inv.add_argument("--slew-rate", type=_positive("slew rate"),
-                     help="amplifier slew-rate limit, input unit per s")
-    inv.add_argument("--clip", action="store_true",
-                     help="clip an input beyond the limits (with a warning) instead of failing")
+    inv.add_argument(
+        "--input-range",
+        type=_range,
+        default=(-150.0, 150.0),
+        help="amplifier range LOW:HIGH in the input unit (default -150:150), or none",
+    )
+    inv.add_argument(
+        "--slew-rate",
+        type=_positive("slew rate"),
+        help="amplifier slew-rate limit, input unit per s",
+    )
+    inv.add_argument(
+        "--clip",
+        action="store_true",
+        help="clip an input beyond the limits (with a warning) instead of failing",
+    )
     inv.add_argument("-o", "--output", required=True, type=Path, help="OUT.csv (+ OUT.json)")
     inv.add_argument("--force", action="store_true", help="overwrite existing outputs")
 
     m = sub.add_parser("model", help="show a model's facts, or write it as a model file")
     m.add_argument("file", nargs="?", type=Path, help="model file; default: the paper's model")
-    m.add_argument("--lower-order", action="store_true",
-                   help="with the paper's model: the lower-order model (no z3,4, p5,6)")
-    m.add_argument("--sample-rate-hz", type=_positive("sample rate"), default=100_000.0,
-                   help="rate for the zero-order-hold zeros shown")
+    m.add_argument(
+        "--lower-order",
+        action="store_true",
+        help="with the paper's model: the lower-order model (no z3,4, p5,6)",
+    )
+    m.add_argument(
+        "--sample-rate-hz",
+        type=_positive("sample rate"),
+        default=100_000.0,
+        help="rate for the zero-order-hold zeros shown",
+    )
     m.add_argument("--export", type=Path, help="write the model to this TOML file")
     m.add_argument("--force", action="store_true", help="overwrite an existing --export file")
     return p
@@ -187,9 +227,14 @@ def _cmd_invert(args: argparse.Namespace) -> int:
     smoothing = Smoothing(args.cutoff_hz, args.filter, args.filter_order)
     method = METHODS[args.method]
     common: dict[str, Any] = dict(
-        frequency_hz=args.frequency_hz, amplitude=args.amplitude,
-        sample_rate_hz=args.sample_rate_hz, cycles=args.cycles, direction=args.direction,
-        smoothing=smoothing, derivatives=model.relative_degree + 1, unit=model.output_unit,
+        frequency_hz=args.frequency_hz,
+        amplitude=args.amplitude,
+        sample_rate_hz=args.sample_rate_hz,
+        cycles=args.cycles,
+        direction=args.direction,
+        smoothing=smoothing,
+        derivatives=model.relative_degree + 1,
+        unit=model.output_unit,
     )
     if args.start == "periodic":
         traj = periodic_trajectory(wf, **common)
@@ -209,21 +254,33 @@ def _cmd_invert(args: argparse.Namespace) -> int:
     sim = simulate(model, ff.input, args.sample_rate_hz)
     buf = io.StringIO()
     buf.write("time_s,desired,input,simulated\n")
-    np.savetxt(buf, np.column_stack([traj.t_s, traj.y, ff.input, sim.y]), delimiter=",",
-               fmt="%.10g")
+    np.savetxt(
+        buf, np.column_stack([traj.t_s, traj.y, ff.input, sim.y]), delimiter=",", fmt="%.10g"
+    )
     err = sim.y - traj.y
-    sidecar = {
+    sidecar: dict[str, Any] = {
         "command": "invert",
-        "columns": {"time_s": "s", "desired": model.output_unit, "input": model.input_unit,
-                    "simulated": model.output_unit},
+        "columns": {
+            "time_s": "s",
+            "desired": model.output_unit,
+            "input": model.input_unit,
+            "simulated": model.output_unit,
+        },
         "method": ff.method,
         "settings": traj.settings,
-        "input_limits": None if limits is None else {
-            "low": limits.low, "high": limits.high, "slew_per_s": limits.slew_per_s,
-            "clip": limits.clip},
+        "input_limits": None
+        if limits is None
+        else {
+            "low": limits.low,
+            "high": limits.high,
+            "slew_per_s": limits.slew_per_s,
+            "clip": limits.clip,
+        },
         "clipped": ff.clipped,
-        "model": {"file": None if args.model is None else str(args.model),
-                  "toml": model_to_toml(model)},
+        "model": {
+            "file": None if args.model is None else str(args.model),
+            "toml": model_to_toml(model),
+        },
         "results": {
             "max_abs_input": float(np.max(np.abs(ff.input))),
             "max_tracking_error": float(np.max(np.abs(err))),
@@ -231,13 +288,18 @@ def _cmd_invert(args: argparse.Namespace) -> int:
         },
     }
     write_files_atomically(
-        {out_csv: buf.getvalue().encode(), out_json: (json.dumps(sidecar, indent=2) + "\n").encode()},
+        {
+            out_csv: buf.getvalue().encode(),
+            out_json: (json.dumps(sidecar, indent=2) + "\n").encode(),
+        },
         force=args.force,
     )
     r = sidecar["results"]
-    print(f"wrote {out_csv} ({traj.n_samples} samples) and {out_json}; max |input| "
-          f"{r['max_abs_input']:.4g} {model.input_unit}, max tracking error (simulated from rest) "
-          f"{r['max_tracking_error']:.3g} {model.output_unit}")
+    print(
+        f"wrote {out_csv} ({traj.n_samples} samples) and {out_json}; max |input| "
+        f"{r['max_abs_input']:.4g} {model.input_unit}, max tracking error (simulated from rest) "
+        f"{r['max_tracking_error']:.3g} {model.output_unit}"
+    )
     return 0
 
 
@@ -253,10 +315,15 @@ def _cmd_model(args: argparse.Namespace) -> int:
     print(f"zeros ({model.s_unit}): " + ", ".join(f"{z:.6g}" for z in model.zeros))
     for f, zeta in model.resonances():
         print(f"resonance: {f:.1f} Hz, damping ratio {zeta:.4f}")
-    print(f"relative degree: {model.relative_degree}; minimum phase: {model.is_minimum_phase}; "
-          f"stable: {model.is_stable}")
-    print(f"ZOH zeros at {args.sample_rate_hz:g} Hz: " + ", ".join(f"{z:.4g}" for z in d.zeros)
-          + ("" if d.is_minimum_phase else "  (outside the unit circle: do not invert G(z))"))
+    print(
+        f"relative degree: {model.relative_degree}; minimum phase: {model.is_minimum_phase}; "
+        f"stable: {model.is_stable}"
+    )
+    print(
+        f"ZOH zeros at {args.sample_rate_hz:g} Hz: "
+        + ", ".join(f"{z:.4g}" for z in d.zeros)
+        + ("" if d.is_minimum_phase else "  (outside the unit circle: do not invert G(z))")
+    )
     if args.export is not None:
         save_model(model, args.export, force=args.force)
         print(f"wrote {args.export}")

@@ -24,7 +24,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from ._actuator import polynomial_hold, quintic_hermite_weights
@@ -161,7 +160,6 @@ class NormalForm:
     @classmethod
     def of(cls, model: ActuatorModel) -> NormalForm:
         ss = model.state_space()
-        n = ss.order
         r = model.relative_degree
         if r == 0:
             raise ModelError(
@@ -186,8 +184,14 @@ class NormalForm:
         ca_r = rows[-1] @ a
         nat = nmat @ a @ t_inv
         return cls(
-            r=r, time_scale=w0, t=t, t_inv=t_inv, a_eta=nat[:, r:], b_xi=nat[:, :r],
-            ca_r=ca_r, cab=cab,
+            r=r,
+            time_scale=w0,
+            t=t,
+            t_inv=t_inv,
+            a_eta=nat[:, r:],
+            b_xi=nat[:, :r],
+            ca_r=ca_r,
+            cab=cab,
         )
 
     @property
@@ -242,8 +246,9 @@ class InversePlan:
         weights = np.stack(self.weights) if self.form.n_internal else np.zeros((6, 0, r))
         return inverse_recursion(self.phi, weights, k[:r], k[r:], self.form.cab, d, eta0)
 
-    def reference_state(self, derivatives_at_0: NDArray[np.float64],
-                        eta0: NDArray[np.float64]) -> NDArray[np.float64]:
+    def reference_state(
+        self, derivatives_at_0: NDArray[np.float64], eta0: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         """Model state at the first sample: x_ref = T^-1 [xi_d(0); eta(0)]."""
         xi = self.form.scale_derivatives(derivatives_at_0.reshape(-1, 1))[: self.form.r, 0]
         return np.asarray(self.form.t_inv @ np.concatenate([xi, eta0]))
@@ -265,8 +270,9 @@ def periodic_internal_state(form: NormalForm, spectrum: Spectrum) -> NDArray[np.
     if not form.n_internal:
         return np.zeros(0)
     w = 2 * np.pi * spectrum.frequencies_hz / form.time_scale  # per unit of scaled time
-    xi = np.stack([spectrum.derivative_coefficients(m) / form.time_scale**m
-                   for m in range(form.r)], axis=1)  # (K, r)
+    xi = np.stack(
+        [spectrum.derivative_coefficients(m) / form.time_scale**m for m in range(form.r)], axis=1
+    )  # (K, r)
     return _periodic_solution(form.a_eta, xi @ form.b_xi.T, w)
 
 
@@ -361,8 +367,10 @@ def feedforward(
         spec = trajectory.spectrum
         g = model.frequency_response(spec.frequencies_hz)
         if np.any(np.abs(g) == 0):
-            raise ModelError("the model has a zero on the imaginary axis at a harmonic; "
-                             "it cannot be inverted there")
+            raise ModelError(
+                "the model has a zero on the imaginary axis at a harmonic; "
+                "it cannot be inverted there"
+            )
         spectrum = spec.scaled(1.0 / g)
         u = sample_series(spectrum, fs, trajectory.n_samples)[0]
         x0 = periodic_state(model, spectrum)

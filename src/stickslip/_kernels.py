@@ -8,7 +8,7 @@ from numpy.typing import NDArray
 
 
 @numba.njit(cache=True, nogil=True)
-def _simulate_kernel(phi, first, last, weights, c, ca, d, cb, up, lag, x0, y, dy, x):  # type: ignore[no-untyped-def]
+def _simulate_kernel(phi, first, last, weights, c, ca, d, cb, up, lag, x0, y, dy, x):
     # x[k+1] = phi x[k] + sum_j weights[j] * up[k + j]; y = c x + d u; dy = ca x + cb u
     # phi[i, m] is zero outside first[i] <= m < last[i] (block lower-triangular cascade)
     n = phi.shape[0]
@@ -40,7 +40,7 @@ def _simulate_kernel(phi, first, last, weights, c, ca, d, cb, up, lag, x0, y, dy
 
 
 @numba.njit(cache=True, nogil=True)
-def _simulate_pairs_kernel(phi, n_pairs, weights, c, ca, d, cb, up, lag, x0, y, dy, x):  # type: ignore[no-untyped-def]
+def _simulate_pairs_kernel(phi, n_pairs, weights, c, ca, d, cb, up, lag, x0, y, dy, x):
     # the same recursion for a block-diagonal phi: n_pairs 2x2 blocks, then at most one 1x1
     n = phi.shape[0]
     width = weights.shape[0]
@@ -108,9 +108,17 @@ def simulate_recursion(
     x = np.empty(phi.shape[0])
     phi = np.ascontiguousarray(phi)
     args = (
-        np.ascontiguousarray(weights), np.ascontiguousarray(c), np.ascontiguousarray(ca),
-        float(d), float(cb), np.ascontiguousarray(u_padded), int(lag),
-        np.ascontiguousarray(x0, dtype=np.float64), y, dy, x,
+        np.ascontiguousarray(weights),
+        np.ascontiguousarray(c),
+        np.ascontiguousarray(ca),
+        float(d),
+        float(cb),
+        np.ascontiguousarray(u_padded),
+        int(lag),
+        np.ascontiguousarray(x0, dtype=np.float64),
+        y,
+        dy,
+        x,
     )
     n_pairs = _pairs(phi)
     if n_pairs is not None:
@@ -118,14 +126,13 @@ def simulate_recursion(
     else:
         nz = np.abs(phi) > 0
         first = np.array([np.nonzero(r)[0].min() if r.any() else 0 for r in nz], dtype=np.int64)
-        last = np.array([np.nonzero(r)[0].max() + 1 if r.any() else 0 for r in nz],
-                        dtype=np.int64)
+        last = np.array([np.nonzero(r)[0].max() + 1 if r.any() else 0 for r in nz], dtype=np.int64)
         _simulate_kernel(phi, first, last, *args)
     return y, dy, x
 
 
 @numba.njit(cache=True, nogil=True)
-def _inverse_kernel(phi, weights, k_xi, k_eta, cab, d, eta0, u, eta):  # type: ignore[no-untyped-def]
+def _inverse_kernel(phi, weights, k_xi, k_eta, cab, d, eta0, u, eta):
     # d: rows y, y', ..., y^(r+1) in scaled time, shape (r + 2, N)
     # eta[k+1] = phi eta[k] + sum_{j<3} W_j xi^(j)[k] + sum_{j<3} W_{3+j} xi^(j)[k+1]
     # u[k] = (y^(r)[k] - k_xi . xi[k] - k_eta . eta[k]) / cab
@@ -170,15 +177,21 @@ def inverse_recursion(
     u = np.empty(n)
     eta = np.empty(phi.shape[0])
     _inverse_kernel(
-        np.ascontiguousarray(phi), np.ascontiguousarray(weights), np.ascontiguousarray(k_xi),
-        np.ascontiguousarray(k_eta), float(cab), np.ascontiguousarray(scaled_derivatives),
-        np.ascontiguousarray(eta0, dtype=np.float64), u, eta,
+        np.ascontiguousarray(phi),
+        np.ascontiguousarray(weights),
+        np.ascontiguousarray(k_xi),
+        np.ascontiguousarray(k_eta),
+        float(cab),
+        np.ascontiguousarray(scaled_derivatives),
+        np.ascontiguousarray(eta0, dtype=np.float64),
+        u,
+        eta,
     )
     return u, eta
 
 
 @numba.njit(cache=True, nogil=True)
-def _slew_kernel(u, max_step, out):  # type: ignore[no-untyped-def]
+def _slew_kernel(u, max_step, out):
     out[0] = u[0]
     for k in range(1, u.shape[0]):
         d = u[k] - out[k - 1]

@@ -37,7 +37,9 @@ def _readonly(a: NDArray[Any]) -> NDArray[Any]:
 
 def _sort_roots(roots: NDArray[np.complex128]) -> NDArray[np.complex128]:
     """Canonical order: by magnitude, then real part, conjugate pairs adjacent (+imag first)."""
-    return np.array(sorted(roots, key=lambda r: (round(abs(r), 12), r.real, -r.imag)), dtype=complex)
+    return np.array(
+        sorted(roots, key=lambda r: (round(abs(r), 12), r.real, -r.imag)), dtype=complex
+    )
 
 
 def _check_conjugate(roots: NDArray[np.complex128], what: str) -> NDArray[np.complex128]:
@@ -475,8 +477,9 @@ class ActuatorModel:
         )
 
     @classmethod
-    def from_scipy(cls, system: Any, *, input_unit: str = "V", output_unit: str = "um",
-                   name: str = "") -> ActuatorModel:
+    def from_scipy(
+        cls, system: Any, *, input_unit: str = "V", output_unit: str = "um", name: str = ""
+    ) -> ActuatorModel:
         """From a continuous-time :mod:`scipy.signal` LTI object (s in rad/s)."""
         if getattr(system, "dt", None) is not None:
             raise ModelError("scipy system is discrete-time; give a continuous-time system")
@@ -487,8 +490,9 @@ class ActuatorModel:
         return cls.from_zpk(zpk.zeros, zpk.poles, zpk.gain, s_unit="rad/s", **units)
 
     @classmethod
-    def from_control(cls, system: Any, *, input_unit: str = "V", output_unit: str = "um",
-                     name: str = "") -> ActuatorModel:
+    def from_control(
+        cls, system: Any, *, input_unit: str = "V", output_unit: str = "um", name: str = ""
+    ) -> ActuatorModel:
         """From a continuous-time python-control system (s in rad/s)."""
         import control
 
@@ -508,7 +512,9 @@ class ActuatorModel:
 
     def to_scipy(self) -> scipy.signal.ZerosPolesGain:
         """As :class:`scipy.signal.ZerosPolesGain` with s in rad/s."""
-        return scipy.signal.ZerosPolesGain(self.zeros_rad_s(), self.poles_rad_s(), self.gain_rad_s())
+        return scipy.signal.ZerosPolesGain(
+            self.zeros_rad_s(), self.poles_rad_s(), self.gain_rad_s()
+        )
 
     def to_control(self) -> Any:
         """As a python-control ``StateSpace`` (rad/s, seconds) built from the cascade realization.
@@ -619,8 +625,11 @@ def _section_ss(
         a = np.array([[0.0, w0], [-w0, -a1]])
         b = np.array([[0.0], [w0]])
         c = np.array([[c0 / w0**2, c1 / w0]])
-    h = abs(_eval_zpk(np.array([1j * w0]), np.array(zs, dtype=complex),
-                      np.array(ps, dtype=complex), 1.0)[0])
+    h = abs(
+        _eval_zpk(
+            np.array([1j * w0]), np.array(zs, dtype=complex), np.array(ps, dtype=complex), 1.0
+        )[0]
+    )
     g = 1.0 / h if h > 0 else 1.0
     return a, b, c * g, float(d * g)
 
@@ -628,8 +637,11 @@ def _section_ss(
 def _section_gain(zs: list[complex], ps: list[complex]) -> float:
     """The factor g that :func:`_section_ss` applied to the section."""
     w0 = abs(ps[0]) if len(ps) == 1 else math.sqrt(abs(ps[0] * ps[1]))
-    h = abs(_eval_zpk(np.array([1j * w0]), np.array(zs, dtype=complex),
-                      np.array(ps, dtype=complex), 1.0)[0])
+    h = abs(
+        _eval_zpk(
+            np.array([1j * w0]), np.array(zs, dtype=complex), np.array(ps, dtype=complex), 1.0
+        )[0]
+    )
     return 1.0 / h if h > 0 else 1.0
 
 
@@ -659,9 +671,7 @@ def _block_diagonalize(
     t_inv = np.linalg.inv(t)
     if not np.all(np.isfinite(t)) or np.linalg.cond(t) > max_condition:
         return None
-    modal = StateSpace(
-        a=_readonly(a), b=_readonly(t @ ss.b), c=_readonly(ss.c @ t_inv), d=ss.d
-    )
+    modal = StateSpace(a=_readonly(a), b=_readonly(t @ ss.b), c=_readonly(ss.c @ t_inv), d=ss.d)
     return modal, _readonly(t)
 
 

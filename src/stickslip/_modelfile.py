@@ -34,8 +34,10 @@ def _root(value: Any, where: str) -> complex:
         raise ModelError(f"{where}: a root must be a number or [real, imag], got {value!r}")
     if isinstance(value, int | float):
         return complex(float(value), 0.0)
-    if isinstance(value, list) and len(value) == 2 and all(
-        isinstance(v, int | float) and not isinstance(v, bool) for v in value
+    if (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
     ):
         return complex(float(value[0]), float(value[1]))
     raise ModelError(f"{where}: a root must be a number or [real, imag], got {value!r}")
@@ -52,8 +54,10 @@ def model_from_dict(data: dict[str, Any], *, source: str = "model") -> ActuatorM
     known = {"name", "s_unit", "input_unit", "output_unit", "gain", "zeros", "poles"}
     unknown = sorted(set(table) - known)
     if unknown:
-        raise ModelError(f"{source}: unknown key(s) {', '.join(unknown)} in [model]; "
-                         f"allowed: {', '.join(sorted(known))}")
+        raise ModelError(
+            f"{source}: unknown key(s) {', '.join(unknown)} in [model]; "
+            f"allowed: {', '.join(sorted(known))}"
+        )
     for key in ("gain", "poles", "s_unit"):
         if key not in table:
             raise ModelError(f"{source}: missing key {key!r} in [model]")

@@ -75,8 +75,13 @@ def steady_state_output(model: ActuatorModel, ff: Feedforward) -> NDArray[np.flo
 
 def tracking_case(model: ActuatorModel, s: ReproduceSettings, f: float) -> TrackingCase:
     wf = Sawtooth(s.duty)
-    common = dict(frequency_hz=f, amplitude=s.amplitude_um, sample_rate_hz=s.sample_rate_hz,
-                  smoothing=s.smoothing, unit=model.output_unit)
+    common = dict(
+        frequency_hz=f,
+        amplitude=s.amplitude_um,
+        sample_rate_hz=s.sample_rate_hz,
+        smoothing=s.smoothing,
+        unit=model.output_unit,
+    )
     traj = periodic_trajectory(wf, cycles=2, **common)  # type: ignore[arg-type]
     drives = {
         "dc_gain": feedforward(model, traj, DCGain()),
@@ -106,8 +111,10 @@ def _fig_bode(model: ActuatorModel, low: ActuatorModel, path: Path) -> None:
 
     f = np.logspace(1, np.log10(2000), 800)
     fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
-    for m, style, label in ((model, "-", "phase-compensated (Table I)"),
-                            (low, "--", "lower order (no z3,4, p5,6)")):
+    for m, style, label in (
+        (model, "-", "phase-compensated (Table I)"),
+        (low, "--", "lower order (no z3,4, p5,6)"),
+    ):
         g = m.frequency_response(f)
         a1.loglog(f, np.abs(g), style, label=label)
         a2.semilogx(f, np.degrees(np.unwrap(np.angle(g))), style, label=label)
@@ -202,9 +209,15 @@ def compute_metrics(
     progress(f"scanning {len(s.scan_hz)} frequencies")
     scan: dict[str, list[float]] = {"frequency_hz": [], "dc_gain": [], "inverse": []}
     for f in s.scan_hz:
-        traj = periodic_trajectory(Sawtooth(s.duty), frequency_hz=f, amplitude=s.amplitude_um,
-                                   sample_rate_hz=s.sample_rate_hz, cycles=1,
-                                   smoothing=s.smoothing, unit=model.output_unit)
+        traj = periodic_trajectory(
+            Sawtooth(s.duty),
+            frequency_hz=f,
+            amplitude=s.amplitude_um,
+            sample_rate_hz=s.sample_rate_hz,
+            cycles=1,
+            smoothing=s.smoothing,
+            unit=model.output_unit,
+        )
         scan["frequency_hz"].append(f)
         for key, meth in (("dc_gain", DCGain()), ("inverse", ExactInverse())):
             y = steady_state_output(model, feedforward(model, traj, meth))
@@ -222,8 +235,11 @@ def compute_metrics(
         "waveform": {
             "shape": "sawtooth",
             "duty": s.duty,
-            "smoothing": {"kind": s.smoothing.kind, "cutoff_hz": s.smoothing.cutoff_hz,
-                          "order": s.smoothing.order},
+            "smoothing": {
+                "kind": s.smoothing.kind,
+                "cutoff_hz": s.smoothing.cutoff_hz,
+                "order": s.smoothing.order,
+            },
             "sample_rate_hz": s.sample_rate_hz,
         },
         "model": {
@@ -258,14 +274,26 @@ def _html(metrics: dict[str, Any], figures: dict[str, Path], elapsed_s: float) -
     paper = metrics["paper"]["measured_max_error_200hz"]
     rows = [
         ("DC gain (um/V)", f"{metrics['dc_gain']:.5f}", "1.3999 (Table I)"),
-        ("50 Hz, DC-gain, max error", f"{tr['50']['dc_gain']['max_error']:.3g} {u}",
-         "tracks reasonably well (Fig. 6a, 7a)"),
-        ("50 Hz, inverse, max error", f"{tr['50']['inverse']['max_error']:.3g} {u}",
-         "tracks well (Fig. 6a, 7a)"),
-        ("200 Hz, DC-gain, max error", f"{tr['200']['dc_gain']['max_error']:.3g} {u}",
-         f"{paper['dc_gain']} {u} (measured)"),
-        ("200 Hz, inverse, max error", f"{tr['200']['inverse']['max_error']:.3g} {u}",
-         f"{paper['inverse']} {u} (measured); exact in simulation (Fig. 5d)"),
+        (
+            "50 Hz, DC-gain, max error",
+            f"{tr['50']['dc_gain']['max_error']:.3g} {u}",
+            "tracks reasonably well (Fig. 6a, 7a)",
+        ),
+        (
+            "50 Hz, inverse, max error",
+            f"{tr['50']['inverse']['max_error']:.3g} {u}",
+            "tracks well (Fig. 6a, 7a)",
+        ),
+        (
+            "200 Hz, DC-gain, max error",
+            f"{tr['200']['dc_gain']['max_error']:.3g} {u}",
+            f"{paper['dc_gain']} {u} (measured)",
+        ),
+        (
+            "200 Hz, inverse, max error",
+            f"{tr['200']['inverse']['max_error']:.3g} {u}",
+            f"{paper['inverse']} {u} (measured); exact in simulation (Fig. 5d)",
+        ),
         ("200 Hz, DC-gain, rms error", f"{tr['200']['dc_gain']['rms_error']:.3g} {u}", "-"),
         ("200 Hz, inverse, rms error", f"{tr['200']['inverse']['rms_error']:.3g} {u}", "-"),
     ]
@@ -282,11 +310,11 @@ table{{border-collapse:collapse}}td,th{{border:1px solid #999;padding:.3em .6em}
 img{{max-width:100%}}</style></head><body>
 <h1>Inversion-based drive of a stick-slip actuator: Sections II and III-B reproduced</h1>
 <p>Model: the paper's Table I (K = 0.2173, s in rad/ms), relative degree
-{metrics['model']['relative_degree']}, minimum phase: {metrics['model']['minimum_phase']},
-resonances {', '.join(f'{x:.1f}' for x in metrics['model']['resonances_hz'])} Hz.
-Drive: {wf['shape']} of amplitude {metrics['amplitude']:g} {u}, ramp fraction {wf['duty']},
-smoothed by a zero-phase {wf['smoothing']['kind']} (order {wf['smoothing']['order']},
-{wf['smoothing']['cutoff_hz']:g} Hz) as in Remark 2, sampled at {wf['sample_rate_hz']:g} Hz.</p>
+{metrics["model"]["relative_degree"]}, minimum phase: {metrics["model"]["minimum_phase"]},
+resonances {", ".join(f"{x:.1f}" for x in metrics["model"]["resonances_hz"])} Hz.
+Drive: {wf["shape"]} of amplitude {metrics["amplitude"]:g} {u}, ramp fraction {wf["duty"]},
+smoothed by a zero-phase {wf["smoothing"]["kind"]} (order {wf["smoothing"]["order"]},
+{wf["smoothing"]["cutoff_hz"]:g} Hz) as in Remark 2, sampled at {wf["sample_rate_hz"]:g} Hz.</p>
 <p>Why these values: an ideal instant retrace (ramp fraction 1.0) keeps enough content near the
 454/508 Hz resonances that the DC-gain drive rings even at 50 Hz, unlike the paper's Fig. 6a; a
 ramp fraction of 0.8 gives the paper's picture (small error at 50 Hz, large at 200 Hz). With
@@ -299,14 +327,14 @@ ramp fraction of 0.8 gives the paper's picture (small error at 50 Hz, large at 2
 simulation with a perfect model the exact inverse tracks to the accuracy of the numerics. The
 time-domain exact inverse (Eqs. 6-9) and the frequency-domain periodic inverse agree to
 {max(agree.values()):.2g} (relative, periodic steady state). The zero-order-hold
-discretization at {wf['sample_rate_hz']:g} Hz has a sampling zero at
-{metrics['model']['zoh_sampling_zero_at_sample_rate']:.3f}, outside the unit circle, which is
+discretization at {wf["sample_rate_hz"]:g} Hz has a sampling zero at
+{metrics["model"]["zoh_sampling_zero_at_sample_rate"]:.3f}, outside the unit circle, which is
 why the continuous-time model is inverted.</p>
-<h2>Fig. 3: lower-order vs phase-compensated model</h2>{img('fig3_bode.png')}
-<h2>Fig. 5: inputs and outputs at 50 Hz and 200 Hz</h2>{img('fig5_50hz.png')}
-{img('fig5_200hz.png')}
-<h2>Fig. 7: tracking errors</h2>{img('fig7_errors.png')}
-<h2>Tracking error against driving frequency</h2>{img('error_scan.png')}
+<h2>Fig. 3: lower-order vs phase-compensated model</h2>{img("fig3_bode.png")}
+<h2>Fig. 5: inputs and outputs at 50 Hz and 200 Hz</h2>{img("fig5_50hz.png")}
+{img("fig5_200hz.png")}
+<h2>Fig. 7: tracking errors</h2>{img("fig7_errors.png")}
+<h2>Tracking error against driving frequency</h2>{img("error_scan.png")}
 <p>Generated by stickslip in {elapsed_s:.1f} s.</p>
 </body></html>
 """

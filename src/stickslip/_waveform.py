@@ -46,7 +46,7 @@ class Segment:
         return np.asarray(v, dtype=float)
 
 
-def _phi(z: NDArray[np.complex128]) -> NDArray[np.complex128]:
+def _phi(z: NDArray[Any]) -> NDArray[np.complex128]:
     """(exp(z) - 1) / z, accurate near 0."""
     out = np.empty_like(z)
     small = np.abs(z) < 1e-3
@@ -101,7 +101,8 @@ def segment_transform(seg: Segment, omega: NDArray[np.float64]) -> NDArray[np.co
 class Waveform(Protocol):
     """One cycle on [0, 1], from 0 up to 1 and back to 0."""
 
-    name: str
+    @property
+    def name(self) -> str: ...
 
     def segments(self) -> tuple[Segment, ...]: ...
 
@@ -269,8 +270,7 @@ class Samples:
         n = v.size
         nxt = np.roll(v, -1)
         return tuple(
-            Segment(i / n, (i + 1) / n, (float(v[i]), float((nxt[i] - v[i]) * n)))
-            for i in range(n)
+            Segment(i / n, (i + 1) / n, (float(v[i]), float((nxt[i] - v[i]) * n))) for i in range(n)
         )
 
     @property
@@ -297,11 +297,11 @@ def cycle_transform(waveform: Waveform, nu: NDArray[np.float64]) -> NDArray[np.c
 
 def cycle_values(waveform: Waveform, tau: ArrayLike) -> NDArray[np.float64]:
     """The unsmoothed shape at normalized times tau (wrapped into [0, 1))."""
-    tau = np.mod(np.asarray(tau, dtype=float), 1.0)
-    out = np.zeros(tau.shape)
+    x: NDArray[np.float64] = np.mod(np.asarray(tau, dtype=float), 1.0)
+    out = np.zeros(x.shape)
     for seg in waveform.segments():
-        inside = (tau >= seg.t0) & (tau < seg.t1)
-        out[inside] = seg.value(tau[inside])
+        inside = (x >= seg.t0) & (x < seg.t1)
+        out[inside] = seg.value(x[inside])
     return out
 
 
@@ -355,9 +355,9 @@ class Smoothing:
         if self.kind == "gaussian":
             return math.sqrt(27.7 * 0.5 * math.log(2.0)) / (math.pi * self.cutoff_hz) * 1.5
         if self.kind == "butterworth":
-            z, p, _ = scipy.signal.butter(self.order, 1.0, analog=True, output="zpk")
+            _z, p, _ = scipy.signal.butter(self.order, 1.0, analog=True, output="zpk")
         else:
-            z, p, _ = scipy.signal.bessel(self.order, 1.0, analog=True, norm="mag", output="zpk")
+            _z, p, _ = scipy.signal.bessel(self.order, 1.0, analog=True, norm="mag", output="zpk")
         rate = float(np.min(np.abs(np.real(p)))) * 2 * np.pi * self.cutoff_hz
         return 27.7 / rate
 
@@ -414,10 +414,14 @@ class Trajectory:
         return float(np.ptp(self.y))
 
 
-def _validate_common(frequency_hz: float, amplitude: float, sample_rate_hz: float, cycles: int,
-                     direction: str) -> None:
-    for name, v in (("frequency_hz", frequency_hz), ("amplitude", amplitude),
-                    ("sample_rate_hz", sample_rate_hz)):
+def _validate_common(
+    frequency_hz: float, amplitude: float, sample_rate_hz: float, cycles: int, direction: str
+) -> None:
+    for name, v in (
+        ("frequency_hz", frequency_hz),
+        ("amplitude", amplitude),
+        ("sample_rate_hz", sample_rate_hz),
+    ):
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
             raise WaveformError(f"{name} must be a positive finite number, got {v!r}")
     if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
@@ -467,12 +471,16 @@ def required_sample_rate_hz(
     return float(max(2 * f_top, floor))
 
 
-def _sample_rate_check(waveform: Waveform, frequency_hz: float, smoothing: Smoothing,
-                       sample_rate_hz: float) -> None:
+def _sample_rate_check(
+    waveform: Waveform, frequency_hz: float, smoothing: Smoothing, sample_rate_hz: float
+) -> None:
     need = required_sample_rate_hz(waveform, frequency_hz, smoothing)
     if sample_rate_hz < need:
-        why = (f"the {smoothing.cutoff_hz:g} Hz smoothing cutoff" if smoothing.kind != "none"
-               else "the waveform")
+        why = (
+            f"the {smoothing.cutoff_hz:g} Hz smoothing cutoff"
+            if smoothing.kind != "none"
+            else "the waveform"
+        )
         raise WaveformError(
             f"sample rate {sample_rate_hz:g} Hz is too low for a {frequency_hz:g} Hz "
             f"{waveform.name} with {why}; raise the sample rate to at least "
@@ -508,10 +516,22 @@ def periodic_trajectory(
     coeffs = sign * amplitude * cycle_transform(waveform, k) * smoothing.magnitude(k / period)
     coeffs.setflags(write=False)
     spec = Spectrum(period, coeffs)
-    n = int(round(cycles * period * sample_rate_hz))
+    n = round(cycles * period * sample_rate_hz)
     samples = spec.sample(sample_rate_hz, n, tuple(range(derivatives + 1)))
-    return _make(spec, samples, sample_rate_hz, True, unit, frequency_hz, amplitude, cycles,
-                 waveform, smoothing, direction, pre_roll_s=0.0)
+    return _make(
+        spec,
+        samples,
+        sample_rate_hz,
+        True,
+        unit,
+        frequency_hz,
+        amplitude,
+        cycles,
+        waveform,
+        smoothing,
+        direction,
+        pre_roll_s=0.0,
+    )
 
 
 def finite_move(
@@ -558,13 +578,36 @@ def finite_move(
     coeffs.setflags(write=False)
     spec = Spectrum(window, coeffs)
     samples = spec.sample(sample_rate_hz, n, tuple(range(derivatives + 1)))
-    return _make(spec, samples, sample_rate_hz, False, unit, frequency_hz, amplitude, cycles,
-                 waveform, smoothing, direction, pre_roll_s=pre)
+    return _make(
+        spec,
+        samples,
+        sample_rate_hz,
+        False,
+        unit,
+        frequency_hz,
+        amplitude,
+        cycles,
+        waveform,
+        smoothing,
+        direction,
+        pre_roll_s=pre,
+    )
 
 
-def _make(spec: Spectrum, samples: NDArray[np.float64], fs: float, periodic: bool, unit: str,
-          frequency_hz: float, amplitude: float, cycles: int, waveform: Waveform,
-          smoothing: Smoothing, direction: str, pre_roll_s: float) -> Trajectory:
+def _make(
+    spec: Spectrum,
+    samples: NDArray[np.float64],
+    fs: float,
+    periodic: bool,
+    unit: str,
+    frequency_hz: float,
+    amplitude: float,
+    cycles: int,
+    waveform: Waveform,
+    smoothing: Smoothing,
+    direction: str,
+    pre_roll_s: float,
+) -> Trajectory:
     samples.setflags(write=False)
     t = np.arange(samples.shape[1]) / fs
     t.setflags(write=False)
@@ -576,8 +619,11 @@ def _make(spec: Spectrum, samples: NDArray[np.float64], fs: float, periodic: boo
         "cycles": cycles,
         "direction": direction,
         "sample_rate_hz": fs,
-        "smoothing": {"kind": smoothing.kind, "cutoff_hz": smoothing.cutoff_hz,
-                      "order": smoothing.order},
+        "smoothing": {
+            "kind": smoothing.kind,
+            "cutoff_hz": smoothing.cutoff_hz,
+            "order": smoothing.order,
+        },
         "periodic": periodic,
         "pre_roll_s": pre_roll_s,
     }
