@@ -1,0 +1,192 @@
+"""Motor speed: the actuator's motion under a drive, turned into the device's mean speed.
+
+For one driving frequency and feedforward method: the desired periodic trajectory, the input,
+the actuator-tip motion on its periodic steady state (the drive has been running), and the body
+simulated from rest over ``drive.cycles`` cycles; the mean speed is taken over the last
+``drive.steady_cycles`` cycles (rad/s for a disk, m/s for a slider).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._actuator import simulate
+from ._device import DeviceResult, LinearSlider, RotaryDisk, simulate_device
+from ._errors import StickslipError
+from ._feedforward import (
+    METHODS,
+    InputLimits,
+    Method,
+    feedforward,
+    periodic_state,
+)
+from ._friction import Coulomb, FrictionModel, LuGre
+from ._model import ActuatorModel
+from ._waveform import Sawtooth, Smoothing, Waveform, periodic_trajectory
+
+UM = 1e-6  # m per um
+
+
+@dataclass(frozen=True)
+class Drive:
+    """The driving waveform and how long to run it.
+
+    ``amplitude`` is in the model's output unit (um); ``cycles`` are simulated for the body,
+    the mean speed is over the last ``steady_cycles``.
+    """
+
+    waveform: Waveform = field(default_factory=lambda: Sawtooth(0.8))
+    amplitude: float = 50.0
+    smoothing: Smoothing = field(default_factory=Smoothing)
+    sample_rate_hz: float = 100_000.0
+    cycles: int = 24
+    steady_cycles: int = 12
+    direction: str = "forward"
+
+    def __post_init__(self) -> None:
+        if not (
+            isinstance(self.cycles, int)
+            and isinstance(self.steady_cycles, int)
+            and 1 <= self.steady_cycles <= self.cycles
+        ):
+            raise StickslipError(
+                f"need 1 <= steady_cycles <= cycles, got {self.steady_cycles} and {self.cycles}"
+            )
+        if not (math.isfinite(self.amplitude) and self.amplitude > 0):
+            raise StickslipError(f"drive amplitude must be positive, got {self.amplitude!r}")
+
+
+@dataclass(frozen=True)
+class Device:
+    """A stick-slip device: the body, the friction at its contacts, and per-actuator gains.
+
+    ``actuator_gains`` scales each actuator's tip motion (1.0 each by default: identical
+    actuators). The friction reaction on the actuators is neglected, as in the paper.
+    """
+
+    body: RotaryDisk | LinearSlider
+    friction: FrictionModel = field(default_factory=Coulomb)
+    actuator_gains: tuple[float, ...] | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        if self.actuator_gains is not None:
+            g = tuple(float(x) for x in self.actuator_gains)
+            if len(g) != self.body.n_actuators or not all(math.isfinite(x) for x in g):
+                raise StickslipError(
+                    f"actuator_gains needs {self.body.n_actuators} finite numbers, got {g}"
+                )
+            object.__setattr__(self, "actuator_gains", g)
+
+    @property
+    def speed_unit(self) -> str:
+        return self.body.velocity_unit
+
+
+@dataclass(frozen=True)
+class SpeedPoint:
+    """The motor at one driving frequency and method."""
+
+    frequency_hz: float
+    method: str
+    speed: float
+    step_per_cycle: float
+    back_slip_per_cycle: float
+    stick_fraction: float
+    peak_input: float
+    max_tracking_error: float
+    unit: str
+
+
+def tip_motion(
+    model: ActuatorModel,
+    frequency_hz: float,
+    method: Method,
+    drive: Drive,
+    *,
+    limits: InputLimits | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
+    """Actuator-tip position and velocity (output unit, unit/s) on the periodic steady state.
+
+    Returns (y, dy, peak |input|, max tracking error).
+    """
+    traj = periodic_trajectory(
+        drive.waveform,
+        frequency_hz=frequency_hz,
+        amplitude=drive.amplitude,
+        sample_rate_hz=drive.sample_rate_hz,
+        cycles=drive.cycles,
+        direction=drive.direction,  # type: ignore[arg-type]
+        smoothing=drive.smoothing,
+        derivatives=model.relative_degree + 1,
+        unit=model.output_unit,
+    )
+    ff = feedforward(model, traj, method, limits=limits)
+    x0 = ff.initial_state if ff.spectrum is None else periodic_state(model, ff.spectrum)
+    resp = simulate(model, ff.input, drive.sample_rate_hz, x0=x0)
+    err = float(np.max(np.abs(resp.y - traj.y)))
+    return resp.y, resp.dy, float(np.max(np.abs(ff.input))), err
+
+
+def simulate_motor(
+    device: Device,
+    model: ActuatorModel,
+    frequency_hz: float,
+    method: Method | str,
+    drive: Drive | None = None,
+    *,
+    limits: InputLimits | None = None,
+) -> tuple[DeviceResult, SpeedPoint]:
+    """Run the device at one frequency and method; returns the body's record and the summary."""
+    drive = Drive() if drive is None else drive
+    meth = METHODS[method] if isinstance(method, str) else method
+    if model.output_unit != "um":
+        raise StickslipError(
+            f"the device simulation needs the model's output in um, got {model.output_unit!r}"
+        )
+    y, dy, peak, err = tip_motion(model, frequency_hz, meth, drive, limits=limits)
+    pos, vel = y * UM, dy * UM
+    if device.actuator_gains is not None:
+        g = np.asarray(device.actuator_gains)[:, None]
+        pos, vel = g * pos[None, :], g * vel[None, :]
+    res = simulate_device(
+        device.body,
+        pos,
+        vel,
+        drive.sample_rate_hz,
+        friction=device.friction,
+        period_s=1.0 / frequency_hz,
+    )
+    k = min(drive.steady_cycles, res.n_cycles)
+    point = SpeedPoint(
+        frequency_hz=float(frequency_hz),
+        method=meth.name,
+        speed=res.mean_speed(k),
+        step_per_cycle=float(np.mean(res.cycle_step[-k:])),
+        back_slip_per_cycle=float(np.mean(res.cycle_back_slip[-k:])),
+        stick_fraction=res.stick_fraction,
+        peak_input=peak,
+        max_tracking_error=err,
+        unit=device.speed_unit,
+    )
+    return res, point
+
+
+def motor_speed(
+    device: Device,
+    model: ActuatorModel,
+    frequency_hz: float,
+    method: Method | str,
+    drive: Drive | None = None,
+    **kw: Any,
+) -> SpeedPoint:
+    """Mean speed of the device at one driving frequency and method (see :func:`simulate_motor`)."""
+    return simulate_motor(device, model, frequency_hz, method, drive, **kw)[1]
+
+
+__all__ = ["Device", "Drive", "LuGre", "SpeedPoint", "motor_speed", "simulate_motor", "tip_motion"]
