@@ -21,6 +21,8 @@ import numpy as np
 from . import __version__
 from ._errors import StickslipError
 
+DEFAULT_FREE_CLI = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_m")
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
@@ -72,6 +74,31 @@ def _range(text: str) -> tuple[float, float] | None:
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         raise argparse.ArgumentTypeError(f"input range needs LOW < HIGH, got {text!r}")
     return lo, hi
+
+
+def _device_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--device", type=Path, help="device file (TOML); default: the calibrated paper device"
+    )
+    p.add_argument("--model", type=Path, help="actuator model file; default: the paper's model")
+    p.add_argument(
+        "--input-range",
+        type=_range,
+        default=(-150.0, 150.0),
+        help="amplifier range LOW:HIGH in the input unit (default -150:150), or none",
+    )
+    p.add_argument(
+        "--slew-rate",
+        type=_positive("slew rate"),
+        help="amplifier slew-rate limit, input unit per s",
+    )
+
+
+def _engine_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786")
+    p.add_argument("--workers", type=_cycles, help="local worker processes (default: all cores)")
+    p.add_argument("--serial", action="store_true", help="run in this process, one by one")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -152,6 +179,88 @@ def build_parser() -> argparse.ArgumentParser:
     )
     inv.add_argument("-o", "--output", required=True, type=Path, help="OUT.csv (+ OUT.json)")
     inv.add_argument("--force", action="store_true", help="overwrite existing outputs")
+
+    c = sub.add_parser("calibrate", help="fit device parameters to a measured speed curve")
+    c.add_argument(
+        "speeds", type=Path, help="speed CSV: frequency_hz,method,speed[,weight,relation]"
+    )
+    c.add_argument("-o", "--output", required=True, type=Path, help="device file to write (TOML)")
+    c.add_argument(
+        "--device",
+        type=Path,
+        help="start device file; default: the paper-like disk with Coulomb friction",
+    )
+    c.add_argument("--model", type=Path, help="actuator model file; default: the paper's model")
+    c.add_argument(
+        "--friction",
+        choices=["coulomb", "lugre"],
+        help="friction law of the start device (overrides the start file's)",
+    )
+    c.add_argument(
+        "--free",
+        default=",".join(DEFAULT_FREE_CLI),
+        help="comma-separated parameters to fit (default %(default)s; also amplitude, "
+        "duty, cutoff_hz)",
+    )
+    c.add_argument(
+        "--threshold",
+        type=_positive("threshold"),
+        help="measurement threshold: |speed| below it was reported as 0 (paper: 0.035)",
+    )
+    c.add_argument("--max-evaluations", type=_cycles, default=400)
+    c.add_argument("--force", action="store_true", help="overwrite an existing output")
+
+    sw = sub.add_parser("sweep", help="mean motor speed against driving frequency (Fig. 8)")
+    where = sw.add_mutually_exclusive_group(required=True)
+    where.add_argument("--out", type=Path, help="output folder (speed.csv, speed.png, sweep.json)")
+    where.add_argument(
+        "--resume",
+        type=Path,
+        metavar="DIR",
+        help="carry on an interrupted sweep in DIR (same settings)",
+    )
+    _device_options(sw)
+    sw.add_argument("--frequencies-hz", default="30:200:10", help="START:STOP:STEP or a list")
+    sw.add_argument("--methods", default="dc-gain,inverse", help="comma-separated methods")
+    sw.add_argument(
+        "--threshold",
+        type=_positive("threshold"),
+        help="report |speed| below this as 0 (the paper's practice: 0.035 rad/s)",
+    )
+    sw.add_argument(
+        "--paper-threshold",
+        action="store_true",
+        help="the paper's measurement practice: speeds below 0.035 rad/s reported as 0",
+    )
+    for axis, unit in (
+        ("amplitudes", "um"),
+        ("duty", ""),
+        ("cutoffs-hz", "Hz"),
+        ("mu-static", ""),
+        ("mu-kinetic", ""),
+        ("inertia-kg-m2", "kg m^2"),
+        ("contact-radius-m", "m"),
+        ("frequency-scale", ""),
+        ("damping-scale", ""),
+        ("gain-scale", ""),
+    ):
+        sw.add_argument(
+            f"--{axis}",
+            metavar="LIST",
+            help=f"sweep axis{(' (' + unit + ')') if unit else ''}: a list or START:STOP:STEP",
+        )
+    _engine_options(sw)
+    sw.add_argument("--force", action="store_true", help="start afresh in an existing --out")
+
+    de = sub.add_parser("design", help="find the drive that makes the motor fastest")
+    _device_options(de)
+    de.add_argument("--frequencies-hz", default="30:300:10", help="START:STOP:STEP or a list")
+    de.add_argument("--methods", default="dc-gain,inverse")
+    de.add_argument("--amplitudes", metavar="LIST", help="also search these amplitudes (um)")
+    de.add_argument("--cutoffs-hz", metavar="LIST", help="also search these smoothing cutoffs")
+    de.add_argument("--out", type=Path, help="folder for design.json and design.csv")
+    _engine_options(de)
+    de.add_argument("--force", action="store_true", help="replace an existing --out")
 
     m = sub.add_parser("model", help="show a model's facts, or write it as a model file")
     m.add_argument("file", nargs="?", type=Path, help="model file; default: the paper's model")
@@ -303,6 +412,259 @@ def _cmd_invert(args: argparse.Namespace) -> int:
     return 0
 
 
+def _start_device(path: Path | None, friction: str | None) -> tuple[Any, Any]:
+    from ._device import RotaryDisk
+    from ._devicefile import load_device
+    from ._friction import Coulomb, LuGre
+    from ._speed import Device, Drive
+
+    if path is None:
+        device, drive = Device(RotaryDisk.paper_like(), Coulomb(), name="paper-like disk"), None
+    else:
+        device, drive = load_device(path)
+    if friction is not None:
+        fr = device.friction
+        law = Coulomb if friction == "coulomb" else LuGre
+        if not isinstance(fr, law):
+            device = type(device)(
+                device.body,
+                law(mu_static=fr.mu_static, mu_kinetic=fr.mu_kinetic),
+                device.actuator_gains,
+                device.name,
+            )
+    return device, Drive() if drive is None else drive
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from ._calibrate import calibrate, read_speeds
+    from ._devicefile import save_device
+
+    if args.output.exists() and not args.force:
+        raise StickslipError(f"{args.output} already exists; pass --force to overwrite it")
+    if not args.output.absolute().parent.exists():
+        raise StickslipError(f"folder {args.output.parent} does not exist; create it first")
+    data = read_speeds(args.speeds)
+    model = _load(args.model)
+    device, drive = _start_device(args.device, args.friction)
+    free = tuple(x.strip() for x in args.free.split(",") if x.strip())
+    print(f"fitting {', '.join(free)} to {len(data)} points of {args.speeds}", file=sys.stderr)
+    res = calibrate(
+        data,
+        model,
+        device,
+        drive,
+        free=free,
+        threshold=args.threshold,
+        max_evaluations=args.max_evaluations,
+        progress=lambda msg: print(f"  {msg}", file=sys.stderr, flush=True),
+    )
+    unit = device.speed_unit
+    print(
+        f"{'frequency_hz':>12} {'method':>8} {'rel':>3} {'measured':>10} {'fitted':>10} "
+        f"{'residual':>10}  ({unit})"
+    )
+    for p in res.points:
+        print(
+            f"{p['frequency_hz']:12g} {p['method']:>8} {p['relation']:>3} {p['measured']:10.4f} "
+            f"{p['fitted']:10.4f} {p['residual']:10.4f}"
+        )
+    print(
+        f"rms residual {res.rms_residual:.4g} {unit} after {res.evaluations} evaluations "
+        f"({res.elapsed_s:.1f} s)"
+    )
+    for k, v in res.fitted.items():
+        print(f"  {k} = {v:.6g} (start {res.initial[k]:.6g})")
+    calib = {
+        "data": str(args.speeds),
+        "threshold": args.threshold,
+        "free": list(free),
+        "rms_residual": res.rms_residual,
+        "evaluations": res.evaluations,
+        "frequency_hz": [p["frequency_hz"] for p in res.points],
+        "method": [p["method"] for p in res.points],
+        "relation": [p["relation"] for p in res.points],
+        "measured": [p["measured"] for p in res.points],
+        "fitted": [p["fitted_raw"] for p in res.points],
+        "residual": [p["residual"] for p in res.points],
+    }
+    save_device(res.device, args.output, drive=res.drive, calibration=calib, force=args.force)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _limits(args: argparse.Namespace) -> Any:
+    from ._feedforward import InputLimits
+
+    if args.input_range is None and args.slew_rate is None:
+        return None
+    lo, hi = args.input_range if args.input_range is not None else (-math.inf, math.inf)
+    return InputLimits(lo, hi, args.slew_rate)
+
+
+def _engine(args: argparse.Namespace) -> dict[str, Any]:
+    if args.serial and args.scheduler:
+        raise StickslipError("--serial and --scheduler exclude each other; choose one")
+    return {
+        "executor": "serial" if args.serial else ("dask" if args.scheduler else "processes"),
+        "scheduler": args.scheduler,
+        "workers": args.workers,
+        "progress": not args.no_progress,
+    }
+
+
+def _device_and_drive(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+    from ._devicefile import load_device, paper_device_path
+    from ._speed import Drive
+
+    device, drive = load_device(args.device or paper_device_path())
+    return device, (Drive() if drive is None else drive), _load(args.model)
+
+
+def _prepare_out(out: Path, *, force: bool, resume: bool) -> None:
+    from ._sweep import JOURNAL_NAME
+
+    if resume:
+        if not (out / JOURNAL_NAME).is_file():
+            raise StickslipError(f"{out} holds no sweep to resume ({JOURNAL_NAME} is missing)")
+        return
+    if out.exists() and not out.is_dir():
+        raise StickslipError(f"{out} exists and is not a folder; choose another --out")
+    if out.exists() and any(out.iterdir()):
+        if not force:
+            raise StickslipError(
+                f"{out} already holds results; pass --force to start afresh or --resume {out}"
+            )
+        (out / JOURNAL_NAME).unlink(missing_ok=True)
+    if not out.absolute().parent.exists():
+        raise StickslipError(f"folder {out.absolute().parent} does not exist; create it first")
+    out.mkdir(exist_ok=True)
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from ._calibrate import speeds_csv
+    from ._io import atomic_write_text
+    from ._speedsweep import (
+        PAPER_THRESHOLD,
+        curve_of,
+        fig8_findings,
+        parse_range,
+        plot_speed,
+        speed_rows,
+        speed_sweep,
+    )
+    from ._sweep import SweepInterrupted
+
+    resume = args.resume is not None
+    out: Path = args.resume if resume else args.out
+    device, drive, model = _device_and_drive(args)
+    freqs = parse_range(args.frequencies_hz, "--frequencies-hz")
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    threshold = PAPER_THRESHOLD if args.paper_threshold else args.threshold
+    axes = {}
+    for name in (
+        "amplitudes",
+        "duty",
+        "cutoffs_hz",
+        "mu_static",
+        "mu_kinetic",
+        "inertia_kg_m2",
+        "contact_radius_m",
+        "frequency_scale",
+        "damping_scale",
+        "gain_scale",
+    ):
+        text = getattr(args, name)
+        if text:
+            key = {"amplitudes": "amplitude", "cutoffs_hz": "cutoff_hz"}.get(name, name)
+            axes[key] = parse_range(text, "--" + name.replace("_", "-"))
+    _prepare_out(out, force=args.force, resume=resume)
+    try:
+        res = speed_sweep(
+            device,
+            model,
+            drive,
+            frequencies_hz=freqs,
+            methods=methods,
+            axes=axes,
+            threshold=threshold,
+            limits=_limits(args),
+            out_dir=out,
+            resume=resume,
+            **_engine(args),
+        )
+    except SweepInterrupted as exc:
+        done = len(exc.result.results)
+        print(
+            f"stickslip sweep: interrupted; {done} of {exc.n_total} points are kept in "
+            f"{out}; carry on with: stickslip sweep --resume {out} (same options)",
+            file=sys.stderr,
+        )
+        return 130
+    rows = speed_rows(res)
+    atomic_write_text(out / "speed.csv", speeds_csv(rows), force=True)
+    curve = curve_of(res, device.speed_unit)
+    plot_speed(curve, out / "speed.png")
+    summary: dict[str, Any] = {
+        "device": device.name,
+        "unit": device.speed_unit,
+        "threshold": threshold,
+        "points": len(rows),
+        "resumed": res.n_resumed,
+        "elapsed_s": res.elapsed_s,
+        "speed": curve.as_dict(),
+    }
+    if not axes and {"dc-gain", "inverse"} <= set(methods):
+        try:
+            summary["fig8_findings"] = fig8_findings(curve)
+        except StickslipError:
+            pass
+    atomic_write_text(out / "sweep.json", json.dumps(summary, indent=2) + "\n", force=True)
+    print(
+        f"{len(rows)} points ({res.n_resumed} resumed) in {res.elapsed_s:.1f} s; wrote "
+        f"{out / 'speed.csv'}, {out / 'speed.png'}, {out / 'sweep.json'}"
+    )
+    return 0
+
+
+def _cmd_design(args: argparse.Namespace) -> int:
+    from ._calibrate import speeds_csv
+    from ._design import design
+    from ._io import staged_directory
+    from ._speedsweep import parse_range
+
+    device, drive, model = _device_and_drive(args)
+    if args.out is not None and args.out.exists() and not args.force:
+        raise StickslipError(f"{args.out} already exists; pass --force to replace it")
+    res = design(
+        device,
+        model,
+        drive,
+        frequencies_hz=parse_range(args.frequencies_hz, "--frequencies-hz"),
+        methods=[m.strip() for m in args.methods.split(",") if m.strip()],
+        amplitudes=parse_range(args.amplitudes, "--amplitudes") if args.amplitudes else None,
+        cutoffs_hz=parse_range(args.cutoffs_hz, "--cutoffs-hz") if args.cutoffs_hz else None,
+        limits=_limits(args),
+        **_engine(args),
+    )
+    unit = res.unit
+    for m, b in res.best.items():
+        print(
+            f"{m:>8}: {b['speed']:.4f} {unit} at {b['frequency_hz']:g} Hz, amplitude "
+            f"{b['amplitude']:g} um, cutoff {b['cutoff_hz']:g} Hz, peak input "
+            f"{b['peak_input']:.1f} V"
+        )
+    for m in res.summary()["best"].keys() ^ {m.strip() for m in args.methods.split(",")}:
+        print(f"{m:>8}: no feasible setting within the input limits")
+    if res.gain_over_dc is not None:
+        print(f"inversion is {res.gain_over_dc:.2f} times as fast as the DC-gain drive")
+    if args.out is not None:
+        with staged_directory(args.out, force=args.force) as tmp:
+            (tmp / "design.json").write_text(json.dumps(res.summary(), indent=2) + "\n")
+            (tmp / "design.csv").write_text(speeds_csv(list(res.rows)))
+        print(f"wrote {args.out / 'design.json'} and {args.out / 'design.csv'}")
+    return 0
+
+
 def _cmd_model(args: argparse.Namespace) -> int:
     from ._modelfile import save_model
 
@@ -336,7 +698,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # usage errors (code 2), --help and --version (code 0)
         return int(exc.code) if isinstance(exc.code, int) else 2
-    handlers = {"reproduce": _cmd_reproduce, "invert": _cmd_invert, "model": _cmd_model}
+    handlers = {
+        "reproduce": _cmd_reproduce,
+        "invert": _cmd_invert,
+        "model": _cmd_model,
+        "calibrate": _cmd_calibrate,
+        "sweep": _cmd_sweep,
+        "design": _cmd_design,
+    }
     try:
         return handlers[args.command](args)
     except StickslipError as exc:

@@ -402,6 +402,56 @@ class ActuatorModel:
             )
         return m
 
+    def perturbed(
+        self,
+        *,
+        frequency_scale: float = 1.0,
+        damping_scale: float = 1.0,
+        gain_scale: float = 1.0,
+        name: str | None = None,
+    ) -> ActuatorModel:
+        """A model error: every pole and zero moved to ``frequency_scale`` times its frequency,
+        the damping of each complex pair scaled by ``damping_scale``, the DC gain by
+        ``gain_scale`` (for robustness sweeps and Monte Carlo studies)."""
+        for label, v in (
+            ("frequency_scale", frequency_scale),
+            ("damping_scale", damping_scale),
+            ("gain_scale", gain_scale),
+        ):
+            if not (math.isfinite(v) and v > 0):
+                raise ModelError(f"{label} must be a positive number, got {v!r}")
+
+        def move(roots: NDArray[np.complex128]) -> NDArray[np.complex128]:
+            wn = np.abs(roots) * frequency_scale
+            zeta = np.where(
+                roots.imag != 0,
+                -roots.real / np.maximum(np.abs(roots), 1e-300),
+                np.sign(-roots.real),
+            )
+            zeta = np.where(roots.imag != 0, np.clip(zeta * damping_scale, -0.999, 0.999), zeta)
+            im = np.sign(roots.imag) * wn * np.sqrt(np.maximum(1 - zeta**2, 0.0))
+            re = np.where(roots.imag != 0, -zeta * wn, roots.real * frequency_scale)
+            return np.asarray(re + 1j * np.where(roots.imag != 0, im, 0.0))
+
+        m = ActuatorModel(
+            move(self.zeros),
+            move(self.poles),
+            1.0,
+            s_unit=self.s_unit,
+            input_unit=self.input_unit,
+            output_unit=self.output_unit,
+            name=self.name if name is None else name,
+        )
+        return ActuatorModel(
+            m.zeros,
+            m.poles,
+            gain_scale * self.dc_gain / m.dc_gain,
+            s_unit=self.s_unit,
+            input_unit=self.input_unit,
+            output_unit=self.output_unit,
+            name=m.name,
+        )
+
     # ------------------------------------------------------------------ constructors
     @classmethod
     def from_zpk(

@@ -110,11 +110,15 @@ def tip_motion(
     drive: Drive,
     *,
     limits: InputLimits | None = None,
+    actuator: ActuatorModel | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
     """Actuator-tip position and velocity (output unit, unit/s) on the periodic steady state.
 
-    Returns (y, dy, peak |input|, max tracking error).
+    The input is computed from ``model``; it drives ``actuator`` (default: the model itself; a
+    perturbed actuator shows what model error costs). Returns (y, dy, peak |input|, max
+    tracking error).
     """
+    plant = model if actuator is None else actuator
     traj = periodic_trajectory(
         drive.waveform,
         frequency_hz=frequency_hz,
@@ -127,8 +131,15 @@ def tip_motion(
         unit=model.output_unit,
     )
     ff = feedforward(model, traj, method, limits=limits)
-    x0 = ff.initial_state if ff.spectrum is None else periodic_state(model, ff.spectrum)
-    resp = simulate(model, ff.input, drive.sample_rate_hz, x0=x0)
+    if actuator is None and ff.spectrum is None:
+        x0 = ff.initial_state
+    else:  # the periodic state of the plant under this input
+        spec = ff.spectrum
+        if spec is None:  # the exact inverse on a periodic trajectory equals the periodic one
+            spec = feedforward(model, traj, METHODS["periodic"]).spectrum
+        assert spec is not None
+        x0 = periodic_state(plant, spec)
+    resp = simulate(plant, ff.input, drive.sample_rate_hz, x0=x0)
     err = float(np.max(np.abs(resp.y - traj.y)))
     return resp.y, resp.dy, float(np.max(np.abs(ff.input))), err
 
@@ -141,15 +152,22 @@ def simulate_motor(
     drive: Drive | None = None,
     *,
     limits: InputLimits | None = None,
+    actuator: ActuatorModel | None = None,
 ) -> tuple[DeviceResult, SpeedPoint]:
-    """Run the device at one frequency and method; returns the body's record and the summary."""
+    """Run the device at one frequency and method; returns the body's record and the summary.
+
+    ``actuator`` is the true actuator when it differs from the ``model`` the drive is computed
+    from (all actuators of the device alike; ``device.actuator_gains`` scale them).
+    """
     drive = Drive() if drive is None else drive
     meth = METHODS[method] if isinstance(method, str) else method
     if model.output_unit != "um":
         raise StickslipError(
             f"the device simulation needs the model's output in um, got {model.output_unit!r}"
         )
-    y, dy, peak, err = tip_motion(model, frequency_hz, meth, drive, limits=limits)
+    y, dy, peak, err = tip_motion(
+        model, frequency_hz, meth, drive, limits=limits, actuator=actuator
+    )
     pos, vel = y * UM, dy * UM
     if device.actuator_gains is not None:
         g = np.asarray(device.actuator_gains)[:, None]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import csv
 import math
+import numbers
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -422,9 +423,9 @@ def _validate_common(
         ("amplitude", amplitude),
         ("sample_rate_hz", sample_rate_hz),
     ):
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v <= 0:
+        if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or v <= 0:
             raise WaveformError(f"{name} must be a positive finite number, got {v!r}")
-    if isinstance(cycles, bool) or not isinstance(cycles, int) or cycles < 1:
+    if isinstance(cycles, bool) or not isinstance(cycles, numbers.Integral) or cycles < 1:
         raise WaveformError(f"cycles must be a positive integer, got {cycles!r}")
     if direction not in ("forward", "backward"):
         raise WaveformError(f"direction must be 'forward' or 'backward', got {direction!r}")

@@ -1,0 +1,438 @@
+"""The default Fig. 8 sweep on the LuGre device: ours against scipy ``solve_ivp`` (LSODA).
+
+Run: ``python benchmarks/bench_sweep.py`` (``make bench`` calls :func:`main`).
+
+The sweep is 18 driving frequencies (30..200 Hz, step 10) x 2 feedforward methods ("dc-gain",
+"inverse") with the :class:`~stickslip._speed.Drive` defaults (24 cycles, 100 kHz tip samples),
+on ``Device(RotaryDisk.paper_like(), LuGre())``. Both sides get the same input: the actuator-tip
+motion of every point is computed once (timed separately) and handed to
+
+* ours: :func:`~stickslip._device.simulate_device` (scheme "sdirk2", 2 substeps per sample);
+* the baseline: ``solve_ivp(method="LSODA")`` on the same ODE, written the way a user would:
+  contact coordinate ``s``, velocity ``v`` and one bristle state ``z`` (identical actuators are
+  one contact carrying the total normal force, as in ``simulate_device``)::
+
+      w = v - v_tip(t),  g = F_C + (F_S - F_C) exp(-(w / v_s)^2),  z' = w - sigma0 |w| z / g,
+      m_eff v' = -(sigma0 z + sigma1 z' + sigma2 w),  s' = v,
+
+  with ``v_tip`` the same cubic Hermite interpolant of the sampled tip position and velocity.
+  The mean speed is ``(s(t_b) - s(t_a)) / (t_b - t_a) / R`` over the same last 12 cycles.
+
+Same accuracy: both are compared with a tight reference (ours at 64 substeps, itself checked
+against LSODA at ``rtol=1e-10``); the LSODA tolerances are the cheapest of a small grid whose
+worst speed error on four points is no larger than ours there, and the errors of both over the
+whole sweep are printed. Nothing asserts a time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from typing import NamedTuple
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+from scipy.integrate import solve_ivp
+
+import stickslip
+from stickslip._device import RotaryDisk, simulate_device
+from stickslip._feedforward import METHODS
+from stickslip._friction import LuGre
+from stickslip._speed import UM, Device, Drive, motor_speed, tip_motion
+
+FREQS_HZ = tuple(range(30, 201, 10))
+METHOD_NAMES = ("dc-gain", "inverse")
+OUR_SUBSTEPS = 2  # simulate_device's default for the "sdirk2" scheme
+REF_SUBSTEPS = 64  # reference: 32x smaller substeps, error ~1000x smaller (order 2)
+# accuracy points: spread over frequency and both methods; (180, "dc-gain") is the point of the
+# sweep where our error is largest, (30, "dc-gain") the longest and slowest-moving run
+ACCURACY_POINTS = ((30, "dc-gain"), (80, "inverse"), (130, "inverse"), (180, "dc-gain"))
+# extrapolation subset, used only if the full LSODA sweep would take too long
+EXTRAPOLATION_POINTS = (
+    (30, "inverse"),
+    (60, "dc-gain"),
+    (100, "inverse"),
+    (130, "dc-gain"),
+    (170, "inverse"),
+    (200, "dc-gain"),
+)
+RTOLS = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 1e-8)
+MAX_STEPS_IN_SAMPLES = (50, 20, 5, 1)  # LSODA max_step, in tip sample intervals
+FULL_SWEEP_BUDGET_S = 180.0
+
+Point = tuple[int, str]
+
+
+class Case(NamedTuple):
+    """One sweep point: its tip motion (m, m/s) and the mean-speed window."""
+
+    point: Point
+    x: NDArray[np.float64]
+    v: NDArray[np.float64]
+    t_end: float
+    t_a: float
+    t_b: float
+
+    @property
+    def intervals(self) -> int:
+        return self.x.size - 1
+
+
+class Contact(NamedTuple):
+    """The LuGre device lumped into one contact (totals over the identical actuators)."""
+
+    m: float
+    fc: float
+    fs: float
+    s0: float
+    s1: float
+    s2: float
+    vs: float
+    lever: float
+
+
+def _contact(disk: RotaryDisk, fr: LuGre) -> Contact:
+    n_tot, n_act = disk.normal_force_n, disk.n_actuators
+    return Contact(
+        m=disk.effective_mass_kg,
+        fc=fr.mu_kinetic * n_tot,
+        fs=fr.mu_static * n_tot,
+        s0=fr.sigma0_n_per_m * n_act,
+        s1=fr.sigma1_n_s_per_m * n_act,
+        s2=fr.sigma2_n_s_per_m * n_act,
+        vs=fr.stribeck_velocity_m_per_s,
+        lever=disk.contact_radius_m,
+    )
+
+
+def _window(n: int, h: float, period: float, steady: int) -> tuple[float, float, float]:
+    """End time and the mean-speed window, as DeviceResult.mean_speed takes it."""
+    t_end = (n - 1) * h
+    n_cycles = math.floor(t_end / period * (1.0 + 1e-12) + 1e-9)
+    k = min(steady, n_cycles)
+    return t_end, period * (n_cycles - k), min(period * n_cycles, t_end)
+
+
+# ---------------------------------------------------------------------------------------------
+# Ours
+# ---------------------------------------------------------------------------------------------
+
+
+def ours_speed(case: Case, disk: RotaryDisk, fr: LuGre, rate: float, substeps: int) -> float:
+    res = simulate_device(
+        disk,
+        case.x,
+        case.v,
+        rate,
+        friction=fr,
+        period_s=1.0 / case.point[0],
+        substeps=substeps,
+    )
+    return res.mean_speed(min(Drive().steady_cycles, res.n_cycles))
+
+
+# ---------------------------------------------------------------------------------------------
+# Baseline: solve_ivp(LSODA) on the same ODE
+# ---------------------------------------------------------------------------------------------
+
+
+def _tip_coefficients(
+    case: Case, h: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """``v_tip(t_k + tau) = a[k] + tau (b[k] + c[k] tau)`` (the cubic Hermite interpolant)."""
+    x, v = case.x, case.v
+    d = (x[1:] - x[:-1]) / h
+    c2 = (3.0 * d - 2.0 * v[:-1] - v[1:]) / h
+    c3 = (v[:-1] + v[1:] - 2.0 * d) / (h * h)
+    return np.ascontiguousarray(v[:-1]), 2.0 * c2, 3.0 * c3
+
+
+def python_rhs(case: Case, c: Contact, h: float) -> Callable[[float, NDArray[np.float64]], tuple]:
+    """Plain-Python scalar RHS (lists and ``math``: the efficient way without a compiler)."""
+    a_, b_, c_ = (q.tolist() for q in _tip_coefficients(case, h))
+    kmax = len(a_) - 1
+    inv_h = 1.0 / h
+    m, fc, dfs, s0, s1, s2, vs = c.m, c.fc, c.fs - c.fc, c.s0, c.s1, c.s2, c.vs
+    exp = math.exp
+
+    def rhs(t: float, y: NDArray[np.float64]) -> tuple[float, float, float]:
+        k = min(int(t * inv_h), kmax)
+        tau = t - k * h
+        v_tip = a_[k] + tau * (b_[k] + c_[k] * tau)
+        _, vb, z = y.tolist()
+        w = vb - v_tip
+        r = w / vs
+        zd = w - s0 * abs(w) / (fc + dfs * exp(-r * r)) * z
+        return vb, -(s0 * z + s1 * zd + s2 * w) / m, zd
+
+    return rhs
+
+
+@numba.njit
+def _rhs_jit(t: float, y: NDArray[np.float64], tip: NDArray[np.float64], p: NDArray[np.float64]):
+    h, m, fc, dfs, s0, s1, s2, vs = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+    k = min(max(int(t / h), 0), tip.shape[1] - 1)
+    tau = t - k * h
+    v_tip = tip[0, k] + tau * (tip[1, k] + tip[2, k] * tau)
+    vb = y[1]
+    z = y[2]
+    w = vb - v_tip
+    r = w / vs
+    zd = w - s0 * abs(w) / (fc + dfs * math.exp(-r * r)) * z
+    out = np.empty(3)
+    out[0] = vb
+    out[1] = -(s0 * z + s1 * zd + s2 * w) / m
+    out[2] = zd
+    return out
+
+
+def jit_rhs(case: Case, c: Contact, h: float) -> Callable[[float, NDArray[np.float64]], object]:
+    """The same RHS compiled with numba (a fairer baseline: no interpreter in the RHS)."""
+    tip = np.ascontiguousarray(np.vstack(_tip_coefficients(case, h)))
+    p = np.array([h, c.m, c.fc, c.fs - c.fc, c.s0, c.s1, c.s2, c.vs])
+    return lambda t, y: _rhs_jit(t, y, tip, p)
+
+
+def lugre_initial_state(case: Case, c: Contact) -> list[float]:
+    """Body at rest at s = 0, bristles in steady sliding, as simulate_device starts LuGre."""
+    w0 = -float(case.v[0])
+    z0 = 0.0
+    if w0 != 0.0:
+        z0 = math.copysign(c.fc + (c.fs - c.fc) * math.exp(-((w0 / c.vs) ** 2)), w0) / c.s0
+    return [0.0, 0.0, z0]
+
+
+def _atol_scale(c: Contact) -> NDArray[np.float64]:
+    """Absolute scales of (s, v, z): 1 mrad at the contact radius, v_s, F_C / sigma0."""
+    return np.array([1e-3 * c.lever, c.vs, c.fc / c.s0])
+
+
+def lsoda_speed(
+    case: Case,
+    c: Contact,
+    h: float,
+    rtol: float,
+    max_step: float,
+    *,
+    make_rhs: Callable[[Case, Contact, float], Callable[..., object]] = python_rhs,
+    method: str = "LSODA",
+) -> tuple[float, int]:
+    """Mean speed (rad/s) and the number of RHS evaluations."""
+    atol = rtol * _atol_scale(c)
+    sol = solve_ivp(
+        make_rhs(case, c, h),
+        (0.0, case.t_end),
+        lugre_initial_state(case, c),
+        method=method,
+        rtol=rtol,
+        atol=atol,
+        max_step=max_step,
+        t_eval=[case.t_a, case.t_b],
+    )
+    if not sol.success:
+        raise RuntimeError(f"solve_ivp failed at {case.point}: {sol.message}")
+    speed = (sol.y[0, 1] - sol.y[0, 0]) / (case.t_b - case.t_a) / c.lever
+    return float(speed), int(sol.nfev)
+
+
+def lsoda_unlimited(case: Case, c: Contact, h: float, rtol: float) -> tuple[float, float]:
+    """LSODA with no ``max_step`` (numba RHS): mean speed and its longest step (s)."""
+    atol = rtol * _atol_scale(c)
+    sol = solve_ivp(
+        jit_rhs(case, c, h),
+        (0.0, case.t_end),
+        lugre_initial_state(case, c),
+        method="LSODA",
+        rtol=rtol,
+        atol=atol,
+        dense_output=True,
+    )
+    if not sol.success:
+        raise RuntimeError(f"solve_ivp failed at {case.point}: {sol.message}")
+    sa, sb = sol.sol(np.array([case.t_a, case.t_b]))[0]
+    return float((sb - sa) / (case.t_b - case.t_a) / c.lever), float(np.max(np.diff(sol.t)))
+
+
+# ---------------------------------------------------------------------------------------------
+# The benchmark
+# ---------------------------------------------------------------------------------------------
+
+
+def _fmt_point(p: Point) -> str:
+    return f"{p[0]:3d} Hz {p[1]:8s}"
+
+
+def _timed(fn: Callable[[], object]) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def _lsoda_points(
+    cases: Sequence[Case], c: Contact, h: float, rtol: float, max_step: float, make_rhs=python_rhs
+) -> tuple[float, dict[Point, float], int]:
+    speeds: dict[Point, float] = {}
+    nfev = 0
+    t0 = time.perf_counter()
+    for case in cases:
+        speeds[case.point], nf = lsoda_speed(case, c, h, rtol, max_step, make_rhs=make_rhs)
+        nfev += nf
+    return time.perf_counter() - t0, speeds, nfev
+
+
+def main() -> None:
+    drive = Drive()
+    model = stickslip.paper_model()
+    disk = RotaryDisk.paper_like()
+    fr = LuGre()
+    contact = _contact(disk, fr)
+    rate = drive.sample_rate_hz
+    h = 1.0 / rate
+    points: list[Point] = [(f, m) for f in FREQS_HZ for m in METHOD_NAMES]
+
+    # 1. tip motions, once, for both sides
+    t0 = time.perf_counter()
+    cases: dict[Point, Case] = {}
+    for f, meth in points:
+        y, dy, _, _ = tip_motion(model, f, METHODS[meth], drive)
+        t_end, t_a, t_b = _window(y.size, h, 1.0 / f, drive.steady_cycles)
+        x = np.ascontiguousarray(y * UM)
+        v = np.ascontiguousarray(dy * UM)
+        cases[(f, meth)] = Case((f, meth), x, v, t_end, t_a, t_b)
+    t_tips = time.perf_counter() - t0
+    intervals = sum(cs.intervals for cs in cases.values())
+    sim_seconds = sum(cs.t_end for cs in cases.values())
+
+    print(
+        f"Fig. 8 sweep, LuGre device: {len(FREQS_HZ)} frequencies x {len(METHOD_NAMES)} methods, "
+        f"{drive.cycles} cycles at {rate / 1e3:.0f} kHz ({intervals} tip intervals, "
+        f"{sim_seconds:.2f} s simulated)"
+    )
+    print(f"  tip motions (shared input, not in either time)  {t_tips:8.2f} s")
+
+    # 2. ours (warm up the compiled kernel first), best of 3
+    first = cases[points[0]]
+    simulate_device(disk, first.x[:100], first.v[:100], rate, friction=fr)
+    ours: dict[Point, float] = {}
+    t_ours = math.inf
+    for _ in range(3):
+        dt, _ = _timed(
+            lambda: ours.update(
+                {p: ours_speed(cases[p], disk, fr, rate, OUR_SUBSTEPS) for p in points}
+            )
+        )
+        t_ours = min(t_ours, dt)
+    check = (100, "inverse")
+    sp = motor_speed(Device(disk, fr), model, check[0], check[1], drive)
+    same = "identical" if sp.speed == ours[check] else f"differs by {sp.speed - ours[check]:.1e}"
+    print(
+        f"  ours: simulate_device sdirk2, {OUR_SUBSTEPS} substeps   {t_ours:8.3f} s (best of 3)  "
+        f"{t_ours / intervals * 1e9:.0f} ns per tip sample, "
+        f"{t_ours / (intervals * OUR_SUBSTEPS) * 1e9:.0f} ns per substep"
+    )
+    print(f"    (motor_speed at {_fmt_point(check).strip()}: {same} to ours on the shared input)")
+
+    # 3a. reference: ours at REF_SUBSTEPS on every point, cross-checked on the accuracy points
+    # by LSODA at rtol 1e-10, one step per tip sample at most (a different integrator)
+    t0 = time.perf_counter()
+    ref = {p: ours_speed(cases[p], disk, fr, rate, REF_SUBSTEPS) for p in points}
+    dt_ref = time.perf_counter() - t0
+    acc_cases = [cases[p] for p in ACCURACY_POINTS]
+    _rhs_jit(0.0, np.zeros(3), np.zeros((3, 2)), np.ones(8))  # compile
+    _, tight, _ = _lsoda_points(acc_cases, contact, h, 1e-10, h, make_rhs=jit_rhs)
+    ref_check = max(abs(tight[p] - ref[p]) for p in ACCURACY_POINTS)
+    print(
+        f"  reference: ours at {REF_SUBSTEPS} substeps, all points ({dt_ref:.1f} s); "
+        f"max |ref - LSODA(rtol 1e-10, max_step 10 us)| on 4 points = {ref_check:.1e} rad/s"
+    )
+    err_ours_acc = max(abs(ours[p] - ref[p]) for p in ACCURACY_POINTS)
+
+    # 3b. LSODA tolerances: cheapest (rtol, max_step) whose worst error on the accuracy points
+    # is at most ours there; for each max_step the loosest passing rtol
+    print(
+        f"  LSODA tolerance scan on {len(ACCURACY_POINTS)} points (Python RHS; atol = rtol * "
+        f"[1 mrad * R, v_s, F_C / sigma0]); need max |error| <= ours = {err_ours_acc:.1e} rad/s"
+    )
+    chosen: tuple[float, float, float, dict[Point, float]] | None = None
+    for n_ms in MAX_STEPS_IN_SAMPLES:
+        for rtol in RTOLS:
+            dt, sp_acc, _ = _lsoda_points(acc_cases, contact, h, rtol, n_ms * h)
+            err = max(abs(sp_acc[p] - ref[p]) for p in ACCURACY_POINTS)
+            ok = err <= err_ours_acc
+            print(
+                f"    max_step {n_ms:2d} samples, rtol {rtol:.0e}: max |error| {err:.1e} rad/s, "
+                f"{dt:6.2f} s{'  <- passes' if ok else ''}"
+            )
+            if ok:
+                if chosen is None or dt < chosen[2]:
+                    chosen = (rtol, n_ms * h, dt, sp_acc)
+                break
+    if chosen is None:
+        print("  no LSODA setting of the grid reaches our accuracy; timing the tightest one")
+        chosen = (RTOLS[-1], h, math.inf, {})
+    rtol, max_step, _, lsoda_acc = chosen
+    # the failure that forces max_step: with no limit LSODA steps over the tip's ~500 Hz ringing
+    bad = cases[(180, "dc-gain")]
+    free, longest = lsoda_unlimited(bad, contact, h, 1e-10)
+    print(
+        f"    (no max_step, rtol 1e-10 at 180 Hz dc-gain: error {free - ref[bad.point]:.1e} rad/s; "
+        f"its longest step, {longest * 1e3:.2f} ms, jumps over the tip's ~500 Hz ringing)"
+    )
+
+    # 3c. time LSODA on the whole sweep if affordable, else on a subset, extrapolated per
+    # simulated second
+    def run_lsoda(make_rhs) -> tuple[float, dict[Point, float], int, str]:
+        sub = [cases[p] for p in EXTRAPOLATION_POINTS]
+        dt_sub, sp_sub, nf_sub = _lsoda_points(sub, contact, h, rtol, max_step, make_rhs)
+        sub_seconds = sum(cs.t_end for cs in sub)
+        projected = dt_sub / sub_seconds * sim_seconds
+        if projected > FULL_SWEEP_BUDGET_S:
+            note = (
+                f"EXTRAPOLATED per simulated second from {len(sub)} points "
+                f"({sub_seconds:.2f} s simulated, measured {dt_sub:.1f} s)"
+            )
+            return projected, sp_sub, round(nf_sub / sub_seconds * sim_seconds), note
+        rest = [cases[p] for p in points if p not in sp_sub]
+        dt_rest, sp_rest, nf_rest = _lsoda_points(rest, contact, h, rtol, max_step, make_rhs)
+        note = f"measured, all {len(points)} points"
+        return dt_sub + dt_rest, {**sp_sub, **sp_rest}, nf_sub + nf_rest, note
+
+    t_py, sp_py, nf_py, note_py = run_lsoda(python_rhs)
+    t_jit, sp_jit, _, note_jit = run_lsoda(jit_rhs)
+    setting = f"LSODA rtol {rtol:.0e}, max_step {max_step * 1e6:.0f} us"
+    for label, t_ls, note in (("Python RHS", t_py, note_py), ("numba RHS ", t_jit, note_jit)):
+        print(
+            f"  {setting}, {label} {t_ls:8.2f} s  "
+            f"{t_ls / intervals * 1e9:.0f} ns per tip sample ({note})"
+        )
+    print(f"    {nf_py} RHS evaluations ({nf_py / intervals:.2f} per tip sample)")
+
+    # 4. report
+    extrapolated = " (extrapolated)" if "EXTRA" in note_py + note_jit else ""
+    print(
+        f"  ratio LSODA / ours: Python RHS {t_py / t_ours:.1f}x, "
+        f"numba RHS {t_jit / t_ours:.1f}x{extrapolated}"
+    )
+    print("  accuracy (mean speed, rad/s) against the reference:")
+    print("    point            reference      ours error   LSODA error")
+    for p in ACCURACY_POINTS:
+        print(
+            f"    {_fmt_point(p)}  {ref[p]:12.8f}   {ours[p] - ref[p]:10.1e}   "
+            f"{lsoda_acc.get(p, math.nan) - ref[p]:10.1e}"
+        )
+    both = [p for p in points if p in sp_py]
+    e_ours = max(abs(ours[p] - ref[p]) for p in both)
+    e_ls = max(abs(sp_py[p] - ref[p]) for p in both)
+    d_jit = max((abs(sp_jit[p] - sp_py[p]) for p in both if p in sp_jit), default=float("nan"))
+    print(
+        f"    max |error| over the {len(both)} LSODA-timed points: ours {e_ours:.1e}, "
+        f"LSODA {e_ls:.1e} rad/s (numba vs Python RHS: {d_jit:.0e})"
+    )
+    verdict = "at least as accurate as" if e_ls <= e_ours else "LESS accurate than"
+    print(f"    LSODA at this setting is {verdict} ours over those points")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,887 @@
+"""Sweeps over parameter grids: serial, on local processes, or on a Dask cluster.
+
+* :func:`grid` builds the tasks: the Cartesian product of named axes, each task a dict with a
+  stable ``task_id`` (a short hash of its content).
+* :func:`run_tasks` runs ``fn(task) -> dict`` over them and returns a :class:`SweepResult` whose
+  results are in task order, so any executor gives exactly what a serial run gives.
+  With ``out_dir``, every finished result is appended at once to the journal
+  ``out_dir/results.jsonl`` (one JSON line ``{"task_id", "task", "result"}``, flushed and
+  fsynced): Ctrl-C or a crash loses nothing finished, and ``resume=True`` carries on from it.
+* :func:`speed_task` is a ready-made task function: the motor speed at one driving frequency and
+  feedforward method (see :func:`stickslip._speed.motor_speed`).
+
+Results are normalized through JSON (tuples become lists, ...), so a resumed result and a freshly
+computed one are the same objects.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import multiprocessing
+import os
+import pickle
+import signal
+import sys
+import time
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from pathlib import Path
+from typing import IO, Any, Literal, TypeAlias
+
+from ._errors import StickslipError
+
+__all__ = [
+    "JOURNAL_NAME",
+    "SweepInterrupted",
+    "SweepResult",
+    "grid",
+    "run_tasks",
+    "speed_task",
+    "task_id",
+]
+
+Task: TypeAlias = dict[str, Any]
+TaskFn: TypeAlias = Callable[[Task], Mapping[str, Any]]
+Executor: TypeAlias = Literal["serial", "processes", "dask"]
+
+JOURNAL_NAME = "results.jsonl"
+_ID_KEY = "task_id"
+
+# ---------------------------------------------------------------------------------------------
+# Tasks
+
+
+def _canonical(value: Any) -> str:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def task_id(task: Mapping[str, Any]) -> str:
+    """A stable 16-hex-digit id of a task's content (its ``task_id`` entry, if any, excluded)."""
+    body = {k: v for k, v in task.items() if k != _ID_KEY}
+    try:
+        text = _canonical(body)
+    except (TypeError, ValueError) as exc:
+        raise StickslipError(
+            f"task {_describe(task)} is not JSON-serializable ({exc}); use numbers, strings, "
+            "booleans, None, lists or small dicts"
+        ) from None
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def grid(**axes: Sequence[Any]) -> list[Task]:
+    """The Cartesian product of named axes, as task dicts with a ``task_id``.
+
+    The order is deterministic: axes vary in the order given, the last one fastest
+    (``grid(a=[1, 2], b=["x", "y"])`` gives a=1,b=x; a=1,b=y; a=2,b=x; a=2,b=y). Values must be
+    JSON-serializable scalars or small dicts/lists; an axis must be a non-empty sequence without
+    repeated values (a repeated value would repeat a task).
+    """
+    if not axes:
+        raise StickslipError("grid needs at least one axis, e.g. grid(frequency_hz=[100, 200])")
+    if _ID_KEY in axes:
+        raise StickslipError(f"{_ID_KEY!r} is reserved; name the axis differently")
+    values: list[list[Any]] = []
+    for name, axis in axes.items():
+        if isinstance(axis, str | bytes | Mapping) or not isinstance(axis, Iterable):
+            raise StickslipError(f"axis {name!r} must be a list of values, got {axis!r}")
+        vals = list(axis)
+        if not vals:
+            raise StickslipError(f"axis {name!r} is empty; give it at least one value")
+        try:
+            keys = [_canonical(v) for v in vals]
+        except (TypeError, ValueError) as exc:
+            raise StickslipError(f"axis {name!r} has a value that is not JSON ({exc})") from None
+        if len(set(keys)) != len(keys):
+            raise StickslipError(f"axis {name!r} has repeated values {vals!r}; give each once")
+        values.append(vals)
+    names = list(axes)
+    tasks: list[Task] = []
+    for combo in itertools.product(*values):
+        task: Task = dict(zip(names, combo, strict=True))
+        task[_ID_KEY] = task_id(task)
+        tasks.append(task)
+    return tasks
+
+
+def _describe(task: Mapping[str, Any]) -> str:
+    """The task's axes on one line, e.g. ``frequency_hz=200.0, method='inverse'``."""
+    skip = {_ID_KEY, "context"}  # the fixed context is the same for every task
+    return ", ".join(f"{k}={v!r}" for k, v in task.items() if k not in skip) or "{}"
+
+
+def _one_line(exc: BaseException) -> str:
+    msg = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
+
+
+# ---------------------------------------------------------------------------------------------
+# Results
+
+
+@dataclass(frozen=True)
+class SweepResult:
+    """Tasks and their results, aligned and in task order.
+
+    Attributes:
+        tasks: the tasks that have a result (all of them, unless the sweep was interrupted).
+        results: ``results[i]`` is what the task function returned for ``tasks[i]``
+            (normalized through JSON).
+        n_resumed: how many results were taken from the journal instead of being computed.
+        elapsed_s: wall-clock time of the run, in s.
+    """
+
+    tasks: tuple[Task, ...]
+    results: tuple[dict[str, Any], ...]
+    n_resumed: int = 0
+    elapsed_s: float = 0.0
+
+    def rows(self) -> list[dict[str, Any]]:
+        """One flat dict per task for CSV writing: ``task_id``, the axes, then the results.
+
+        Nested dicts become dotted keys (``friction.mu_static``), lists become JSON text, and a
+        result key that repeats an axis name is written as ``result.KEY``.
+        """
+        rows = []
+        for task, result in zip(self.tasks, self.results, strict=True):
+            row: dict[str, Any] = {_ID_KEY: task.get(_ID_KEY, "")}
+            for k, v in task.items():
+                if k != _ID_KEY:
+                    _flatten(row, k, v)
+            for k, v in result.items():
+                _flatten(row, f"result.{k}" if k in row else k, v)
+            rows.append(row)
+        return rows
+
+
+def _flatten(row: dict[str, Any], key: str, value: Any) -> None:
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            _flatten(row, f"{key}.{k}", v)
+    elif isinstance(value, list | tuple):
+        row[key] = json.dumps(value)
+    else:
+        row[key] = value
+
+
+class SweepInterrupted(StickslipError):
+    """Ctrl-C during a sweep. ``result`` holds what had finished (in task order).
+
+    The finished results are also in the journal, if there was one; run again with
+    ``resume=True`` (``--resume DIR``) to carry on.
+    """
+
+    def __init__(self, message: str, *, result: SweepResult, n_total: int) -> None:
+        super().__init__(message)
+        self.result = result
+        self.n_total = n_total
+
+
+# ---------------------------------------------------------------------------------------------
+# Journal
+
+
+@dataclass(frozen=True)
+class _Entry:
+    task_json: str  # canonical JSON of the task without its id
+    result: dict[str, Any]
+
+
+class _Journal:
+    """The append-only ``results.jsonl`` of an output folder."""
+
+    def __init__(self, out_dir: Path, *, resume: bool) -> None:
+        self.dir = out_dir
+        self.path = out_dir / JOURNAL_NAME
+        try:
+            out_dir.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise StickslipError(f"cannot create the output folder {out_dir}: {exc}") from None
+        self.done: dict[str, _Entry] = {}
+        exists = self.path.exists() and self.path.stat().st_size > 0
+        if exists and not resume:
+            raise StickslipError(
+                f"{self.path} already holds results; pass --resume {out_dir} to carry on from "
+                "them, or choose another folder"
+            )
+        if exists:
+            self._load()
+        try:
+            self._fh: IO[str] = self.path.open("a", encoding="utf-8")
+        except OSError as exc:
+            raise StickslipError(f"cannot write {self.path}: {exc}") from None
+
+    def _load(self) -> None:
+        data = self.path.read_bytes()
+        lines = data.split(b"\n")
+        last = max((i for i, raw in enumerate(lines) if raw.strip()), default=-1)
+        offset = 0
+        for i, raw in enumerate(lines):
+            entry = self._parse(raw)
+            if entry is None and raw.strip():
+                if i != last:
+                    raise StickslipError(
+                        f"{self.path} line {i + 1} is corrupt; fix or delete that line, or "
+                        "choose another folder"
+                    )
+                # A half-written last line (a crash while appending): drop it, so that the next
+                # line starts clean.
+                with self.path.open("r+b") as fh:
+                    fh.truncate(offset)
+                return
+            if entry is not None:
+                self.done.setdefault(entry[0], entry[1])
+            offset += len(raw) + 1
+        if not data.endswith(b"\n"):  # complete last line whose newline was not written
+            with self.path.open("ab") as fh:
+                fh.write(b"\n")
+
+    @staticmethod
+    def _parse(raw: bytes) -> tuple[str, _Entry] | None:
+        try:
+            entry = json.loads(raw)
+            if (
+                isinstance(entry, dict)
+                and isinstance(entry.get(_ID_KEY), str)
+                and isinstance(entry.get("task"), dict)
+                and isinstance(entry.get("result"), dict)
+            ):
+                return entry[_ID_KEY], _Entry(_canonical(entry["task"]), entry["result"])
+        except ValueError:
+            pass
+        return None
+
+    def append(self, tid: str, task: Task, result_json: str) -> None:
+        task_json = json.dumps({k: v for k, v in task.items() if k != _ID_KEY})
+        line = f'{{"task_id": {json.dumps(tid)}, "task": {task_json}, "result": {result_json}}}\n'
+        self._fh.write(line)
+        self._fh.flush()
+        os.fsync(self._fh.fileno())
+
+    def close(self) -> None:
+        self._fh.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Progress
+
+
+class _Progress:
+    """A dependency-free progress bar on stderr.
+
+    ``mode="tty"`` redraws one line (at most ~10 times a second); ``mode="log"`` prints at most
+    one line per 10 % (for logs that are not a terminal); ``mode=None`` prints nothing.
+    """
+
+    def __init__(self, total: int, initial: int, mode: Literal["tty", "log"] | None) -> None:
+        self.total, self.initial, self.done, self.mode = total, initial, initial, mode
+        self.t0 = time.perf_counter()
+        self.last_draw = -math.inf
+        self.decile = (10 * initial) // total if total else 10
+        if mode == "tty":
+            self._draw(force=True)
+        elif mode == "log":
+            extra = f" ({initial} resumed)" if initial else ""
+            self._write(f"sweep: {initial}/{total} tasks done{extra}\n")
+
+    def update(self, n: int = 1) -> None:
+        self.done += n
+        if self.mode == "tty":
+            self._draw(force=self.done >= self.total)
+        elif self.mode == "log" and self.total:
+            decile = (10 * self.done) // self.total
+            if decile > self.decile:
+                self.decile = decile
+                self._write(self._text() + "\n")
+
+    def close(self) -> None:
+        if self.mode == "tty":
+            self._draw(force=True)
+            self._write("\n")
+
+    def _text(self) -> str:
+        elapsed = time.perf_counter() - self.t0
+        new = self.done - self.initial
+        rate = new / elapsed if elapsed > 0 else 0.0
+        left = self.total - self.done
+        eta = _hms(left / rate) if rate > 0 else "?"
+        pct = 100.0 * self.done / self.total if self.total else 100.0
+        return (
+            f"sweep {self.done}/{self.total} {pct:3.0f}% | {rate:.3g} tasks/s | "
+            f"elapsed {_hms(elapsed)} | ETA {eta if left else '0:00'}"
+        )
+
+    def _draw(self, *, force: bool) -> None:
+        now = time.perf_counter()
+        if not force and now - self.last_draw < 0.1:
+            return
+        self.last_draw = now
+        width = 24
+        fill = width * self.done // self.total if self.total else width
+        bar = "#" * fill + "." * (width - fill)
+        self._write(f"\r[{bar}] {self._text()}\x1b[K")
+
+    @staticmethod
+    def _write(text: str) -> None:
+        try:
+            sys.stderr.write(text)
+            sys.stderr.flush()
+        except (OSError, ValueError):  # a closed or broken stderr must not stop the sweep
+            pass
+
+
+def _hms(seconds: float) -> str:
+    s = round(seconds)
+    h, rem = divmod(s, 3600)
+    m, s = divmod(rem, 60)
+    return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
+
+
+def _progress_mode(progress: bool | Literal["tty", "log"]) -> Literal["tty", "log"] | None:
+    if progress is False:
+        return None
+    if progress is True:
+        try:
+            return "tty" if sys.stderr.isatty() else "log"
+        except (AttributeError, ValueError):
+            return "log"
+    if progress in ("tty", "log"):
+        return progress
+    raise StickslipError(f"progress must be True, False, 'tty' or 'log', got {progress!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Running
+
+
+# What a chunk of tasks sends back: per task, ("ok", result as JSON text) or ("error", message).
+# The chunk stops at the first error.
+_Outcome: TypeAlias = tuple[Literal["ok", "error"], str]
+
+
+def _run_chunk(fn: TaskFn, chunk: list[Task]) -> list[_Outcome]:
+    """Run tasks in a worker; errors come back as one-line messages (picklable, no traceback)."""
+    out: list[_Outcome] = []
+    for task in chunk:
+        try:
+            out.append(("ok", _result_json(fn, task)))
+        except Exception as exc:
+            out.append(("error", _one_line(exc)))
+            break
+    return out
+
+
+def _result_json(fn: TaskFn, task: Task) -> str:
+    result = fn(dict(task))
+    if not isinstance(result, Mapping):
+        raise TypeError(f"the task function returned {type(result).__name__}, expected a dict")
+    try:
+        return json.dumps(dict(result))
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"the task function returned a result that is not JSON ({exc})") from None
+
+
+def _init_worker() -> None:
+    """Process-pool worker: leave Ctrl-C to the parent, which cancels and shuts the pool down."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _chunks(items: list[Task], size: int) -> Iterator[list[Task]]:
+    for i in range(0, len(items), size):
+        yield items[i : i + size]
+
+
+class _TaskFailed(Exception):
+    def __init__(self, task: Task, message: str) -> None:
+        super().__init__(message)
+        self.task = task
+        self.message = message
+
+
+def run_tasks(
+    fn: TaskFn,
+    tasks: Sequence[Mapping[str, Any]],
+    *,
+    executor: Executor = "processes",
+    scheduler: Any = None,
+    workers: int | None = None,
+    out_dir: str | os.PathLike[str] | None = None,
+    resume: bool = False,
+    progress: bool | Literal["tty", "log"] = True,
+    chunksize: int = 1,
+) -> SweepResult:
+    """Run ``fn(task) -> dict`` over ``tasks``; the results come back in task order.
+
+    Args:
+        fn: a top-level (picklable) function of one task dict returning a dict of
+            JSON-serializable values.
+        tasks: task dicts, e.g. from :func:`grid`; one without a ``task_id`` gets one from its
+            content. Task ids must be unique.
+        executor: ``"serial"`` (in this process), ``"processes"`` (a local process pool,
+            "spawn" start method, ``workers`` processes, default ``os.cpu_count()``) or
+            ``"dask"`` (needs ``scheduler``).
+        scheduler: a Dask scheduler address (``"tcp://HOST:8786"``), a
+            ``dask.distributed.Client`` (used, not closed), or a cluster such as ``LocalCluster``
+            (a client is opened on it and closed at the end). Implies ``executor="dask"``;
+            ``workers`` is then the cluster's business and ignored.
+        workers: number of local processes.
+        out_dir: folder for the journal ``results.jsonl`` (created if missing). Every finished
+            result is appended at once, flushed and fsynced.
+        resume: take the results of tasks already in the journal instead of running them again
+            (a half-written last line is dropped). Without it, a non-empty journal is refused.
+        progress: a progress bar on stderr: ``True`` redraws a line on a terminal and prints at
+            most one line per 10 % otherwise; ``"tty"``/``"log"`` force either; ``False``.
+        chunksize: tasks sent to a worker at a time (more amortizes overhead on tiny tasks; a
+            chunk's results are journaled when the whole chunk is done).
+
+    With ``executor="processes"`` the workers are spawned: as with any ``multiprocessing``
+    code, a script calling this must guard its entry point with ``if __name__ == "__main__":``.
+
+    Raises:
+        StickslipError: bad arguments, a refused journal, or a task that raised (the message
+            names the task and the original error; the journal keeps what had finished).
+        SweepInterrupted: on Ctrl-C; carries the finished results as ``.result``.
+    """
+    t0 = time.perf_counter()
+    all_tasks = _prepare(tasks)
+    kind = _check_args(executor, scheduler, workers, chunksize, resume, out_dir)
+    mode = _progress_mode(progress)
+    journal = None if out_dir is None else _Journal(Path(out_dir), resume=resume)
+    results: dict[str, dict[str, Any]] = {}
+    n_resumed = 0
+
+    def partial() -> SweepResult:
+        done = [t for t in all_tasks if t[_ID_KEY] in results]
+        return SweepResult(
+            tasks=tuple(done),
+            results=tuple(results[t[_ID_KEY]] for t in done),
+            n_resumed=n_resumed,
+            elapsed_s=time.perf_counter() - t0,
+        )
+
+    try:
+        if journal is not None:
+            results.update(_resumed(journal, all_tasks))
+        n_resumed = len(results)
+        todo = [t for t in all_tasks if t[_ID_KEY] not in results]
+        bar = _Progress(len(all_tasks), n_resumed, mode)
+
+        def record(task: Task, result_json: str) -> None:
+            results[task[_ID_KEY]] = json.loads(result_json)
+            if journal is not None:
+                journal.append(task[_ID_KEY], task, result_json)
+            bar.update()
+
+        try:
+            if not todo:
+                pass
+            elif kind == "serial":
+                _run_serial(fn, todo, record)
+            elif kind == "processes":
+                n = workers if workers is not None else (os.cpu_count() or 1)
+                _run_pool(fn, todo, record, max(1, min(n, len(todo))), chunksize)
+            else:
+                _run_dask(fn, todo, record, scheduler, chunksize)
+        finally:
+            bar.close()
+    except KeyboardInterrupt:
+        res = partial()
+        where = (
+            f"the finished results are in {journal.path}; run again with --resume {journal.dir} "
+            "to carry on"
+            if journal is not None
+            else "nothing was saved: give an output folder (out_dir) to keep results"
+        )
+        raise SweepInterrupted(
+            f"sweep interrupted after {len(res.tasks)} of {len(all_tasks)} tasks; {where}",
+            result=res,
+            n_total=len(all_tasks),
+        ) from None
+    except _TaskFailed as exc:
+        saved = f"; finished results are in {journal.path}" if journal is not None else ""
+        raise StickslipError(
+            f"task {_describe(exc.task)} failed: {exc.message}{saved}"
+        ) from exc.__cause__
+    finally:
+        if journal is not None:
+            journal.close()
+    return partial()
+
+
+def _resumed(journal: _Journal, tasks: list[Task]) -> dict[str, dict[str, Any]]:
+    """The journal's results for these tasks (checking that each id still means the same task)."""
+    out: dict[str, dict[str, Any]] = {}
+    for task in tasks:
+        tid = task[_ID_KEY]
+        entry = journal.done.get(tid)
+        if entry is None:
+            continue
+        if entry.task_json != _canonical({k: v for k, v in task.items() if k != _ID_KEY}):
+            raise StickslipError(
+                f"{journal.path} holds a different task under task_id {tid} than "
+                f"{_describe(task)}; choose another folder"
+            )
+        out[tid] = entry.result
+    return out
+
+
+def _prepare(tasks: Sequence[Mapping[str, Any]]) -> list[Task]:
+    out: list[Task] = []
+    seen: set[str] = set()
+    for task in tasks:
+        if not isinstance(task, Mapping):
+            raise StickslipError(f"a task must be a dict, got {task!r}")
+        t = dict(task)
+        tid = t.get(_ID_KEY)
+        if tid is None:
+            tid = t[_ID_KEY] = task_id(t)
+        elif not isinstance(tid, str) or not tid:
+            raise StickslipError(f"task_id must be a non-empty string, got {tid!r}")
+        else:
+            task_id(t)  # checks that the task is JSON
+        if tid in seen:
+            raise StickslipError(f"task {_describe(t)} appears twice (task_id {tid}); give it once")
+        seen.add(tid)
+        out.append(t)
+    return out
+
+
+def _check_args(
+    executor: str,
+    scheduler: Any,
+    workers: int | None,
+    chunksize: int,
+    resume: bool,
+    out_dir: object,
+) -> str:
+    if executor not in ("serial", "processes", "dask"):
+        raise StickslipError(f"executor must be 'serial', 'processes' or 'dask', got {executor!r}")
+    if scheduler is not None and executor == "serial":
+        raise StickslipError("a Dask scheduler was given with executor='serial'; drop one")
+    if scheduler is None and executor == "dask":
+        raise StickslipError("the dask executor needs a scheduler address: --scheduler tcp://...")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
+        raise StickslipError(f"workers must be a positive integer, got {workers!r}")
+    if workers is not None and workers < 1:
+        raise StickslipError(f"workers must be a positive integer, got {workers!r}")
+    if isinstance(chunksize, bool) or not isinstance(chunksize, int) or chunksize < 1:
+        raise StickslipError(f"chunksize must be a positive integer, got {chunksize!r}")
+    if resume and out_dir is None:
+        raise StickslipError("resume needs the output folder of the earlier run (out_dir)")
+    return "dask" if scheduler is not None else executor
+
+
+def _run_serial(fn: TaskFn, todo: list[Task], record: Callable[[Task, str], None]) -> None:
+    for task in todo:
+        try:
+            result_json = _result_json(fn, task)
+        except Exception as exc:
+            raise _TaskFailed(task, _one_line(exc)) from exc
+        record(task, result_json)
+
+
+def _handle(
+    chunk: list[Task], outcomes: list[_Outcome], record: Callable[[Task, str], None]
+) -> _TaskFailed | None:
+    """Record a finished chunk; returns the failure of its first failed task, if any."""
+    for task, (status, payload) in zip(chunk, outcomes, strict=False):
+        if status == "error":
+            return _TaskFailed(task, payload)
+        record(task, payload)
+    return None
+
+
+def _run_pool(
+    fn: TaskFn,
+    todo: list[Task],
+    record: Callable[[Task, str], None],
+    n_workers: int,
+    chunksize: int,
+) -> None:
+    _check_importable(fn)
+    # "spawn": fresh interpreters, safe with numba, threads and any platform (fork after threads
+    # are running can deadlock).
+    ctx = multiprocessing.get_context("spawn")
+    pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker)
+    pending: dict[Future[list[_Outcome]], list[Task]] = {}
+    clean = False
+    try:
+        for chunk in _chunks(todo, chunksize):
+            pending[pool.submit(_run_chunk, fn, chunk)] = chunk
+        failure: _TaskFailed | None = None
+        while pending:
+            done, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in done:
+                chunk = pending.pop(fut)
+                if fut.cancelled():
+                    continue
+                outcomes = _future_result(fut, chunk)
+                failure = _handle(chunk, outcomes, record) or failure
+            if failure is not None:
+                # Stop: cancel what has not started, keep what is running (it is journaled).
+                for fut in list(pending):
+                    if fut.cancel():
+                        del pending[fut]
+        if failure is not None:
+            raise failure
+        clean = True
+    finally:
+        if clean:
+            pool.shutdown(wait=True)
+        else:
+            _shutdown_now(pool)
+
+
+def _check_importable(fn: TaskFn) -> None:
+    """Spawned workers import the task function by name: refuse one they could not find."""
+    name = getattr(fn, "__qualname__", repr(fn))
+    fix = "define it at the top level of a module, or use executor='serial'"
+    main = sys.modules.get("__main__")
+    if getattr(fn, "__module__", None) == "__main__" and not getattr(main, "__file__", None):
+        raise StickslipError(
+            f"worker processes cannot import {name} from an interactive session; {fix}"
+        )
+    try:
+        pickle.dumps(fn)
+    except Exception as exc:
+        raise StickslipError(
+            f"the task function {name} cannot be sent to worker processes ({_one_line(exc)}); {fix}"
+        ) from None
+
+
+def _future_result(fut: Future[list[_Outcome]], chunk: list[Task]) -> list[_Outcome]:
+    try:
+        return fut.result()
+    except BrokenProcessPool as exc:
+        raise StickslipError(
+            f"a worker process died while running task {_describe(chunk[0])} ({_one_line(exc)}); "
+            "it may have run out of memory or crashed"
+        ) from None
+    except Exception as exc:  # e.g. the function or a task could not be pickled
+        raise StickslipError(
+            f"could not run task {_describe(chunk[0])} in a worker process ({_one_line(exc)}); "
+            "the task function must be a top-level function of an importable module"
+        ) from None
+
+
+def _shutdown_now(pool: ProcessPoolExecutor) -> None:
+    """Cancel queued work and stop the workers without waiting for running tasks."""
+    processes = dict(getattr(pool, "_processes", None) or {})
+    pool.shutdown(wait=False, cancel_futures=True)
+    for proc in processes.values():
+        try:
+            proc.terminate()
+        except (OSError, AttributeError):
+            pass
+    for proc in processes.values():
+        try:
+            proc.join(timeout=5)
+        except (OSError, AttributeError, AssertionError):
+            pass
+
+
+def _dask() -> Any:
+    try:
+        import dask.distributed as dd
+    except ImportError:
+        raise StickslipError(
+            "running on a Dask cluster needs dask.distributed: pip install stickslip[distributed]"
+        ) from None
+    return dd
+
+
+def _run_dask(
+    fn: TaskFn,
+    todo: list[Task],
+    record: Callable[[Task, str], None],
+    scheduler: Any,
+    chunksize: int,
+) -> None:
+    dd = _dask()
+    own = not isinstance(scheduler, dd.Client)
+    if own:
+        try:
+            client = dd.Client(scheduler, set_as_default=False)
+        except (OSError, TimeoutError, ValueError, TypeError) as exc:
+            raise StickslipError(
+                f"cannot connect to the Dask scheduler {scheduler!r} ({_one_line(exc)}); "
+                "check --scheduler (e.g. tcp://HOST:8786)"
+            ) from None
+    else:
+        client = scheduler
+    futures: dict[Any, list[Task]] = {}
+    try:
+        for chunk in _chunks(todo, chunksize):
+            futures[client.submit(_run_chunk, fn, chunk, pure=False)] = chunk
+        for fut in dd.as_completed(list(futures), loop=client.loop):
+            chunk = futures.pop(fut)
+            try:
+                outcomes = fut.result()
+            except Exception as exc:
+                raise StickslipError(
+                    f"could not run task {_describe(chunk[0])} on the Dask cluster "
+                    f"({_one_line(exc)})"
+                ) from None
+            failure = _handle(chunk, outcomes, record)
+            if failure is not None:
+                raise failure
+    finally:
+        if futures:
+            try:
+                client.cancel(list(futures))
+            except Exception:
+                pass
+        if own:
+            client.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# A task function: the motor speed
+
+_SPEED_KEYS = frozenset(
+    {"frequency_hz", "method", "friction", "cycles", "steady_cycles", "amplitude", _ID_KEY}
+)
+
+
+def speed_task(task: Mapping[str, Any]) -> dict[str, Any]:
+    """Motor speed of the paper-like rotary disk driven by the paper's model at one point.
+
+    Task keys: ``frequency_hz`` (Hz), ``method`` (``"inverse"``, ``"periodic"``, ``"dc-gain"``),
+    and optionally ``friction`` (``"coulomb"``, default, or ``"lugre"``), ``cycles``,
+    ``steady_cycles`` and ``amplitude`` (um) of the :class:`~stickslip._speed.Drive`.
+    Returns the :class:`~stickslip._speed.SpeedPoint` numbers: ``speed`` (rad/s), ``unit``,
+    ``step_per_cycle``, ``back_slip_per_cycle``, ``stick_fraction``, ``peak_input``,
+    ``max_tracking_error``.
+    """
+    from ._device import RotaryDisk
+    from ._friction import Coulomb, LuGre
+    from ._paper import paper_model
+    from ._speed import Device, Drive, motor_speed
+
+    unknown = sorted(set(task) - _SPEED_KEYS)
+    if unknown:
+        raise StickslipError(f"speed_task does not know {unknown}; use {sorted(_SPEED_KEYS)}")
+    frictions = {"coulomb": Coulomb, "lugre": LuGre}
+    name = task.get("friction", "coulomb")
+    if name not in frictions:
+        raise StickslipError(f"friction must be 'coulomb' or 'lugre', got {name!r}")
+    defaults = Drive()
+    drive = Drive(
+        amplitude=float(task.get("amplitude", defaults.amplitude)),
+        cycles=task.get("cycles", defaults.cycles),
+        steady_cycles=task.get("steady_cycles", defaults.steady_cycles),
+    )
+    point = motor_speed(
+        Device(RotaryDisk.paper_like(), frictions[name]()),
+        paper_model(),
+        float(task["frequency_hz"]),
+        task["method"],
+        drive,
+    )
+    return {
+        "speed": point.speed,
+        "unit": point.unit,
+        "step_per_cycle": point.step_per_cycle,
+        "back_slip_per_cycle": point.back_slip_per_cycle,
+        "stick_fraction": point.stick_fraction,
+        "peak_input": point.peak_input,
+        "max_tracking_error": point.max_tracking_error,
+    }
+
+
+#: Axes a motor sweep may vary besides frequency_hz and method.
+MOTOR_AXES = (
+    "amplitude",
+    "duty",
+    "cutoff_hz",
+    "mu_static",
+    "mu_kinetic",
+    "inertia_kg_m2",
+    "contact_radius_m",
+    "frequency_scale",
+    "damping_scale",
+    "gain_scale",
+)
+
+
+def motor_context(
+    device: Any, model: Any, drive: Any, *, threshold: float | None = None, limits: Any = None
+) -> dict[str, Any]:
+    """The fixed part of a motor sweep, as JSON (goes into every task, so a resumed sweep only
+    reuses results computed for the same device, model, drive and limits)."""
+    from ._devicefile import device_to_dict, drive_to_dict
+    from ._modelfile import model_to_toml
+
+    lim = None
+    if limits is not None:
+        lim = {"low": limits.low, "high": limits.high, "slew_per_s": limits.slew_per_s}
+    return {
+        "device": device_to_dict(device),
+        "drive": drive_to_dict(drive),
+        "model": model_to_toml(model),
+        "threshold": threshold,
+        "limits": lim,
+    }
+
+
+def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
+    """One point of a motor sweep: task keys ``frequency_hz``, ``method``, ``context`` (from
+    :func:`motor_context`) and any of :data:`MOTOR_AXES`. The drive is computed from the
+    context's model; ``frequency_scale``/``damping_scale``/``gain_scale`` perturb the actuator
+    it drives (model error). An input beyond the limits gives ``feasible = False``.
+    """
+    import tomllib
+
+    from ._calibrate import apply_threshold, set_parameters
+    from ._devicefile import device_from_dict, drive_from_dict
+    from ._errors import InputLimitError
+    from ._feedforward import InputLimits
+    from ._modelfile import model_from_dict
+    from ._speed import motor_speed
+
+    ctx = task["context"]
+    unknown = sorted(set(task) - {"frequency_hz", "method", "context", _ID_KEY, *MOTOR_AXES})
+    if unknown:
+        raise StickslipError(f"motor_task does not know {unknown}; axes: {list(MOTOR_AXES)}")
+    device = device_from_dict(ctx["device"])
+    drive = drive_from_dict({"drive": ctx["drive"]})
+    if drive is None:
+        raise StickslipError("the sweep context has no drive")
+    model = model_from_dict(tomllib.loads(ctx["model"]))
+    values = {k: float(task[k]) for k in MOTOR_AXES[:7] if k in task}
+    device, drive = set_parameters(device, drive, values)
+    actuator = None
+    scales = [float(task.get(k, 1.0)) for k in ("frequency_scale", "damping_scale", "gain_scale")]
+    if any(v != 1.0 for v in scales):
+        actuator = model.perturbed(
+            frequency_scale=scales[0], damping_scale=scales[1], gain_scale=scales[2]
+        )
+    lim = ctx.get("limits")
+    limits = None if lim is None else InputLimits(lim["low"], lim["high"], lim["slew_per_s"])
+    try:
+        p = motor_speed(
+            device,
+            model,
+            float(task["frequency_hz"]),
+            task["method"],
+            drive,
+            limits=limits,
+            actuator=actuator,
+        )
+    except InputLimitError as exc:
+        return {"speed": None, "feasible": False, "reason": str(exc)}
+    return {
+        "speed": apply_threshold(p.speed, ctx.get("threshold")),
+        "raw_speed": p.speed,
+        "feasible": True,
+        "unit": p.unit,
+        "step_per_cycle": p.step_per_cycle,
+        "back_slip_per_cycle": p.back_slip_per_cycle,
+        "stick_fraction": p.stick_fraction,
+        "peak_input": p.peak_input,
+        "max_tracking_error": p.max_tracking_error,
+    }
