@@ -71,12 +71,14 @@ def bench_inverse() -> None:
 def main() -> int:
     bench_simulate()
     bench_inverse()
-    extra = Path(__file__).with_name("bench_device.py")
-    if extra.exists():
-        spec = importlib.util.spec_from_file_location("bench_device", extra)
+    for name in ("bench_device", "bench_sweep"):
+        path = Path(__file__).with_name(f"{name}.py")
+        spec = importlib.util.spec_from_file_location(name, path)
         assert spec and spec.loader
         mod = importlib.util.module_from_spec(spec)
+        sys.modules[name] = mod  # dataclasses look their module up while the file executes
         spec.loader.exec_module(mod)
+        print()
         mod.main()
     return 0
 

@@ -226,6 +226,8 @@ def compute_metrics(
         f"{c.frequency_hz:g}": {k: float(np.max(np.abs(d.input))) for k, d in c.drives.items()}
         for c in cases
     }
+    progress("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
+    metrics_speed, device_info, findings, curve = speed_section(model, s)
     metrics: dict[str, Any] = {
         "amplitude": s.amplitude_um,
         "output_unit": model.output_unit,
@@ -255,13 +257,53 @@ def compute_metrics(
         "inverse_vs_periodic_relative_difference": agreement,
         "peak_input": peak_inputs,
         "error_scan": scan,
+        "speed": metrics_speed,
+        "device": device_info,
+        "fig8_findings": findings,
         "paper": {
+            "fig8": {
+                "inverse_max": 0.42,
+                "inverse_max_hz": 180,
+                "dc_gain_max": 0.18,
+                "dc_gain_max_hz": 80,
+                "measurement_threshold": 0.035,
+            },
             "measured_max_error_200hz": dict(PAPER_MEASURED_MAX_ERROR_200HZ_UM),
             "simulated_inverse": "exact tracking",
             "dc_gain": 1.3999,
         },
     }
     return metrics, cases, scan
+
+
+def speed_section(
+    model: ActuatorModel, s: ReproduceSettings
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any], Any]:
+    """The default Fig. 8 sweep on the shipped calibrated paper device."""
+    import tomllib
+
+    from ._devicefile import device_to_dict, load_device, paper_device_path
+    from ._speedsweep import curve_of, fig8_findings, speed_sweep
+
+    device, drive = load_device(paper_device_path())
+    assert drive is not None
+    res = speed_sweep(device, model, drive, executor="serial", progress=False)
+    curve = curve_of(res, device.speed_unit)
+    info = device_to_dict(device)
+    calib = tomllib.loads(paper_device_path().read_text()).get("calibration", {})
+    info["calibration"] = calib
+    info["drive"] = {
+        "duty": getattr(drive.waveform, "duty", None),
+        "amplitude": drive.amplitude,
+        "cutoff_hz": drive.smoothing.cutoff_hz,
+    }
+    speed = {
+        "frequency_hz": list(curve.frequency_hz),
+        "dc_gain": list(curve.speed["dc-gain"]),
+        "inverse": list(curve.speed["inverse"]),
+        "unit": curve.unit,
+    }
+    return speed, info, fig8_findings(curve), curve
 
 
 def _html(metrics: dict[str, Any], figures: dict[str, Path], elapsed_s: float) -> str:
@@ -340,6 +382,65 @@ why the continuous-time model is inverted.</p>
 """
 
 
+def _speed_html(metrics: dict[str, Any]) -> str:
+    f = metrics["fig8_findings"]
+    dev = metrics["device"]
+    cal = dev.get("calibration", {})
+    labels = {
+        "inverse_rises": "with inversion the speed rises (no drop > 0.02 rad/s)",
+        "inverse_at_180hz": "inversion speed at 180 Hz: 0.42 +- 0.08 rad/s",
+        "dc_below_half_of_inverse_max": "DC-gain speed below half of the inversion's maximum",
+        "dc_negative_at_130hz": "DC-gain speed negative at 130 Hz",
+        "dc_negative_at_3_of_160_200hz": "DC-gain negative at 3 or more of 160-200 Hz",
+        "agree_30_60hz_within_25pct": "30-60 Hz: the two methods agree within 25 %",
+        "stretch_dc_peak_70_100hz_near_0.18": "stretch: DC-gain peak at 70-100 Hz near 0.18",
+        "stretch_dc_near_zero_110_120hz": "stretch: DC-gain speed near zero at 110-120 Hz",
+    }
+    rows = []
+    for key, label in labels.items():
+        item = f[key]
+        detail = ", ".join(f"{k}: {v}" for k, v in item.items() if k != "pass")
+        verdict = "yes" if item["pass"] else "no"
+        rows.append(
+            f"<tr><td>{html.escape(label)}</td><td>{verdict}</td>"
+            f"<td>{html.escape(detail)}</td></tr>"
+        )
+    params = {**dev["device"], **{f"friction.{k}": v for k, v in dev["friction"].items()}}
+    prow = "".join(
+        f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(str(v))}</td></tr>"
+        for k, v in params.items()
+    )
+    cal_rows = ""
+    if cal:
+        cal_rows = "".join(
+            f"<tr><td>{fz:g}</td><td>{m}</td><td>{rel}</td><td>{meas:.3f}</td><td>{fit:.3f}</td>"
+            f"<td>{res:.3f}</td></tr>"
+            for fz, m, rel, meas, fit, res in zip(
+                cal["frequency_hz"],
+                cal["method"],
+                cal["relation"],
+                cal["measured"],
+                cal["fitted"],
+                cal["residual"],
+                strict=True,
+            )
+        )
+    return f"""<p>The device: the paper-like glass disk on three actuators with Coulomb
+friction, calibrated by <code>stickslip calibrate</code> to what the paper's text reports of
+Fig. 8 (<code>data/paper_speeds.csv</code>: 0.42 rad/s at 180 Hz with inversion, 0.18 rad/s at
+80 Hz and almost zero at 120 Hz with the DC-gain drive, reversed rotation at 130 and 160-200 Hz),
+with speeds below 0.035 rad/s counted as zero as the paper did. The drive is the one above
+(ramp fraction {dev["drive"]["duty"]}, {dev["drive"]["amplitude"]:g} um,
+{dev["drive"]["cutoff_hz"]:g} Hz smoothing). The friction reaction on the actuators is
+neglected, as in the paper.</p>
+<h3>The findings of Sec. III-C, checked on the simulated curve</h3>
+<table><tr><th>finding</th><th>reproduced</th><th>our values</th></tr>{"".join(rows)}</table>
+<h3>Fitted device parameters</h3><table>{prow}</table>
+<h3>Calibration residuals (rms {cal.get("rms_residual", float("nan")):.3g} rad/s)</h3>
+<table><tr><th>Hz</th><th>method</th><th>relation</th><th>paper</th><th>fitted</th>
+<th>residual</th></tr>{cal_rows}</table>"""
+
+
 def reproduce(
     out: str | Path,
     *,
@@ -361,6 +462,19 @@ def reproduce(
         low = paper_lower_order_model()
         metrics, cases, scan = compute_metrics(model, s, say)
         say("drawing figures")
+        from ._speedsweep import SpeedCurve, plot_speed
+
+        sp = metrics["speed"]
+        plot_speed(
+            SpeedCurve(
+                tuple(sp["frequency_hz"]),
+                {"dc-gain": tuple(sp["dc_gain"]), "inverse": tuple(sp["inverse"])},
+                sp["unit"],
+            ),
+            tmp / "fig8_speed.png",
+            paper=True,
+            title="Fig. 8: simulated speed of the calibrated paper device",
+        )
         import matplotlib
 
         matplotlib.use("Agg")
@@ -370,6 +484,7 @@ def reproduce(
             "fig5_200hz.png": tmp / "fig5_200hz.png",
             "fig7_errors.png": tmp / "fig7_errors.png",
             "error_scan.png": tmp / "error_scan.png",
+            "fig8_speed.png": tmp / "fig8_speed.png",
         }
         _fig_bode(model, low, figures["fig3_bode.png"])
         by_f = {c.frequency_hz: c for c in cases}
