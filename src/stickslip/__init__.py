@@ -26,8 +26,20 @@ Feedforward (``_feedforward``)
 Actuator (``_actuator``)
     simulate(model, u, fs) -> ActuatorResponse   exact discretization, compiled recursion
 
+Friction and device (``_friction``, ``_device``, ``_devicefile``)
+    Coulomb, LuGre           friction laws (physical units)
+    RotaryDisk, LinearSlider the paper's disk on three actuators; a slider
+    simulate_device -> DeviceResult   body motion, stick/slip, per-cycle step, mean speed
+    Device, load_device, save_device, paper_device_path
+
+Motor, sweeps, calibration, design (``_speed``, ``_sweep``, ``_speedsweep``, ``_calibrate``,
+``_design``)
+    Drive, motor_speed, simulate_motor -> SpeedPoint
+    speed_sweep, fig8_findings; run_tasks, grid, SweepResult, SweepInterrupted
+    read_speeds, calibrate -> CalibrationResult; design -> DesignResult
+
 Report (``_reproduce``)
-    reproduce(out)           the paper's Sec. II and III-B, as ``stickslip reproduce``
+    reproduce(out)           the paper's Sec. II and III, as ``stickslip reproduce``
 
 Units: input in V, output in um (as the model file says), frequency in Hz, time in s; the unit of
 ``s`` in which a model's numbers are written is explicit (``rad/s`` or ``rad/ms``).
@@ -38,6 +50,10 @@ from __future__ import annotations
 __version__ = "0.1.0"
 
 from ._actuator import ActuatorResponse, simulate
+from ._calibrate import CalibrationResult, SpeedData, calibrate, read_speeds
+from ._design import DesignResult, design
+from ._device import DeviceResult, LinearSlider, RotaryDisk, simulate_device
+from ._devicefile import load_device, paper_device_path, paper_speeds_path, save_device
 from ._errors import InputLimitError, ModelError, StickslipError, WaveformError
 from ._feedforward import (
     DCGain,
@@ -51,11 +67,15 @@ from ._feedforward import (
     exact_inverse_blocks,
     feedforward,
 )
+from ._friction import Coulomb, LuGre
 from ._model import S_UNITS, ActuatorModel, DiscreteModel, StateSpace
 from ._modelfile import load_model, paper_model_path, save_model
 from ._paper import paper_lower_order_model, paper_model, paper_state_space_model
 from ._reproduce import ReproduceSettings, reproduce
 from ._spectral import Spectrum
+from ._speed import Device, Drive, SpeedPoint, motor_speed, simulate_motor
+from ._speedsweep import SpeedCurve, fig8_findings, speed_sweep
+from ._sweep import SweepInterrupted, SweepResult, grid, run_tasks
 from ._waveform import (
     Cycloidal,
     Hybrid,
@@ -73,40 +93,68 @@ __all__ = [
     "S_UNITS",
     "ActuatorModel",
     "ActuatorResponse",
+    "CalibrationResult",
+    "Coulomb",
     "Cycloidal",
     "DCGain",
+    "DesignResult",
+    "Device",
+    "DeviceResult",
     "DiscreteModel",
+    "Drive",
     "ExactInverse",
     "Feedforward",
     "Hybrid",
     "InputLimitError",
     "InputLimits",
     "InversePlan",
+    "LinearSlider",
+    "LuGre",
     "ModelError",
     "NormalForm",
     "Parabolic",
     "PeriodicInverse",
     "ReproduceSettings",
+    "RotaryDisk",
     "Samples",
     "Sawtooth",
     "Smoothing",
     "Spectrum",
+    "SpeedCurve",
+    "SpeedData",
+    "SpeedPoint",
     "StateSpace",
     "StickslipError",
     "StickslipWarning",
+    "SweepInterrupted",
+    "SweepResult",
     "Trajectory",
     "WaveformError",
+    "calibrate",
+    "design",
     "exact_inverse_blocks",
     "feedforward",
+    "fig8_findings",
     "finite_move",
+    "grid",
+    "load_device",
     "load_model",
+    "motor_speed",
+    "paper_device_path",
     "paper_lower_order_model",
     "paper_model",
     "paper_model_path",
+    "paper_speeds_path",
     "paper_state_space_model",
     "periodic_trajectory",
+    "read_speeds",
     "reproduce",
     "required_sample_rate_hz",
+    "run_tasks",
+    "save_device",
     "save_model",
     "simulate",
+    "simulate_device",
+    "simulate_motor",
+    "speed_sweep",
 ]

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import __version__
 from ._errors import StickslipError
+from ._sweep import MOTOR_AXES
 
 DEFAULT_FREE_CLI = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_m")
 
@@ -76,11 +77,7 @@ def _range(text: str) -> tuple[float, float] | None:
     return lo, hi
 
 
-def _device_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--device", type=Path, help="device file (TOML); default: the calibrated paper device"
-    )
-    p.add_argument("--model", type=Path, help="actuator model file; default: the paper's model")
+def _limit_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--input-range",
         type=_range,
@@ -92,6 +89,19 @@ def _device_options(p: argparse.ArgumentParser) -> None:
         type=_positive("slew rate"),
         help="amplifier slew-rate limit, input unit per s",
     )
+
+
+def _axis_option(axis: str) -> str:
+    """CLI name of a sweep axis (plural where the CLI lists values)."""
+    return {"amplitude": "amplitudes", "cutoff_hz": "cutoffs_hz"}.get(axis, axis)
+
+
+def _device_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--device", type=Path, help="device file (TOML); default: the calibrated paper device"
+    )
+    p.add_argument("--model", type=Path, help="actuator model file; default: the paper's model")
+    _limit_options(p)
 
 
 def _engine_options(p: argparse.ArgumentParser) -> None:
@@ -161,17 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="rest: a finite move from and to rest (default); periodic: periodic steady state",
     )
     inv.add_argument("--method", choices=["inverse", "periodic", "dc-gain"], default="inverse")
-    inv.add_argument(
-        "--input-range",
-        type=_range,
-        default=(-150.0, 150.0),
-        help="amplifier range LOW:HIGH in the input unit (default -150:150), or none",
-    )
-    inv.add_argument(
-        "--slew-rate",
-        type=_positive("slew rate"),
-        help="amplifier slew-rate limit, input unit per s",
-    )
+    _limit_options(inv)
     inv.add_argument(
         "--clip",
         action="store_true",
@@ -232,22 +232,19 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="the paper's measurement practice: speeds below 0.035 rad/s reported as 0",
     )
-    for axis, unit in (
-        ("amplitudes", "um"),
-        ("duty", ""),
-        ("cutoffs-hz", "Hz"),
-        ("mu-static", ""),
-        ("mu-kinetic", ""),
-        ("inertia-kg-m2", "kg m^2"),
-        ("contact-radius-m", "m"),
-        ("frequency-scale", ""),
-        ("damping-scale", ""),
-        ("gain-scale", ""),
-    ):
+    units = {
+        "amplitude": "um",
+        "cutoff_hz": "Hz",
+        "inertia_kg_m2": "kg m^2",
+        "contact_radius_m": "m",
+    }
+    for axis in MOTOR_AXES:
+        unit = units.get(axis, "")
         sw.add_argument(
-            f"--{axis}",
+            "--" + _axis_option(axis).replace("_", "-"),
             metavar="LIST",
-            help=f"sweep axis{(' (' + unit + ')') if unit else ''}: a list or START:STOP:STEP",
+            help=f"sweep axis {axis}{(' (' + unit + ')') if unit else ''}: a list or "
+            "START:STOP:STEP",
         )
     _engine_options(sw)
     sw.add_argument("--force", action="store_true", help="start afresh in an existing --out")
@@ -305,7 +302,7 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
 
 def _cmd_invert(args: argparse.Namespace) -> int:
     from ._actuator import simulate
-    from ._feedforward import METHODS, InputLimits, feedforward
+    from ._feedforward import METHODS, feedforward
     from ._io import write_files_atomically
     from ._modelfile import model_to_toml
     from ._waveform import (
@@ -350,10 +347,7 @@ def _cmd_invert(args: argparse.Namespace) -> int:
     else:
         settle = 14 * model.internal_time_constant_s() if args.method == "periodic" else 0.0
         traj = finite_move(wf, settle_s=settle, **common)
-    limits = None
-    if args.input_range is not None or args.slew_rate is not None:
-        lo, hi = args.input_range if args.input_range is not None else (-math.inf, math.inf)
-        limits = InputLimits(lo, hi, args.slew_rate, args.clip)
+    limits = _limits(args, clip=args.clip)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         ff = feedforward(model, traj, method, limits=limits)
@@ -492,13 +486,13 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _limits(args: argparse.Namespace) -> Any:
+def _limits(args: argparse.Namespace, *, clip: bool = False) -> Any:
     from ._feedforward import InputLimits
 
     if args.input_range is None and args.slew_rate is None:
         return None
     lo, hi = args.input_range if args.input_range is not None else (-math.inf, math.inf)
-    return InputLimits(lo, hi, args.slew_rate)
+    return InputLimits(lo, hi, args.slew_rate, clip)
 
 
 def _engine(args: argparse.Namespace) -> dict[str, Any]:
@@ -561,22 +555,11 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     threshold = PAPER_THRESHOLD if args.paper_threshold else args.threshold
     axes = {}
-    for name in (
-        "amplitudes",
-        "duty",
-        "cutoffs_hz",
-        "mu_static",
-        "mu_kinetic",
-        "inertia_kg_m2",
-        "contact_radius_m",
-        "frequency_scale",
-        "damping_scale",
-        "gain_scale",
-    ):
+    for axis in MOTOR_AXES:
+        name = _axis_option(axis)
         text = getattr(args, name)
         if text:
-            key = {"amplitudes": "amplitude", "cutoffs_hz": "cutoff_hz"}.get(name, name)
-            axes[key] = parse_range(text, "--" + name.replace("_", "-"))
+            axes[axis] = parse_range(text, "--" + name.replace("_", "-"))
     _prepare_out(out, force=args.force, resume=resume)
     try:
         res = speed_sweep(

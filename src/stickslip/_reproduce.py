@@ -227,7 +227,7 @@ def compute_metrics(
         for c in cases
     }
     progress("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
-    metrics_speed, device_info, findings, curve = speed_section(model, s)
+    metrics_speed, device_info, findings = speed_section(model, s)
     metrics: dict[str, Any] = {
         "amplitude": s.amplitude_um,
         "output_unit": model.output_unit,
@@ -278,7 +278,7 @@ def compute_metrics(
 
 def speed_section(
     model: ActuatorModel, s: ReproduceSettings
-) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any], Any]:
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
     """The default Fig. 8 sweep on the shipped calibrated paper device."""
     import tomllib
 
@@ -303,7 +303,7 @@ def speed_section(
         "inverse": list(curve.speed["inverse"]),
         "unit": curve.unit,
     }
-    return speed, info, fig8_findings(curve), curve
+    return speed, info, fig8_findings(curve)
 
 
 def _html(metrics: dict[str, Any], figures: dict[str, Path], elapsed_s: float) -> str:
