@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 from ._errors import StickslipError
 from ._feedforward import InputLimits
@@ -48,12 +48,15 @@ def design(
     amplitudes: Sequence[float] | None = None,
     cutoffs_hz: Sequence[float] | None = None,
     limits: InputLimits | None = None,
-    **sweep_options: Any,
+    executor: Literal["serial", "processes", "dask"] = "processes",
+    scheduler: Any = None,
+    workers: int | None = None,
+    progress: bool = True,
 ) -> DesignResult:
     """Search frequency (x amplitude x cutoff) for the fastest feasible drive per method.
 
-    ``sweep_options`` go to :func:`~stickslip._speedsweep.speed_sweep` (executor, scheduler,
-    workers, out_dir, resume, progress).
+    ``executor``, ``scheduler``, ``workers`` and ``progress`` are those of
+    :func:`~stickslip._speedsweep.speed_sweep`.
     """
     if not frequencies_hz:
         raise StickslipError("give at least one driving frequency")
@@ -70,7 +73,10 @@ def design(
         methods=methods,
         axes=axes,
         limits=limits,
-        **sweep_options,
+        executor=executor,
+        scheduler=scheduler,
+        workers=workers,
+        progress=progress,
     )
     rows = []
     for t, r in zip(res.tasks, res.results, strict=True):

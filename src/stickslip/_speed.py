@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -25,7 +24,7 @@ from ._feedforward import (
     feedforward,
     periodic_state,
 )
-from ._friction import Coulomb, FrictionModel, LuGre
+from ._friction import Coulomb, FrictionModel
 from ._model import ActuatorModel
 from ._waveform import Sawtooth, Smoothing, Waveform, periodic_trajectory
 
@@ -201,10 +200,14 @@ def motor_speed(
     frequency_hz: float,
     method: Method | str,
     drive: Drive | None = None,
-    **kw: Any,
+    *,
+    limits: InputLimits | None = None,
+    actuator: ActuatorModel | None = None,
 ) -> SpeedPoint:
     """Mean speed of the device at one driving frequency and method (see :func:`simulate_motor`)."""
-    return simulate_motor(device, model, frequency_hz, method, drive, **kw)[1]
+    return simulate_motor(
+        device, model, frequency_hz, method, drive, limits=limits, actuator=actuator
+    )[1]
 
 
-__all__ = ["Device", "Drive", "LuGre", "SpeedPoint", "motor_speed", "simulate_motor", "tip_motion"]
+__all__ = ["Device", "Drive", "SpeedPoint", "motor_speed", "simulate_motor", "tip_motion"]
