@@ -259,6 +259,73 @@ def build_parser() -> argparse.ArgumentParser:
     _engine_options(de)
     de.add_argument("--force", action="store_true", help="replace an existing --out")
 
+    ex = sub.add_parser("excite", help="excitation signals for an analyzer or DAQ (CSV)")
+    ex.add_argument(
+        "--kind",
+        required=True,
+        choices=["chirp", "log-chirp", "multisine", "log-multisine", "noise"],
+    )
+    ex.add_argument("--band-hz", required=True, help="LOW:HIGH excited band in Hz, e.g. 10:2000")
+    ex.add_argument(
+        "--duration-s",
+        type=_positive("duration"),
+        default=1.0,
+        help="length (chirp, noise) or one period (multisine), s",
+    )
+    ex.add_argument("--periods", type=_cycles, default=1, help="multisine periods to write")
+    ex.add_argument("--lines", type=_cycles, help="multisine: number of lines (log spacing)")
+    ex.add_argument(
+        "--crest-factor",
+        type=_positive("crest factor"),
+        help="multisine: target crest factor (reported if it cannot be met)",
+    )
+    ex.add_argument("--sample-rate-hz", type=_positive("sample rate"), default=20_000.0)
+    ex.add_argument(
+        "--input-range",
+        type=_range,
+        default=(-150.0, 150.0),
+        help="amplifier range LOW:HIGH the signal fills (default -150:150)",
+    )
+    ex.add_argument("--margin", type=float, default=0.0, help="stay this far inside the range")
+    ex.add_argument("--fade-s", type=float, default=0.0, help="fade in/out (chirp, noise), s")
+    ex.add_argument("--seed", type=int, default=0, help="noise: random seed")
+    ex.add_argument("-o", "--output", required=True, type=Path, help="CSV: time_s,input")
+    ex.add_argument("--force", action="store_true")
+
+    si = sub.add_parser("simulate", help="the model's response to an input CSV (time_s,input)")
+    si.add_argument("input", type=Path, help="CSV with time_s,input (e.g. from excite)")
+    si.add_argument("--model", type=Path, help="model file; default: the paper's model")
+    si.add_argument(
+        "--hold",
+        choices=["zoh", "foh", "cubic"],
+        default="zoh",
+        help="input between samples (default zoh: what a DAC plays)",
+    )
+    si.add_argument(
+        "--noise",
+        type=float,
+        default=0.0,
+        help="add Gaussian output noise of this rms (output unit)",
+    )
+    si.add_argument("--seed", type=int, default=0)
+    si.add_argument("-o", "--output", required=True, type=Path, help="CSV time_s,input,output")
+    si.add_argument("--force", action="store_true")
+
+    es = sub.add_parser("estimate", help="frequency response (H1, Welch) from time records")
+    es.add_argument("records", type=Path, help="CSV with time_s,input,output")
+    es.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        type=Path,
+        help="frequency-response CSV (frequency_hz,magnitude_db,phase_deg,coherence)",
+    )
+    es.add_argument("--band-hz", help="keep LOW:HIGH only")
+    es.add_argument("--nperseg", type=_cycles, help="Welch segment length (samples)")
+    es.add_argument("--window", default="hann", help="Welch window (default hann)")
+    es.add_argument("--columns", help="column map, e.g. time_s=t,input=u,output=y")
+    es.add_argument("--force", action="store_true")
+
     m = sub.add_parser("model", help="show a model's facts, or write it as a model file")
     m.add_argument("file", nargs="?", type=Path, help="model file; default: the paper's model")
     m.add_argument(
@@ -648,6 +715,117 @@ def _cmd_design(args: argparse.Namespace) -> int:
     return 0
 
 
+def _band(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise StickslipError(f"band must be LOW:HIGH in Hz (e.g. 10:1000), got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+        raise StickslipError(f"band needs 0 <= LOW < HIGH, got {text!r}")
+    return lo, hi
+
+
+def _cmd_excite(args: argparse.Namespace) -> int:
+    from ._excite import band_limited_noise, chirp, multisine, write_excitation_csv
+
+    band = _band(args.band_hz)
+    assert band is not None
+    if args.input_range is None:
+        raise StickslipError("excite needs an amplifier range (--input-range LOW:HIGH)")
+    if args.output.exists() and not args.force:
+        raise StickslipError(f"{args.output} already exists; pass --force to overwrite it")
+    common = dict(input_range=args.input_range, margin=args.margin)
+    fs = args.sample_rate_hz
+    if args.kind in ("chirp", "log-chirp"):
+        exc = chirp(
+            *band,
+            args.duration_s,
+            fs,
+            fade_s=args.fade_s,
+            method="logarithmic" if args.kind == "log-chirp" else "linear",
+            **common,
+        )
+    elif args.kind in ("multisine", "log-multisine"):
+        exc = multisine(
+            *band,
+            args.duration_s,
+            fs,
+            periods=args.periods,
+            spacing="log" if args.kind == "log-multisine" else "linear",
+            n_lines=args.lines,
+            crest_factor=args.crest_factor,
+            **common,
+        )
+    else:
+        exc = band_limited_noise(
+            *band, args.duration_s, fs, seed=args.seed, fade_s=args.fade_s, **common
+        )
+    write_excitation_csv(exc, args.output, force=args.force)
+    print(
+        f"wrote {args.output}: {exc.kind}, {exc.u.size} samples at {fs:g} Hz, band "
+        f"{exc.band_hz[0]:g}-{exc.band_hz[1]:g} Hz, range [{exc.u.min():.4g}, "
+        f"{exc.u.max():.4g}], crest factor {exc.crest_factor:.3f}"
+    )
+    return 0
+
+
+def _cmd_simulate(args: argparse.Namespace) -> int:
+    from ._actuator import simulate
+    from ._io import atomic_write_text
+    from ._measure import read_time_records
+
+    if args.output.exists() and not args.force:
+        raise StickslipError(f"{args.output} already exists; pass --force to overwrite it")
+    if not (math.isfinite(args.noise) and args.noise >= 0):
+        raise StickslipError(f"--noise must be a non-negative rms, got {args.noise}")
+    model = _load(args.model)
+    rec = read_time_records(args.input, output=False)
+    y = np.array(simulate(model, rec.input, rec.sample_rate_hz, hold=args.hold).y)
+    if args.noise > 0:
+        y = y + np.random.default_rng(args.seed).normal(0.0, args.noise, y.size)
+    buf = io.StringIO()
+    buf.write("time_s,input,output\n")
+    np.savetxt(buf, np.column_stack([rec.t_s, rec.input, y]), delimiter=",", fmt="%.10g")
+    atomic_write_text(args.output, buf.getvalue(), force=args.force)
+    print(f"wrote {args.output}: {y.size} samples, output in {model.output_unit}")
+    return 0
+
+
+def _cmd_estimate(args: argparse.Namespace) -> int:
+    from ._measure import (
+        estimate_frequency_response,
+        parse_column_map,
+        read_time_records,
+        write_frequency_response,
+    )
+
+    if args.output.exists() and not args.force:
+        raise StickslipError(f"{args.output} already exists; pass --force to overwrite it")
+    columns = None
+    if args.columns:
+        columns = parse_column_map(args.columns, allowed=("time_s", "input", "output"))
+    rec = read_time_records(args.records, columns=columns)
+    assert rec.output is not None
+    frf = estimate_frequency_response(
+        rec.input,
+        rec.output,
+        rec.sample_rate_hz,
+        nperseg=args.nperseg,
+        window=args.window,
+        band_hz=_band(args.band_hz),
+    )
+    write_frequency_response(frf, args.output, force=args.force)
+    coh = frf.coherence
+    print(
+        f"wrote {args.output}: {frf.frequency_hz.size} frequencies "
+        f"{frf.frequency_hz[0]:g}-{frf.frequency_hz[-1]:g} Hz"
+        + ("" if coh is None else f", median coherence {float(np.median(coh)):.3f}")
+    )
+    return 0
+
+
 def _cmd_model(args: argparse.Namespace) -> int:
     from ._modelfile import save_model
 
@@ -688,6 +866,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "calibrate": _cmd_calibrate,
         "sweep": _cmd_sweep,
         "design": _cmd_design,
+        "excite": _cmd_excite,
+        "estimate": _cmd_estimate,
+        "simulate": _cmd_simulate,
     }
     try:
         return handlers[args.command](args)
