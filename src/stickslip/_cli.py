@@ -323,6 +323,12 @@ def build_parser() -> argparse.ArgumentParser:
     es.add_argument("--band-hz", help="keep LOW:HIGH only")
     es.add_argument("--nperseg", type=_cycles, help="Welch segment length (samples)")
     es.add_argument("--window", default="hann", help="Welch window (default hann)")
+    es.add_argument(
+        "--skip-s",
+        type=float,
+        default=0.0,
+        help="drop the first seconds of the records (start-up transient)",
+    )
     es.add_argument("--columns", help="column map, e.g. time_s=t,input=u,output=y")
     es.add_argument("--force", action="store_true")
 
@@ -808,9 +814,15 @@ def _cmd_estimate(args: argparse.Namespace) -> int:
         columns = parse_column_map(args.columns, allowed=("time_s", "input", "output"))
     rec = read_time_records(args.records, columns=columns)
     assert rec.output is not None
+    skip = int(round(args.skip_s * rec.sample_rate_hz))
+    if not (0 <= skip < len(rec) // 2):
+        raise StickslipError(
+            f"--skip-s {args.skip_s:g} s must be >= 0 and leave most of the "
+            f"{len(rec) / rec.sample_rate_hz:g} s record"
+        )
     frf = estimate_frequency_response(
-        rec.input,
-        rec.output,
+        rec.input[skip:],
+        rec.output[skip:],
         rec.sample_rate_hz,
         nperseg=args.nperseg,
         window=args.window,
