@@ -34,11 +34,16 @@ def main() -> None:
     fs_hz, dur = 100e3, 0.3
     freqs = np.linspace(30, 200, 18)
     tips = [smoothed_sawtooth(f, fs_hz, dur) for f in freqs]
-    for fr in (Coulomb(), LuGre()):
+    runs: tuple[tuple[Coulomb | LuGre, str], ...] = (
+        (Coulomb(), "auto"),
+        (LuGre(), "auto"),
+        (LuGre(), "sdirk2"),
+    )
+    for fr, scheme in runs:
         x, v = tips[0]
-        simulate_device(disk, x[:100], v[:100], fs_hz, friction=fr)  # compile / load cache
+        simulate_device(disk, x[:100], v[:100], fs_hz, friction=fr, scheme=scheme)  # compile
         t0 = time.perf_counter()
-        speeds = [
+        results = [
             simulate_device(
                 disk,
                 x,
@@ -47,14 +52,16 @@ def main() -> None:
                 friction=fr,
                 period_s=1 / f,
                 initial_velocity=v[0] / disk.contact_radius_m,
-            ).mean_speed()
+                scheme=scheme,
+            )
             for f, (x, v) in zip(freqs, tips, strict=True)
         ]
         dt = time.perf_counter() - t0
+        speeds = [r.mean_speed() for r in results]
         n = sum(x.size for x, _ in tips)
         print(
-            f"{fr.name:8s} {dt * 1e3:8.1f} ms for 18 x {dur} s ({dt / n * 1e9:.0f} ns/sample); "
-            f"speeds rad/s: {np.round(speeds, 3)}"
+            f"{fr.name:8s} {results[0].scheme:8s} {dt * 1e3:8.1f} ms for 18 x {dur} s "
+            f"({dt / n * 1e9:.0f} ns/sample); speeds rad/s: {np.round(speeds, 3)}"
         )
 
 

@@ -7,7 +7,9 @@ The sweep is 18 driving frequencies (30..200 Hz, step 10) x 2 feedforward method
 on ``Device(RotaryDisk.paper_like(), LuGre())``. Both sides get the same input: the actuator-tip
 motion of every point is computed once (timed separately) and handed to
 
-* ours: :func:`~stickslip._device.simulate_device` (scheme "sdirk2", 2 substeps per sample);
+* ours: :func:`~stickslip._device.simulate_device` with its default LuGre scheme ("expmid",
+  1 substep per sample plus its own refinement where a relative velocity sweeps the Stribeck
+  range) and, for comparison, the "sdirk2" scheme at its default 2 substeps per sample;
 * the baseline: ``solve_ivp(method="LSODA")`` on the same ODE, written the way a user would:
   contact coordinate ``s``, velocity ``v`` and one bristle state ``z`` (identical actuators are
   one contact carrying the total normal force, as in ``simulate_device``)::
@@ -18,10 +20,10 @@ motion of every point is computed once (timed separately) and handed to
   with ``v_tip`` the same cubic Hermite interpolant of the sampled tip position and velocity.
   The mean speed is ``(s(t_b) - s(t_a)) / (t_b - t_a) / R`` over the same last 12 cycles.
 
-Same accuracy: both are compared with a tight reference (ours at 64 substeps, itself checked
-against LSODA at ``rtol=1e-10``); the LSODA tolerances are the cheapest of a small grid whose
-worst speed error on four points is no larger than ours there, and the errors of both over the
-whole sweep are printed. Nothing asserts a time.
+Same accuracy: everything is compared with a tight reference (sdirk2 at 64 substeps, itself
+checked against LSODA at ``rtol=1e-10``); for each of our schemes the LSODA tolerances are the
+cheapest of a small grid whose worst speed error on four points is no larger than that scheme's
+there, and the errors of both over the whole sweep are printed. Nothing asserts a time.
 """
 
 from __future__ import annotations
@@ -44,8 +46,10 @@ from stickslip._speed import UM, Device, Drive, motor_speed, tip_motion
 
 FREQS_HZ = tuple(range(30, 201, 10))
 METHOD_NAMES = ("dc-gain", "inverse")
-OUR_SUBSTEPS = 2  # simulate_device's default for the "sdirk2" scheme
-REF_SUBSTEPS = 64  # reference: 32x smaller substeps, error ~1000x smaller (order 2)
+# our schemes: (scheme, substeps); None is simulate_device's default (1 for "expmid" here)
+SCHEMES: tuple[tuple[str, int | None], ...] = (("expmid", None), ("sdirk2", 2))
+REF_SCHEME = "sdirk2"
+REF_SUBSTEPS = 64  # reference: 32x smaller substeps than sdirk2's default, error ~1000x smaller
 # accuracy points: spread over frequency and both methods; (180, "dc-gain") is the point of the
 # sweep where our error is largest, (30, "dc-gain") the longest and slowest-moving run
 ACCURACY_POINTS = ((30, "dc-gain"), (80, "inverse"), (130, "inverse"), (180, "dc-gain"))
@@ -120,7 +124,9 @@ def _window(n: int, h: float, period: float, steady: int) -> tuple[float, float,
 # ---------------------------------------------------------------------------------------------
 
 
-def ours_speed(case: Case, disk: RotaryDisk, fr: LuGre, rate: float, substeps: int) -> float:
+def ours_speed(
+    case: Case, disk: RotaryDisk, fr: LuGre, rate: float, substeps: int | None, scheme: str
+) -> float:
     res = simulate_device(
         disk,
         case.x,
@@ -129,6 +135,7 @@ def ours_speed(case: Case, disk: RotaryDisk, fr: LuGre, rate: float, substeps: i
         friction=fr,
         period_s=1.0 / case.point[0],
         substeps=substeps,
+        scheme=scheme,
     )
     return res.mean_speed(min(Drive().steady_cycles, res.n_cycles))
 
@@ -312,78 +319,77 @@ def main() -> None:
     )
     print(f"  tip motions (shared input, not in either time)  {t_tips:8.2f} s")
 
-    # 2. ours (warm up the compiled kernel first), best of 3
+    # 2. ours (warm up the compiled kernels first), best of 3, for each scheme
     first = cases[points[0]]
-    simulate_device(disk, first.x[:100], first.v[:100], rate, friction=fr)
-    ours: dict[Point, float] = {}
-    t_ours = math.inf
-    for _ in range(3):
-        dt, _ = _timed(
-            lambda: ours.update(
-                {p: ours_speed(cases[p], disk, fr, rate, OUR_SUBSTEPS) for p in points}
-            )
+    ours: dict[str, dict[Point, float]] = {}
+    t_ours: dict[str, float] = {}
+    for scheme, sub in SCHEMES:
+        simulate_device(disk, first.x[:100], first.v[:100], rate, friction=fr, scheme=scheme)
+        speeds: dict[Point, float] = {}
+        best = math.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            speeds.update({p: ours_speed(cases[p], disk, fr, rate, sub, scheme) for p in points})
+            best = min(best, time.perf_counter() - t0)
+        ours[scheme], t_ours[scheme] = speeds, best
+        sub_txt = "default substeps" if sub is None else f"{sub} substeps"
+        print(
+            f"  ours: simulate_device {scheme}, {sub_txt:16s} {best:8.3f} s (best of 3)  "
+            f"{best / intervals * 1e9:.0f} ns per tip sample"
         )
-        t_ours = min(t_ours, dt)
+    default = SCHEMES[0][0]
     check = (100, "inverse")
     sp = motor_speed(Device(disk, fr), model, check[0], check[1], drive)
-    same = "identical" if sp.speed == ours[check] else f"differs by {sp.speed - ours[check]:.1e}"
-    print(
-        f"  ours: simulate_device sdirk2, {OUR_SUBSTEPS} substeps   {t_ours:8.3f} s (best of 3)  "
-        f"{t_ours / intervals * 1e9:.0f} ns per tip sample, "
-        f"{t_ours / (intervals * OUR_SUBSTEPS) * 1e9:.0f} ns per substep"
+    same = (
+        "identical"
+        if sp.speed == ours[default][check]
+        else f"differs by {sp.speed - ours[default][check]:.1e}"
     )
-    print(f"    (motor_speed at {_fmt_point(check).strip()}: {same} to ours on the shared input)")
+    print(
+        f"    (motor_speed at {_fmt_point(check).strip()}: {same} to ours ({default}) on the "
+        "shared input)"
+    )
 
-    # 3a. reference: ours at REF_SUBSTEPS on every point, cross-checked on the accuracy points
+    # 3a. reference: sdirk2 at REF_SUBSTEPS on every point, cross-checked on the accuracy points
     # by LSODA at rtol 1e-10, one step per tip sample at most (a different integrator)
     t0 = time.perf_counter()
-    ref = {p: ours_speed(cases[p], disk, fr, rate, REF_SUBSTEPS) for p in points}
+    ref = {p: ours_speed(cases[p], disk, fr, rate, REF_SUBSTEPS, REF_SCHEME) for p in points}
     dt_ref = time.perf_counter() - t0
     acc_cases = [cases[p] for p in ACCURACY_POINTS]
     _rhs_jit(0.0, np.zeros(3), np.zeros((3, 2)), np.ones(8))  # compile
     _, tight, _ = _lsoda_points(acc_cases, contact, h, 1e-10, h, make_rhs=jit_rhs)
     ref_check = max(abs(tight[p] - ref[p]) for p in ACCURACY_POINTS)
     print(
-        f"  reference: ours at {REF_SUBSTEPS} substeps, all points ({dt_ref:.1f} s); "
+        f"  reference: {REF_SCHEME} at {REF_SUBSTEPS} substeps, all points ({dt_ref:.1f} s); "
         f"max |ref - LSODA(rtol 1e-10, max_step 10 us)| on 4 points = {ref_check:.1e} rad/s"
     )
-    err_ours_acc = max(abs(ours[p] - ref[p]) for p in ACCURACY_POINTS)
-
-    # 3b. LSODA tolerances: cheapest (rtol, max_step) whose worst error on the accuracy points
-    # is at most ours there; for each max_step the loosest passing rtol
-    print(
-        f"  LSODA tolerance scan on {len(ACCURACY_POINTS)} points (Python RHS; atol = rtol * "
-        f"[1 mrad * R, v_s, F_C / sigma0]); need max |error| <= ours = {err_ours_acc:.1e} rad/s"
-    )
-    chosen: tuple[float, float, float, dict[Point, float]] | None = None
-    for n_ms in MAX_STEPS_IN_SAMPLES:
-        for rtol in RTOLS:
-            dt, sp_acc, _ = _lsoda_points(acc_cases, contact, h, rtol, n_ms * h)
-            err = max(abs(sp_acc[p] - ref[p]) for p in ACCURACY_POINTS)
-            ok = err <= err_ours_acc
-            print(
-                f"    max_step {n_ms:2d} samples, rtol {rtol:.0e}: max |error| {err:.1e} rad/s, "
-                f"{dt:6.2f} s{'  <- passes' if ok else ''}"
-            )
-            if ok:
-                if chosen is None or dt < chosen[2]:
-                    chosen = (rtol, n_ms * h, dt, sp_acc)
-                break
-    if chosen is None:
-        print("  no LSODA setting of the grid reaches our accuracy; timing the tightest one")
-        chosen = (RTOLS[-1], h, math.inf, {})
-    rtol, max_step, _, lsoda_acc = chosen
     # the failure that forces max_step: with no limit LSODA steps over the tip's ~500 Hz ringing
     bad = cases[(180, "dc-gain")]
     free, longest = lsoda_unlimited(bad, contact, h, 1e-10)
     print(
-        f"    (no max_step, rtol 1e-10 at 180 Hz dc-gain: error {free - ref[bad.point]:.1e} rad/s; "
-        f"its longest step, {longest * 1e3:.2f} ms, jumps over the tip's ~500 Hz ringing)"
+        f"    (LSODA with no max_step, rtol 1e-10 at 180 Hz dc-gain: error "
+        f"{free - ref[bad.point]:.1e} rad/s; its longest step, {longest * 1e3:.2f} ms, jumps over "
+        "the tip's ~500 Hz ringing)"
     )
 
-    # 3c. time LSODA on the whole sweep if affordable, else on a subset, extrapolated per
-    # simulated second
-    def run_lsoda(make_rhs) -> tuple[float, dict[Point, float], int, str]:
+    scan_cache: dict[tuple[int, float], tuple[float, dict[Point, float]]] = {}
+    sweep_cache: dict[tuple[float, float, str], tuple[float, dict[Point, float], int, str]] = {}
+
+    def scan_point(n_ms: int, rtol: float) -> tuple[float, dict[Point, float]]:
+        if (n_ms, rtol) not in scan_cache:
+            dt, sp_acc, _ = _lsoda_points(acc_cases, contact, h, rtol, n_ms * h)
+            scan_cache[(n_ms, rtol)] = (dt, sp_acc)
+        return scan_cache[(n_ms, rtol)]
+
+    # 3c. LSODA on the whole sweep if affordable, else on a subset, extrapolated per simulated s
+    def run_lsoda(
+        rtol: float,
+        max_step: float,
+        make_rhs: Callable[[Case, Contact, float], Callable[..., object]],
+    ) -> tuple[float, dict[Point, float], int, str]:
+        key = (rtol, max_step, make_rhs.__name__)
+        if key in sweep_cache:
+            return sweep_cache[key]
         sub = [cases[p] for p in EXTRAPOLATION_POINTS]
         dt_sub, sp_sub, nf_sub = _lsoda_points(sub, contact, h, rtol, max_step, make_rhs)
         sub_seconds = sum(cs.t_end for cs in sub)
@@ -393,45 +399,84 @@ def main() -> None:
                 f"EXTRAPOLATED per simulated second from {len(sub)} points "
                 f"({sub_seconds:.2f} s simulated, measured {dt_sub:.1f} s)"
             )
-            return projected, sp_sub, round(nf_sub / sub_seconds * sim_seconds), note
-        rest = [cases[p] for p in points if p not in sp_sub]
-        dt_rest, sp_rest, nf_rest = _lsoda_points(rest, contact, h, rtol, max_step, make_rhs)
-        note = f"measured, all {len(points)} points"
-        return dt_sub + dt_rest, {**sp_sub, **sp_rest}, nf_sub + nf_rest, note
+            out = (projected, sp_sub, round(nf_sub / sub_seconds * sim_seconds), note)
+        else:
+            rest = [cases[p] for p in points if p not in sp_sub]
+            dt_rest, sp_rest, nf_rest = _lsoda_points(rest, contact, h, rtol, max_step, make_rhs)
+            note = f"measured, all {len(points)} points"
+            out = (dt_sub + dt_rest, {**sp_sub, **sp_rest}, nf_sub + nf_rest, note)
+        sweep_cache[key] = out
+        return out
 
-    t_py, sp_py, nf_py, note_py = run_lsoda(python_rhs)
-    t_jit, sp_jit, _, note_jit = run_lsoda(jit_rhs)
-    setting = f"LSODA rtol {rtol:.0e}, max_step {max_step * 1e6:.0f} us"
-    for label, t_ls, note in (("Python RHS", t_py, note_py), ("numba RHS ", t_jit, note_jit)):
+    summary: list[str] = []
+    for scheme, _sub in SCHEMES:
+        mine = ours[scheme]
+        err_acc = max(abs(mine[p] - ref[p]) for p in ACCURACY_POINTS)
+        print(f"  --- {scheme}: LSODA at the same accuracy")
+        # 3b. LSODA tolerances: cheapest (rtol, max_step) whose worst error on the accuracy
+        # points is at most this scheme's there; for each max_step the loosest passing rtol
         print(
-            f"  {setting}, {label} {t_ls:8.2f} s  "
-            f"{t_ls / intervals * 1e9:.0f} ns per tip sample ({note})"
+            f"  LSODA tolerance scan on {len(ACCURACY_POINTS)} points (Python RHS; atol = rtol * "
+            f"[1 mrad * R, v_s, F_C / sigma0]); need max |error| <= {scheme}'s = "
+            f"{err_acc:.1e} rad/s"
         )
-    print(f"    {nf_py} RHS evaluations ({nf_py / intervals:.2f} per tip sample)")
+        chosen: tuple[float, float, float, dict[Point, float]] | None = None
+        for n_ms in MAX_STEPS_IN_SAMPLES:
+            for rtol in RTOLS:
+                dt, sp_acc = scan_point(n_ms, rtol)
+                err = max(abs(sp_acc[p] - ref[p]) for p in ACCURACY_POINTS)
+                ok = err <= err_acc
+                print(
+                    f"    max_step {n_ms:2d} samples, rtol {rtol:.0e}: max |error| {err:.1e} "
+                    f"rad/s, {dt:6.2f} s{'  <- passes' if ok else ''}"
+                )
+                if ok:
+                    if chosen is None or dt < chosen[2]:
+                        chosen = (rtol, n_ms * h, dt, sp_acc)
+                    break
+        if chosen is None:
+            print("  no LSODA setting of the grid reaches this accuracy; timing the tightest one")
+            chosen = (RTOLS[-1], h, math.inf, {})
+        rtol, max_step, _, lsoda_acc = chosen
 
-    # 4. report
-    extrapolated = " (extrapolated)" if "EXTRA" in note_py + note_jit else ""
-    print(
-        f"  ratio LSODA / ours: Python RHS {t_py / t_ours:.1f}x, "
-        f"numba RHS {t_jit / t_ours:.1f}x{extrapolated}"
-    )
-    print("  accuracy (mean speed, rad/s) against the reference:")
-    print("    point            reference      ours error   LSODA error")
-    for p in ACCURACY_POINTS:
-        print(
-            f"    {_fmt_point(p)}  {ref[p]:12.8f}   {ours[p] - ref[p]:10.1e}   "
-            f"{lsoda_acc.get(p, math.nan) - ref[p]:10.1e}"
+        t_py, sp_py, nf_py, note_py = run_lsoda(rtol, max_step, python_rhs)
+        t_jit, sp_jit, _, note_jit = run_lsoda(rtol, max_step, jit_rhs)
+        setting = f"LSODA rtol {rtol:.0e}, max_step {max_step * 1e6:.0f} us"
+        for label, t_ls, note in (("Python RHS", t_py, note_py), ("numba RHS ", t_jit, note_jit)):
+            print(
+                f"  {setting}, {label} {t_ls:8.2f} s  "
+                f"{t_ls / intervals * 1e9:.0f} ns per tip sample ({note})"
+            )
+        print(f"    {nf_py} RHS evaluations ({nf_py / intervals:.2f} per tip sample)")
+
+        # 4. report
+        extrapolated = " (extrapolated)" if "EXTRA" in note_py + note_jit else ""
+        line = (
+            f"ratio LSODA / ours ({scheme}): Python RHS {t_py / t_ours[scheme]:.1f}x, "
+            f"numba RHS {t_jit / t_ours[scheme]:.1f}x{extrapolated}"
         )
-    both = [p for p in points if p in sp_py]
-    e_ours = max(abs(ours[p] - ref[p]) for p in both)
-    e_ls = max(abs(sp_py[p] - ref[p]) for p in both)
-    d_jit = max((abs(sp_jit[p] - sp_py[p]) for p in both if p in sp_jit), default=float("nan"))
-    print(
-        f"    max |error| over the {len(both)} LSODA-timed points: ours {e_ours:.1e}, "
-        f"LSODA {e_ls:.1e} rad/s (numba vs Python RHS: {d_jit:.0e})"
-    )
-    verdict = "at least as accurate as" if e_ls <= e_ours else "LESS accurate than"
-    print(f"    LSODA at this setting is {verdict} ours over those points")
+        print(f"  {line}")
+        summary.append(line)
+        print("  accuracy (mean speed, rad/s) against the reference:")
+        print(f"    point            reference   {scheme:>6s} error   LSODA error")
+        for p in ACCURACY_POINTS:
+            print(
+                f"    {_fmt_point(p)}  {ref[p]:12.8f}   {mine[p] - ref[p]:10.1e}   "
+                f"{lsoda_acc.get(p, math.nan) - ref[p]:10.1e}"
+            )
+        both = [p for p in points if p in sp_py]
+        e_ours = max(abs(mine[p] - ref[p]) for p in both)
+        e_ls = max(abs(sp_py[p] - ref[p]) for p in both)
+        d_jit = max((abs(sp_jit[p] - sp_py[p]) for p in both if p in sp_jit), default=float("nan"))
+        print(
+            f"    max |error| over the {len(both)} LSODA-timed points: {scheme} {e_ours:.1e}, "
+            f"LSODA {e_ls:.1e} rad/s (numba vs Python RHS: {d_jit:.0e})"
+        )
+        verdict = "at least as accurate as" if e_ls <= e_ours else "LESS accurate than"
+        print(f"    LSODA at this setting is {verdict} {scheme} over those points")
+    print("  summary:")
+    for line in summary:
+        print(f"    {line}")
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ R = DISK.contact_radius_m
 M_EFF = DISK.effective_mass_kg
 N_TOT = DISK.normal_force_n
 FS_HZ = 100e3
+LUGRE_SCHEMES = ("expmid", "sdirk2")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -110,7 +111,7 @@ def coulomb_reference(saw, m, f_s, f_k, duration):
             def ev(tt, y):
                 return y[1] - vel(tt)
 
-            ev.terminal, ev.direction = True, -sig
+            ev.terminal, ev.direction = True, -sig  # type: ignore[attr-defined]
             sol = solve_ivp(
                 rhs,
                 (t, end),
@@ -192,7 +193,7 @@ def _case(model: str, freq: int):
     saw = Sawtooth(50e-6, freq)
     dur = CYCLES[freq] / freq
     fr = Coulomb() if model == "coulomb" else LuGre()
-    if model == "coulomb":
+    if isinstance(fr, Coulomb):
         ref = coulomb_reference(saw, M_EFF, fr.mu_static * N_TOT, fr.mu_kinetic * N_TOT, dur)
     else:
         ref = lugre_reference(saw, M_EFF, fr, N_TOT, DISK.n_actuators, dur)
@@ -249,13 +250,16 @@ def test_sinusoid_sticks_below_limit_and_slips_above(preload):
             assert err < 1e-15
         else:
             assert not res.stick.all() and err > 1e-3 * amp
-        lug = simulate_device(disk, x, v, FS_HZ, friction=LuGre(), initial_velocity=amp * w / R)
-        pre_slide = disk.normal_force_n * 0.5 / (3 * LuGre().sigma0_n_per_m)  # F_s / sigma0
-        lug_err = np.abs(lug.position * R - x).max()
-        if expect_stick:  # LuGre: only pre-sliding (bristle) displacement and its drift
-            assert lug_err < 5 * pre_slide
-        else:
-            assert lug_err > 20 * pre_slide
+        for scheme in LUGRE_SCHEMES:
+            lug = simulate_device(
+                disk, x, v, FS_HZ, friction=LuGre(), initial_velocity=amp * w / R, scheme=scheme
+            )
+            pre_slide = disk.normal_force_n * 0.5 / (3 * LuGre().sigma0_n_per_m)  # F_s / sigma0
+            lug_err = np.abs(lug.position * R - x).max()
+            if expect_stick:  # LuGre: only pre-sliding (bristle) displacement and its drift
+                assert lug_err < 5 * pre_slide
+            else:
+                assert lug_err > 20 * pre_slide
 
 
 def test_sinusoid_slip_onset_time_is_exact():
@@ -357,23 +361,27 @@ def test_velocity_jump_slip_time_and_distance(device):
         assert _slope(1 / np.array([2, 8, 32]), errs) > 0.8
 
 
-@pytest.mark.parametrize("model", ["coulomb", "lugre"])
+@pytest.mark.parametrize("model", ["coulomb", "lugre-expmid", "lugre-sdirk2"])
 def test_free_deceleration_energy_balance(model):
     """Tip at rest, body launched: the work of friction equals the kinetic energy lost."""
     fs_hz, v0 = 1e6, 10e-3  # m/s at the contact radius
     t = np.arange(12001) / fs_hz
     zeros = np.zeros_like(t)
     if model == "coulomb":
-        fr = Coulomb(viscous_n_s_per_m=1.0)
+        fr: Coulomb | LuGre = Coulomb(viscous_n_s_per_m=1.0)
+        scheme = "auto"
     else:
         fr = LuGre()
-    res = simulate_device(DISK, zeros, zeros, fs_hz, friction=fr, initial_velocity=v0 / R)
+        scheme = model.split("-")[1]
+    res = simulate_device(
+        DISK, zeros, zeros, fs_hz, friction=fr, initial_velocity=v0 / R, scheme=scheme
+    )
     power = res.friction_force_n * res.velocity * R  # W
     work = float(np.sum(0.5 * (power[1:] + power[:-1])) / fs_hz)
     ke_lost = 0.5 * DISK.inertia_kg_m2 * (res.velocity[0] ** 2 - res.velocity[-1] ** 2)
     assert ke_lost > 0.99 * 0.5 * M_EFF * v0**2  # the body has (almost) stopped
     assert -work == pytest.approx(ke_lost, rel=1e-5)
-    if model == "coulomb":  # closed form with viscous damping lam = c/m
+    if isinstance(fr, Coulomb):  # closed form with viscous damping lam = c/m
         a_k = fr.mu_kinetic * N_TOT / M_EFF
         lam = fr.viscous_n_s_per_m * DISK.n_actuators / M_EFF
         t_stop = math.log1p(lam * v0 / a_k) / lam
@@ -387,10 +395,10 @@ def test_free_deceleration_energy_balance(model):
 
 
 @pytest.mark.parametrize("freq", [50, 120, 200])
-@pytest.mark.parametrize("model", ["coulomb", "lugre"])
+@pytest.mark.parametrize("model", ["coulomb", "lugre-expmid", "lugre-sdirk2"])
 def test_mean_speed_agrees_with_reference(model, freq):
-    saw, dur, fr, ref = _case(model, freq)
-    res = _sim(saw, dur, fr)
+    saw, dur, fr, ref = _case(model.split("-")[0], freq)
+    res = _sim(saw, dur, fr, scheme=model.split("-")[1] if "-" in model else "auto")
     v_ref = _ref_speed(ref, freq)
     assert abs(v_ref) > 0.05  # rad/s: a meaningful speed, as in Fig. 8
     assert res.mean_speed(CYCLES[freq] // 2) == pytest.approx(v_ref, rel=0.01)
@@ -413,14 +421,54 @@ def test_coulomb_event_scheme_converges_with_order_two():
 
 
 @pytest.mark.parametrize("freq", [120, 200])
-def test_lugre_sdirk2_converges_with_order_two(freq):
-    """Self-convergence in the substep at fixed tip sampling isolates the integrator's order."""
+@pytest.mark.parametrize("scheme", LUGRE_SCHEMES)
+def test_lugre_scheme_converges_with_order_two(scheme, freq):
+    """Self-convergence in the substep at fixed tip sampling isolates the integrator's order.
+
+    Both schemes are second order: SDIRK2 by construction, the exponential midpoint because it
+    is symmetric (implicit midpoint in the body velocity, exact bristle flow at the midpoint
+    relative velocity). The expmid refinement multiplies every substep count alike.
+    """
     saw, dur, fr, _ = _case("lugre", freq)
-    fine = _sim(saw, dur, fr, substeps=64).position
+    fine = _sim(saw, dur, fr, substeps=64, scheme=scheme).position
     subs = np.array([1, 2, 4, 8, 16])
-    errs = [np.abs(_sim(saw, dur, fr, substeps=int(s)).position - fine).max() for s in subs]
+    errs = [
+        np.abs(_sim(saw, dur, fr, substeps=int(s), scheme=scheme).position - fine).max()
+        for s in subs
+    ]
     assert errs[-1] < errs[0] / 50
     assert 1.5 < _slope(1 / subs, errs) < 3.0
+
+
+@pytest.mark.parametrize("freq", [50, 120, 200])
+def test_lugre_expmid_default_accuracy(freq):
+    """Against a tight solution (sdirk2 at 64 substeps, same sampled tip) the default expmid run
+    has a mean-speed error below 2e-4 relative and a trajectory error below 2e-4 of the travel
+    (measured: 7.5e-5 / 5.9e-6 / 1.1e-5 and 7.2e-5 / 1.5e-5 / 1.1e-5 at 50 / 120 / 200 Hz; the
+    default sdirk2 run: 1.0e-5 / 8.8e-7 / 5.8e-5 and 8.2e-6 / 2.8e-6 / 4.7e-5)."""
+    saw, dur, fr, _ = _case("lugre", freq)
+    tight = _sim(saw, dur, fr, substeps=64, scheme="sdirk2")
+    ours = _sim(saw, dur, fr)
+    assert ours.scheme == "expmid"
+    k = CYCLES[freq] // 2
+    assert ours.mean_speed(k) == pytest.approx(tight.mean_speed(k), rel=2e-4)
+    travel = np.abs(tight.position).max()
+    assert np.abs(ours.position - tight.position).max() < 2e-4 * travel
+
+
+def test_lugre_expmid_substeps_follow_the_contact_resonance():
+    """A 100x stiffer, 10x more damped contact: the default substep count grows with
+    omega_c h and the damping rate, and stays accurate; explicit counts that are far too
+    coarse are refused."""
+    saw, dur, _, _ = _case("lugre", 120)
+    stiff = LuGre(sigma0_n_per_m=1e8, sigma1_n_s_per_m=1000.0)
+    tight = _sim(saw, dur, stiff, substeps=32, scheme="sdirk2")
+    ours = _sim(saw, dur, stiff)
+    k = CYCLES[120] // 2
+    assert ours.mean_speed(k) == pytest.approx(tight.mean_speed(k), rel=1e-3)
+    assert np.abs(ours.position - tight.position).max() < 1e-3 * np.abs(tight.position).max()
+    with pytest.raises(ValueError, match="too coarse"):
+        _sim(saw, dur, LuGre(sigma0_n_per_m=1e11), substeps=1, scheme="expmid")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -436,7 +484,7 @@ def test_result_is_immutable_and_labelled():
         with pytest.raises(ValueError):
             arr[0] = 0
     with pytest.raises(dataclasses.FrozenInstanceError):
-        res.period_s = 1.0  # type: ignore[misc]
+        res.period_s = 1.0
     assert res.n_cycles == CYCLES[200]
     assert np.all(res.cycle_back_slip >= 0)
     assert np.allclose(np.sum(res.cycle_step), res.position[-1] - res.position[0], atol=1e-12)
@@ -467,6 +515,22 @@ def test_differing_actuators_use_time_stepping():
     assert 0 < res.mean_speed() < same.mean_speed()
 
 
+def test_lugre_differing_actuators_schemes_agree():
+    """Three contacts, one on a dead actuator: the per-contact expmid path matches sdirk2."""
+    saw = Sawtooth(50e-6, 120)
+    _, x, v = saw.samples(FS_HZ, 6 / 120)
+    dead = np.vstack([x, x, np.zeros_like(x)])
+    dv = np.vstack([v, v, np.zeros_like(v)])
+    kw = dict(friction=LuGre(), period_s=1 / 120, initial_velocity=v[0] / R)
+    ours = simulate_device(DISK, dead, dv, FS_HZ, **kw)
+    tight = simulate_device(DISK, dead, dv, FS_HZ, substeps=32, scheme="sdirk2", **kw)
+    same = simulate_device(DISK, np.tile(x, (3, 1)), np.tile(v, (3, 1)), FS_HZ, **kw)
+    assert ours.scheme == "expmid"
+    assert abs(ours.mean_speed()) > 0.01
+    assert ours.mean_speed() == pytest.approx(tight.mean_speed(), rel=1e-3)
+    assert abs(ours.mean_speed()) < abs(same.mean_speed())
+
+
 @pytest.mark.parametrize(
     ("make", "match"),
     [
@@ -484,6 +548,13 @@ def test_differing_actuators_use_time_stepping():
                 DISK, np.zeros(10), np.zeros(10), 1e5, friction=LuGre(), scheme="event"
             ),
             "scheme",
+        ),
+        (lambda: simulate_device(DISK, np.zeros(10), np.zeros(10), 1e5, scheme="expmid"), "LuGre"),
+        (
+            lambda: simulate_device(
+                DISK, np.zeros(10), np.zeros(10), 1e5, friction=LuGre(), substeps=0
+            ),
+            "substeps",
         ),
     ],
 )

@@ -16,7 +16,7 @@ def run(args, capsys):
 
 def test_excite_simulate_estimate_round_trip(tmp_path, capsys):
     exc, rec, frf = tmp_path / "u.csv", tmp_path / "rec.csv", tmp_path / "frf.csv"
-    code, out, err = run(
+    code, _out, err = run(
         [
             "excite",
             "--kind",
@@ -35,9 +35,9 @@ def test_excite_simulate_estimate_round_trip(tmp_path, capsys):
     assert code == 0, err
     u = np.loadtxt(exc, delimiter=",", skiprows=1)
     assert u[:, 1].max() == pytest.approx(150.0) and u[:, 1].min() == pytest.approx(-150.0)
-    code, out, err = run(["simulate", str(exc), "--noise", "0.001", "-o", str(rec)], capsys)
+    code, _out, err = run(["simulate", str(exc), "--noise", "0.001", "-o", str(rec)], capsys)
     assert code == 0, err
-    code, out, err = run(
+    code, _out, err = run(
         [
             "estimate",
             str(rec),
@@ -90,3 +90,82 @@ def test_bad_identification_inputs(tmp_path, capsys, monkeypatch, args, message)
     code, _, err = run(args, capsys)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_fit_cli_paper_workflow(tmp_path, capsys):
+    from stickslip._identify import synthetic_measurement
+    from stickslip._measure import write_frequency_response
+
+    data = synthetic_measurement(
+        ss.paper_model(), np.logspace(1, 3, 300), noise=0.005, extra_mode_hz=5000.0, seed=3
+    )
+    src = tmp_path / "frf.csv"
+    write_frequency_response(data, src)
+    out, rep = tmp_path / "m.toml", tmp_path / "rep"
+    code, _stdout, err = run(
+        [
+            "fit",
+            str(src),
+            "--poles",
+            "6",
+            "--zeros",
+            "4",
+            "--fixed-zeros=-94.248,-94.248",
+            "--fixed-poles=-11.938,-11.938",
+            "-o",
+            str(out),
+            "--report",
+            str(rep),
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    m = ss.load_model(out)
+    for (f, z), (f0, z0) in zip(m.resonances(), ss.paper_model().resonances(), strict=True):
+        assert f == pytest.approx(f0, rel=0.005) and z == pytest.approx(z0, rel=0.1)
+    import json
+
+    rep_json = json.loads((rep / "fit.json").read_text())
+    assert rep_json["errors"]["phase_deg_max"] < 3.0
+    assert rep_json["lower_order"]["errors"]["phase_deg_max"] > 20.0  # why the pairs are added
+    assert 300 < rep_json["uncertainty"]["recommended_cutoff_hz"] <= 1000
+    assert (rep / "bode.png").stat().st_size > 10_000
+    # the fitted model drives the rest of the pipeline
+    code, _, err = run(
+        [
+            "invert",
+            "--model",
+            str(out),
+            "--waveform",
+            "sawtooth",
+            "--frequency-hz",
+            "100",
+            "--amplitude",
+            "20",
+            "--duty",
+            "0.8",
+            "-o",
+            str(tmp_path / "drive.csv"),
+        ],
+        capsys,
+    )
+    assert code == 0, err
+
+
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--poles", "4", "--zeros", "6"], "zeros"),
+        (["--poles", "6", "--zeros", "4", "--band-hz", "5000:9000"], "band"),
+        (["--poles", "6", "--zeros", "4", "--fixed-zeros", "abc"], "--fixed-zeros"),
+    ],
+)
+def test_fit_cli_bad_input(tmp_path, capsys, extra, message):
+    from stickslip._identify import synthetic_measurement
+    from stickslip._measure import write_frequency_response
+
+    src = tmp_path / "frf.csv"
+    write_frequency_response(synthetic_measurement(ss.paper_model(), np.logspace(1, 3, 100)), src)
+    code, _, err = run(["fit", str(src), *extra, "-o", str(tmp_path / "m.toml")], capsys)
+    assert code == 2 and message in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "m.toml").exists()

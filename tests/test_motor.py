@@ -42,8 +42,9 @@ def test_inverse_drive_step_bounded_by_ramp_and_coasting(paper):
 def test_perturbed_actuator_costs_tracking(paper):
     dev = Device(RotaryDisk.paper_like(), Coulomb())
     exact = motor_speed(dev, paper, 200.0, "inverse", FAST)
-    off = motor_speed(dev, paper, 200.0, "inverse", FAST,
-                      actuator=paper.perturbed(frequency_scale=1.03))
+    off = motor_speed(
+        dev, paper, 200.0, "inverse", FAST, actuator=paper.perturbed(frequency_scale=1.03)
+    )
     assert exact.max_tracking_error < 1e-5 < off.max_tracking_error
     assert paper.perturbed(gain_scale=0.9).dc_gain == pytest.approx(0.9 * paper.dc_gain)
     f1 = [r[0] for r in paper.perturbed(frequency_scale=1.03).resonances()]
@@ -77,7 +78,8 @@ def test_shipped_device_is_the_tools_output():
     device, drive = load_device(paper_device_path())
     for f, m, fitted in zip(cal["frequency_hz"], cal["method"], cal["fitted"], strict=True):
         assert motor_speed(device, ss.paper_model(), f, m, drive).speed == pytest.approx(
-            fitted, abs=1e-9)
+            fitted, abs=1e-9
+        )
     start = RotaryDisk.paper_like()
     assert device.body.inertia_kg_m2 != start.inertia_kg_m2
     data = read_speeds(paper_speeds_path())
@@ -91,8 +93,16 @@ def test_calibration_recovers_a_known_device():
     meas = [motor_speed(truth, model, f, "inverse", FAST).speed for f in freqs]
     data = SpeedData(np.array(freqs), ("inverse",) * 3, np.array(meas), np.ones(3))
     start = Device(RotaryDisk(3.0e-5, 0.018, 0.034), Coulomb(0.5, 0.3))
-    res = calibrate(data, model, start, FAST, free=("contact_radius_m",), max_evaluations=60,
-                    n_global=8, n_local=1)
+    res = calibrate(
+        data,
+        model,
+        start,
+        FAST,
+        free=("contact_radius_m",),
+        max_evaluations=60,
+        n_global=8,
+        n_local=1,
+    )
     assert res.fitted["contact_radius_m"] == pytest.approx(0.025, rel=0.02)
     assert res.rms_residual < 0.05 * max(meas)
 
@@ -129,19 +139,47 @@ def test_sweep_cli_default_and_resume(tmp_path, capsys):
 
 def test_sweep_cli_axes_and_dask(tmp_path, capsys):
     distributed = pytest.importorskip("dask.distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
         out = tmp_path / "sw"
-        code, _, err = run(["sweep", "--out", str(out), "--frequencies-hz", "80,160",
-                            "--methods", "inverse", "--frequency-scale", "1.0,1.02",
-                            "--scheduler", cluster.scheduler_address, "--no-progress"], capsys)
+        code, _, err = run(
+            [
+                "sweep",
+                "--out",
+                str(out),
+                "--frequencies-hz",
+                "80,160",
+                "--methods",
+                "inverse",
+                "--frequency-scale",
+                "1.0,1.02",
+                "--scheduler",
+                cluster.scheduler_address,
+                "--no-progress",
+            ],
+            capsys,
+        )
         assert code == 0, err
     rows = (out / "speed.csv").read_text().splitlines()
     assert rows[0] == "frequency_hz,method,speed,frequency_scale" and len(rows) == 5
     out2 = tmp_path / "sw2"
-    code, _, err = run(["sweep", "--out", str(out2), "--frequencies-hz", "80,160", "--methods",
-                        "inverse", "--frequency-scale", "1.0,1.02", "--serial", "--no-progress"],
-                       capsys)
+    code, _, err = run(
+        [
+            "sweep",
+            "--out",
+            str(out2),
+            "--frequencies-hz",
+            "80,160",
+            "--methods",
+            "inverse",
+            "--frequency-scale",
+            "1.0,1.02",
+            "--serial",
+            "--no-progress",
+        ],
+        capsys,
+    )
     assert (out2 / "speed.csv").read_text().splitlines() == rows  # identical to serial
 
 
@@ -164,8 +202,10 @@ def test_sweep_cli_bad_input(tmp_path, capsys, extra, message):
 
 def test_bad_device_parameters_exit_2(tmp_path, capsys):
     p = tmp_path / "d.toml"
-    p.write_text("[device]\nkind='disk'\ninertia_kg_m2=-1.0\ncontact_radius_m=0.02\n"
-                 "mass_kg=0.03\n[friction]\n")
+    p.write_text(
+        "[device]\nkind='disk'\ninertia_kg_m2=-1.0\ncontact_radius_m=0.02\n"
+        "mass_kg=0.03\n[friction]\n"
+    )
     code, _, err = run(["sweep", "--out", str(tmp_path / "o"), "--device", str(p)], capsys)
     assert code == 2 and "inertia_kg_m2" in err
 
@@ -174,28 +214,44 @@ def test_calibrate_cli(tmp_path, capsys):
     speeds = tmp_path / "s.csv"
     speeds.write_text("frequency_hz,method,speed\n180,inverse,0.42\n100,inverse,0.25\n")
     out = tmp_path / "dev.toml"
-    code, stdout, err = run(["calibrate", str(speeds), "-o", str(out), "--free",
-                             "contact_radius_m", "--max-evaluations", "25"], capsys)
+    code, stdout, err = run(
+        [
+            "calibrate",
+            str(speeds),
+            "-o",
+            str(out),
+            "--free",
+            "contact_radius_m",
+            "--max-evaluations",
+            "25",
+        ],
+        capsys,
+    )
     assert code == 0, err
     assert "residual" in stdout and "contact_radius_m" in stdout
     device, drive = load_device(out)
     assert drive is not None and isinstance(device.body, RotaryDisk)
     code, _, err = run(["calibrate", str(speeds), "-o", str(out)], capsys)
     assert code == 2 and "--force" in err
-    code, _, err = run(["calibrate", str(speeds), "-o", str(tmp_path / "x.toml"), "--free",
-                        "colour"], capsys)
+    code, _, err = run(
+        ["calibrate", str(speeds), "-o", str(tmp_path / "x.toml"), "--free", "colour"], capsys
+    )
     assert code == 2 and "unknown parameter" in err and not (tmp_path / "x.toml").exists()
 
 
 def test_design_cli(tmp_path, capsys):
     out = tmp_path / "des"
-    code, stdout, err = run(["design", "--frequencies-hz", "100,180", "--serial", "--out",
-                             str(out), "--no-progress"], capsys)
+    code, stdout, err = run(
+        ["design", "--frequencies-hz", "100,180", "--serial", "--out", str(out), "--no-progress"],
+        capsys,
+    )
     assert code == 0, err
     d = json.loads((out / "design.json").read_text())
     assert d["best"]["inverse"]["frequency_hz"] == 180.0
     assert "times as fast" in stdout
     # an amplifier range too small for the drive: every setting infeasible, said so
-    code, stdout, err = run(["design", "--frequencies-hz", "100", "--serial",
-                             "--input-range=-5:5", "--no-progress"], capsys)
+    code, stdout, err = run(
+        ["design", "--frequencies-hz", "100", "--serial", "--input-range=-5:5", "--no-progress"],
+        capsys,
+    )
     assert code == 0 and "no feasible setting" in stdout

@@ -38,6 +38,14 @@ Motor, sweeps, calibration, design (``_speed``, ``_sweep``, ``_speedsweep``, ``_
     speed_sweep, fig8_findings; run_tasks, grid, SweepResult, SweepInterrupted
     read_speeds, calibrate -> CalibrationResult; design -> DesignResult
 
+Identification (``_measure``, ``_excite``, ``_fit``, ``_uncertainty``, ``_identify``)
+    read_frequency_response, write_frequency_response, FrequencyResponseData   analyzer CSVs
+    estimate_frequency_response (H1, Welch), read_time_records
+    chirp, multisine, band_limited_noise -> Excitation   within an amplifier range
+    fit_model -> FitResult, order_scan, fit_errors, bode_figure
+    model_uncertainty -> ModelUncertainty   |dG/G|, inversion band, recommended cutoff
+    identify -> Identification   the Fig. 3 workflow in one call
+
 Report (``_reproduce``)
     reproduce(out)           the paper's Sec. II and III, as ``stickslip reproduce``
 
@@ -55,6 +63,7 @@ from ._design import DesignResult, design
 from ._device import DeviceResult, LinearSlider, RotaryDisk, simulate_device
 from ._devicefile import load_device, paper_device_path, paper_speeds_path, save_device
 from ._errors import InputLimitError, ModelError, StickslipError, WaveformError
+from ._excite import Excitation, band_limited_noise, chirp, multisine
 from ._feedforward import (
     DCGain,
     ExactInverse,
@@ -67,7 +76,16 @@ from ._feedforward import (
     exact_inverse_blocks,
     feedforward,
 )
+from ._fit import FitResult, OrderScan, bode_figure, fit_errors, fit_model, order_scan
 from ._friction import Coulomb, LuGre
+from ._identify import Identification, identify
+from ._measure import (
+    FrequencyResponseData,
+    estimate_frequency_response,
+    read_frequency_response,
+    read_time_records,
+    write_frequency_response,
+)
 from ._model import S_UNITS, ActuatorModel, DiscreteModel, StateSpace
 from ._modelfile import load_model, paper_model_path, save_model
 from ._paper import paper_lower_order_model, paper_model, paper_state_space_model
@@ -76,6 +94,7 @@ from ._spectral import Spectrum
 from ._speed import Device, Drive, SpeedPoint, motor_speed, simulate_motor
 from ._speedsweep import SpeedCurve, fig8_findings, speed_sweep
 from ._sweep import SweepInterrupted, SweepResult, grid, run_tasks
+from ._uncertainty import ModelUncertainty, model_uncertainty
 from ._waveform import (
     Cycloidal,
     Hybrid,
@@ -103,15 +122,21 @@ __all__ = [
     "DiscreteModel",
     "Drive",
     "ExactInverse",
+    "Excitation",
     "Feedforward",
+    "FitResult",
+    "FrequencyResponseData",
     "Hybrid",
+    "Identification",
     "InputLimitError",
     "InputLimits",
     "InversePlan",
     "LinearSlider",
     "LuGre",
     "ModelError",
+    "ModelUncertainty",
     "NormalForm",
+    "OrderScan",
     "Parabolic",
     "PeriodicInverse",
     "ReproduceSettings",
@@ -130,16 +155,26 @@ __all__ = [
     "SweepResult",
     "Trajectory",
     "WaveformError",
+    "band_limited_noise",
+    "bode_figure",
     "calibrate",
+    "chirp",
     "design",
+    "estimate_frequency_response",
     "exact_inverse_blocks",
     "feedforward",
     "fig8_findings",
     "finite_move",
+    "fit_errors",
+    "fit_model",
     "grid",
+    "identify",
     "load_device",
     "load_model",
+    "model_uncertainty",
     "motor_speed",
+    "multisine",
+    "order_scan",
     "paper_device_path",
     "paper_lower_order_model",
     "paper_model",
@@ -147,7 +182,9 @@ __all__ = [
     "paper_speeds_path",
     "paper_state_space_model",
     "periodic_trajectory",
+    "read_frequency_response",
     "read_speeds",
+    "read_time_records",
     "reproduce",
     "required_sample_rate_hz",
     "run_tasks",
@@ -157,4 +194,5 @@ __all__ = [
     "simulate_device",
     "simulate_motor",
     "speed_sweep",
+    "write_frequency_response",
 ]

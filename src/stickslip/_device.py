@@ -48,6 +48,26 @@ Numerical schemes (``scheme`` argument of :func:`simulate_device`):
   the velocity with every bristle state eliminated exactly (the stage equation is linear in
   ``z_i`` for given velocity), safeguarded by bisection. Order 2 in the substep ``h`` away from
   the kinks of ``|v_rel|``.
+* ``"expmid"`` -- LuGre friction, the default: an exponential midpoint rule, about 10x cheaper
+  than ``"sdirk2"`` at comparable accuracy. Over a substep ``h`` the unknown is the midpoint
+  velocity ``v_m = (v_n + v_n+1) / 2``; with the relative velocity frozen at
+  ``w_i = v_m - v_tip,i(t_n + h/2)`` each bristle equation ``z' = w - lam(w) z``
+  (``lam = sigma0 |w| / g(w)``) is linear and is advanced exactly,
+  ``z(h) = e^(-x) z_n + w h phi_1(-x)`` with ``x = lam h`` and ``phi_k`` evaluated without
+  cancellation as ``x -> 0`` (where ``z' -> w``), and the body takes the exact impulse of that
+  bristle motion, ``m_eff (v_n+1 - v_n) = -sum_i [sigma0 int z_i + sigma1 (z_i(h) - z_i,n) +
+  sigma2 w_i h]`` with ``int z = h z_n phi_1(-x) + w h² phi_2(-x)``. The scalar equation for
+  ``v_m`` is solved by safeguarded Newton from the extrapolated midpoint velocity (one
+  evaluation of the bristle flow per substep almost always: a correction below
+  ``1e-3 v_s`` is applied to first order). The rule is symmetric, hence order 2; stiff bristles
+  (``x >> 1``, sliding) are exact in the relative sliding distance; on the linearised stuck
+  contact it is the implicit midpoint rule, A-stable. Default substeps keep the contact
+  resonance ``omega_c h = sqrt(sigma0 n / m_eff) h`` and the bristle damping
+  ``(sigma1 + sigma2) n h / m_eff`` at most 0.1 (one substep per 10 µs sample for the
+  defaults); an explicit count with either above 2 is refused. In addition every sample
+  interval in which a relative velocity sweeps through the Stribeck range (``|w| < 6 v_s``) by
+  more than ``v_s / 4`` is refined by the factor needed to keep each substep under that
+  (capped at 32), because ``g(w)`` varies on the scale ``v_s``.
 
 Everything inside the time loop is compiled with numba and allocation-free.
 """
@@ -78,6 +98,15 @@ G_M_PER_S2 = 9.81
 
 _MAX_EVENTS_PER_INTERVAL = 16
 _LUGRE_STICK_FRACTION = 0.1  # LuGre "stick" diagnostic: |v_rel| < 10 % of the Stribeck velocity
+# "expmid" scheme (LuGre): see the module docstring
+_EXPMID_THETA = 0.25  # near the Stribeck range a substep sweeps |v_rel| by at most this * v_s
+_EXPMID_KAPPA = 6.0  # "near": |v_rel| < 6 v_s; beyond, exp(-(v/v_s)²) < 3e-16 and g(v) = F_C
+_EXPMID_MAX_REFINE = 32  # cap on that refinement (a factor on the substeps of a sample interval)
+_EXPMID_RESOLVE = 0.1  # default substeps: omega_c h and (sigma1 + sigma2) h / m_eff <= this
+_EXPMID_LIMIT = (
+    2.0  # explicit substeps with omega_c h or (sigma1 + sigma2) h / m_eff above: refused
+)
+_EXPMID_ACCEPT = 1e-3  # Newton corrections below this * v_s are applied to first order
 
 
 # =============================================================================================
@@ -276,7 +305,8 @@ class DeviceResult:
             the ``"event"`` scheme, at substep resolution otherwise.
         transition_to_stick: ``True`` where that switch was slip -> stick.
         transitions_truncated: ``True`` if more transitions occurred than could be recorded.
-        scheme: ``"event"``, ``"timestep"`` or ``"sdirk2"`` (see the module docstring).
+        scheme: ``"event"``, ``"timestep"``, ``"sdirk2"`` or ``"expmid"`` (see the module
+            docstring).
         period_s: drive period given to :func:`simulate_device` (s), or ``None``.
         cycle_start_s: start time of each complete cycle (s); empty without ``period_s``.
         cycle_step: net advance per complete cycle (rad or m), ``position(t+T) - position(t)``
@@ -891,6 +921,279 @@ def _lugre_kernel(
     return nrec
 
 
+@numba.njit(cache=True, inline="always")
+def _lugre_rate_fast(w: float, fc: float, dfs: float, s0: float, ivs: float) -> tuple[float, float]:
+    """:func:`~stickslip._friction.lugre_rate` with ``1 / v_s`` precomputed.
+
+    The Stribeck exponential is skipped where ``(w / v_s)² >= 40`` (it is below 5e-18 there, under
+    the rounding of ``F_C``). Returns ``(lam, dlam_dw)``, the derivative for ``w -> 0+`` at 0.
+    """
+    r = w * ivs
+    r2 = r * r
+    de = dfs * math.exp(-r2) if r2 < 40.0 else 0.0
+    g = fc + de
+    ig = 1.0 / g
+    av = abs(w)
+    sg = 1.0 if w >= 0.0 else -1.0
+    lam = s0 * av * ig
+    dlam = s0 * (sg * g + av * de * 2.0 * r * ivs) * ig * ig
+    return lam, dlam
+
+
+@numba.njit(cache=True, inline="always")
+def _ephi(x: float) -> tuple[float, float, float, float]:
+    """``exp(-x)``, ``phi_1(-x)``, ``phi_2(-x)``, ``phi_3(-x)`` for ``x >= 0`` (as :func:`_phi123`).
+
+    Truncated Taylor series of ``phi_3`` below ``x = 0.1`` (no cancellation as ``x -> 0``, where
+    ``phi_k -> 1/k!``), the closed forms from ``exp`` above. ``phi_3`` only enters derivatives.
+    """
+    if x < 0.1:
+        z = -x
+        if x < 1e-3:  # truncation x^5 / 7! < 2e-19 (relative to phi_2)
+            p3 = (((z * (1.0 / 5040.0) + (1.0 / 720.0)) * z + (1.0 / 120.0)) * z + (1.0 / 24.0)) * z
+        else:  # truncation x^9 / 11! < 3e-17
+            p3 = (
+                (
+                    (
+                        (
+                            (
+                                (
+                                    (z * (1.0 / 39916800.0) + (1.0 / 3628800.0)) * z
+                                    + (1.0 / 362880.0)
+                                )
+                                * z
+                                + (1.0 / 40320.0)
+                            )
+                            * z
+                            + (1.0 / 5040.0)
+                        )
+                        * z
+                        + (1.0 / 720.0)
+                    )
+                    * z
+                    + (1.0 / 120.0)
+                )
+                * z
+                + (1.0 / 24.0)
+            ) * z
+        p3 += 1.0 / 6.0
+        p2 = 0.5 + z * p3
+        p1 = 1.0 + z * p2
+        return 1.0 + z * p1, p1, p2, p3
+    e = math.exp(-x)
+    ix = 1.0 / x
+    p1 = (1.0 - e) * ix
+    p2 = (1.0 - p1) * ix
+    p3 = (0.5 - p2) * ix
+    return e, p1, p2, p3
+
+
+@numba.njit(cache=True)
+def _expmid_kernel(
+    p: NDArray[np.float64],
+    vt: NDArray[np.float64],
+    h_sample: float,
+    substeps: int,
+    m: float,
+    fc: float,
+    fs: float,
+    s0: float,
+    s1: float,
+    s2: float,
+    vs: float,
+    sp0: float,
+    v0: float,
+    z: NDArray[np.float64],
+    out_s: NDArray[np.float64],
+    out_v: NDArray[np.float64],
+    out_f: NDArray[np.float64],
+    out_stick: NDArray[np.bool_],
+    ev_t: NDArray[np.float64],
+    ev_stick: NDArray[np.bool_],
+    cc1: NDArray[np.float64],
+    cc2: NDArray[np.float64],
+    cc3: NDArray[np.float64],
+    bt: NDArray[np.float64],
+    z1: NDArray[np.float64],
+    dz: NDArray[np.float64],
+    stats: NDArray[np.int64],
+) -> int:
+    """Exponential midpoint for ``(v, z_i)`` (see the module docstring, scheme ``"expmid"``).
+
+    Per substep of length ``hh`` the unknown is the midpoint velocity ``vm``: every bristle
+    state is advanced exactly with ``w_i = vm - v_tip,i(t + hh/2)`` frozen, the body takes the
+    exact impulse of that bristle motion and ``vm = (v + v_new) / 2`` closes the scalar equation,
+    solved by safeguarded Newton from the extrapolated ``vm``. ``stats`` gets the number of
+    substeps and of bristle evaluations.
+    """
+    nc, n = p.shape
+    ih = 1.0 / h_sample
+    dfs = fs - fc
+    ivs = 1.0 / vs
+    hm = 0.5 / m
+    im = 1.0 / m
+    vtol = _LUGRE_STICK_FRACTION * vs
+    accept = _EXPMID_ACCEPT * vs
+    wband = _EXPMID_KAPPA * vs
+    dwmax = _EXPMID_THETA * vs
+    cap = ev_t.size
+    nrec = 0
+    nsub_total = 0
+    nev = 0
+    s = sp0
+    v = v0
+    acc = 0.0  # body acceleration of the last substep, for the predictor
+    stuck = True
+    f = 0.0
+    for i in range(nc):
+        w = v - vt[i, 0]
+        if abs(w) >= vtol:
+            stuck = False
+        lam, _ = _lugre_rate_fast(w, fc, dfs, s0, ivs)
+        f -= s0 * z[i] + s1 * (w - lam * z[i]) + s2 * w
+    out_s[0] = s
+    out_v[0] = v
+    out_f[0] = f
+    out_stick[0] = stuck
+    for k in range(n - 1):
+        # refine where a relative velocity sweeps through the Stribeck range quickly
+        nref = 1
+        for i in range(nc):
+            d = (p[i, k + 1] - p[i, k]) * ih
+            va = vt[i, k]
+            vb = vt[i, k + 1]
+            cc1[i] = va
+            cc2[i] = 2.0 * (3.0 * d - 2.0 * va - vb) * ih  # v_tip = cc1 + t (cc2 + cc3 t)
+            cc3[i] = 3.0 * (va + vb - 2.0 * d) * ih * ih
+            wa = v - va
+            wb = v + acc * h_sample - vb
+            wlo = min(wa, wb)
+            whi = max(wa, wb)
+            if wlo < wband and whi > -wband and whi - wlo > dwmax:
+                nr = math.ceil((whi - wlo) / dwmax)
+                nref = max(nref, min(nr, _EXPMID_MAX_REFINE))
+        nsub = substeps * nref
+        nsub_total += nsub
+        hh = h_sample / nsub
+        ihh = 1.0 / hh
+        for q in range(nsub):
+            tm = (q + 0.5) * hh
+            for i in range(nc):
+                bt[i] = cc1[i] + tm * (cc2[i] + cc3[i] * tm)  # COUPLING
+            # --- solve r(vm) = vm - v + imp(vm) / (2 m) = 0
+            vm = v + 0.5 * acc * hh
+            lo = -math.inf
+            hi = math.inf
+            rlo = 0.0
+            rhi = 0.0
+            side = 0
+            rtol = 1e-13 * (abs(v) + vs)
+            imp = 0.0
+            for _ in range(60):
+                r = vm - v
+                dr = 1.0
+                kink = 0.0
+                imp = 0.0
+                dimp = 0.0
+                for i in range(nc):
+                    w = vm - bt[i]
+                    lam, dlam = _lugre_rate_fast(w, fc, dfs, s0, ivs)
+                    e, p1, p2, p3 = _ephi(lam * hh)
+                    zi = z[i]
+                    wh = w * hh
+                    zn = e * zi + wh * p1  # z at the end of the substep
+                    jz = hh * (zi * p1 + wh * p2)  # integral of z over the substep
+                    dx = hh * dlam
+                    q1 = p1 - p2
+                    dzn = hh * p1 - (zi * e + wh * q1) * dx
+                    djz = hh * (hh * p2 - (zi * q1 + wh * (p2 - 2.0 * p3)) * dx)
+                    z1[i] = zn
+                    dz[i] = dzn
+                    imp += s0 * jz + s1 * (zn - zi) + s2 * wh
+                    dimp += s0 * djz + s1 * dzn + s2 * hh
+                    if w == 0.0:  # the derivative for w -> 0- differs by this amount
+                        kink += 2.0 * s0 * zi * hh * (0.5 * s0 * hh + s1) / (fc + dfs)
+                r += hm * imp
+                dr += hm * dimp
+                nev += 1
+                if abs(r) <= rtol:
+                    break
+                if r > 0.0:
+                    hi = vm
+                    rhi = r
+                    dr += hm * kink  # the root lies at lower vm: the left derivative
+                else:
+                    lo = vm
+                    rlo = r
+                vn = vm - r / dr if dr > 0.0 else vm - r
+                crossed = False
+                for i in range(nc):  # never step over a kink of |w_i|: stop on it
+                    if (vm - bt[i]) * (vn - bt[i]) < 0.0:
+                        vn = bt[i]
+                        crossed = True
+                dv = vn - vm
+                if not crossed and dr > 0.0 and abs(dv) <= accept:
+                    # small correction: first order in dv is exact to O(dv²)
+                    imp += dimp * dv
+                    for i in range(nc):
+                        z1[i] += dz[i] * dv
+                    break
+                if not (lo < vn < hi):
+                    if math.isfinite(lo) and math.isfinite(hi):
+                        vn = (lo * rhi - hi * rlo) / (rhi - rlo)  # Illinois false position
+                        if r > 0.0:
+                            if side == 1:
+                                rlo *= 0.5
+                            side = 1
+                        else:
+                            if side == -1:
+                                rhi *= 0.5
+                            side = -1
+                        if not (lo < vn < hi):
+                            vn = 0.5 * (lo + hi)
+                    elif math.isfinite(lo):
+                        vn = lo + 2.0 * abs(r / dr) + rtol
+                    else:
+                        vn = hi - 2.0 * abs(r / dr) - rtol
+                if hi - lo <= rtol:
+                    break
+                vm = vn
+            vnew = v - imp * im
+            s += 0.5 * hh * (v + vnew)
+            acc = (vnew - v) * ihh
+            v = vnew
+            for i in range(nc):
+                z[i] = z1[i]
+            t2 = (q + 1) * hh
+            for i in range(nc):
+                if q == nsub - 1:
+                    bt[i] = vt[i, k + 1]
+                else:
+                    bt[i] = cc1[i] + t2 * (cc2[i] + cc3[i] * t2)
+            now_stuck = True
+            for i in range(nc):
+                if abs(v - bt[i]) >= vtol:
+                    now_stuck = False
+            if now_stuck != stuck:
+                if nrec < cap:
+                    ev_t[nrec] = (k + t2 * ih) * h_sample
+                    ev_stick[nrec] = now_stuck
+                nrec += 1
+                stuck = now_stuck
+        f = 0.0
+        for i in range(nc):
+            w = v - vt[i, k + 1]
+            lam, _ = _lugre_rate_fast(w, fc, dfs, s0, ivs)
+            f -= s0 * z[i] + s1 * (w - lam * z[i]) + s2 * w
+        out_s[k + 1] = s
+        out_v[k + 1] = v
+        out_f[k + 1] = f
+        out_stick[k + 1] = stuck
+    stats[0] = nsub_total
+    stats[1] = nev
+    return nrec
+
+
 # =============================================================================================
 # Cycle metrics and entry point
 # =============================================================================================
@@ -920,14 +1223,38 @@ def _cycle_metrics(
     tb[-1] = min(tb[-1], t[-1])
     xb = _hermite_at(t, x, v, tb)
     step = np.diff(xb)
-    tt = np.concatenate([t, tb])
-    xx = np.concatenate([x, xb])
-    order = np.argsort(tt, kind="stable")
-    back = np.concatenate([[0.0], np.cumsum(np.maximum(-np.diff(xx[order]), 0.0))])
-    pos = np.empty(order.size, dtype=np.int64)
-    pos[order] = np.arange(order.size)
-    cb = back[pos[t.size :]]
+    cb = np.empty(tb.size)
+    _back_slip_at(t, x, tb, xb, cb)
     return tb[:-1], step, np.diff(cb)
+
+
+@numba.njit(cache=True)
+def _back_slip_at(
+    t: NDArray[np.float64],
+    x: NDArray[np.float64],
+    tb: NDArray[np.float64],
+    xb: NDArray[np.float64],
+    out: NDArray[np.float64],
+) -> None:
+    """Cumulative backward travel of the samples merged with the boundary points, at each one.
+
+    The boundary points ``(tb, xb)`` (sorted, within ``[t[0], t[-1]]``) are merged into the
+    samples in time order, a boundary after a sample at the same time; ``out[j]`` is the sum of
+    the decreases of the merged sequence up to boundary ``j``.
+    """
+    back = 0.0
+    j = 0
+    nb = tb.size
+    prev = x[0]
+    for i in range(t.size):
+        if i > 0:
+            back += max(prev - x[i], 0.0)
+            prev = x[i]
+        while j < nb and (i + 1 == t.size or tb[j] < t[i + 1]):
+            back += max(prev - xb[j], 0.0)
+            prev = xb[j]
+            out[j] = back
+            j += 1
 
 
 def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
@@ -943,6 +1270,36 @@ def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
     if not np.all(np.isfinite(arr)):
         raise StickslipError(f"{name} contains NaN or inf; pass finite tip samples")
     return np.ascontiguousarray(arr)
+
+
+def _expmid_substeps(
+    friction: LuGre, device: RotaryDisk | LinearSlider, h: float, substeps: int | None
+) -> int:
+    """Substeps per sample for ``"expmid"``: resolve the contact resonance and bristle damping.
+
+    The scheme is A-stable on the linearised stuck contact (a spring ``sigma0 n`` with damping
+    ``(sigma1 + sigma2) n`` on ``m_eff``), so the limit is accuracy: by default both
+    ``omega_c h`` (``omega_c = sqrt(sigma0 n / m_eff)``) and ``(sigma1 + sigma2) n h / m_eff`` are
+    kept <= 0.1. An explicit count with either above 2 is refused (the midpoint rule then maps
+    the resonance far off and turns the damped decay into a sign-alternating one).
+    """
+    n_act = device.n_actuators
+    m = device.effective_mass_kg
+    omega = math.sqrt(friction.sigma0_n_per_m * n_act / m)
+    damp = (friction.sigma1_n_s_per_m + friction.sigma2_n_s_per_m) * n_act / m
+    if substeps is None:
+        need = max(omega * h, damp * h) / _EXPMID_RESOLVE
+        return max(1, math.ceil(need * (1.0 - 1e-12)))
+    k = _count("substeps", substeps, "use e.g. 4, or None for the default")
+    worst = max(omega * h, damp * h) / k
+    if worst > _EXPMID_LIMIT:
+        least = math.ceil(max(omega * h, damp * h) / _EXPMID_LIMIT)
+        raise StickslipError(
+            f"substeps={k} is too coarse for scheme='expmid' with these contact parameters "
+            f"(omega_c h = {omega * h / k:.2g}, (sigma1 + sigma2) h / m_eff = {damp * h / k:.2g}, "
+            f"limit {_EXPMID_LIMIT:g}); use substeps >= {least} or None for the default"
+        )
+    return k
 
 
 def simulate_device(
@@ -972,6 +1329,10 @@ def simulate_device(
         substeps: integration substeps per sample interval. Ignored by the exact ``"event"``
             scheme; default 4 for ``"timestep"`` (first order) and 2 for ``"sdirk2"`` (second
             order; at 100 kHz tip samples this resolves the bristle dynamics of the defaults).
+            For ``"expmid"`` (second order) the default resolves the contact resonance and
+            damping (1 at 100 kHz for the default LuGre on the paper-like disk) and it is a
+            base count that the scheme refines where a relative velocity sweeps quickly
+            through the Stribeck range.
         period_s: drive period (s); enables ``cycle_step``, ``cycle_back_slip`` and
             :meth:`DeviceResult.mean_speed`.
         initial_position: body position at t = 0 (rad or m).
@@ -980,7 +1341,8 @@ def simulate_device(
             limit). LuGre: the bristles start undeflected (z = 0) if the body moves with the tip,
             otherwise in steady sliding (``z = sign(v_rel) g(v_rel) / sigma0``).
         scheme: ``"auto"`` (``"event"`` for Coulomb with identical tips, ``"timestep"`` for
-            Coulomb with differing tips, ``"sdirk2"`` for LuGre), or one of those names.
+            Coulomb with differing tips, ``"expmid"`` for LuGre), one of those names, or
+            ``"sdirk2"`` (LuGre, L-stable SDIRK; about 10x slower than ``"expmid"``).
 
     Returns:
         A :class:`DeviceResult`. The reaction of friction on the actuators is neglected: the
@@ -1012,29 +1374,34 @@ def simulate_device(
         if not math.isfinite(float(val)):
             raise StickslipError(f"{name} must be finite, got {val!r}")
     identical = p.shape[0] == 1 or (bool(np.all(p == p[:1])) and bool(np.all(vt == vt[:1])))
-    valid = ("auto", "event", "timestep", "sdirk2")
+    valid = ("auto", "event", "timestep", "sdirk2", "expmid")
     if scheme not in valid:
         raise StickslipError(f"scheme={scheme!r} is unknown; use one of {valid}")
     if scheme == "auto":
         if isinstance(friction, LuGre):
-            scheme = "sdirk2"
+            scheme = "expmid"
         else:
             scheme = "event" if identical else "timestep"
-    if scheme == "sdirk2" and not isinstance(friction, LuGre):
-        raise StickslipError("scheme='sdirk2' is for LuGre friction; use 'event' or 'timestep'")
+    if scheme in ("sdirk2", "expmid") and not isinstance(friction, LuGre):
+        raise StickslipError(f"scheme={scheme!r} is for LuGre friction; use 'event' or 'timestep'")
     if scheme in ("event", "timestep") and not isinstance(friction, Coulomb):
-        raise StickslipError(f"scheme={scheme!r} is for Coulomb friction; use 'sdirk2' for LuGre")
+        raise StickslipError(
+            f"scheme={scheme!r} is for Coulomb friction; use 'expmid' or 'sdirk2' for LuGre"
+        )
     if scheme == "event" and not identical:
         raise StickslipError("scheme='event' needs identical tips; use 'timestep' or 'auto'")
-    if substeps is None:
-        substeps = {"event": 1, "timestep": 4, "sdirk2": 2}[scheme]
-    substeps = _count("substeps", substeps, "use e.g. 4")
 
     n = p.shape[1]
     h = 1.0 / fs_hz
     lever = device.lever_m
     m = device.effective_mass_kg
     n_tot = device.normal_force_n
+    if scheme == "expmid":
+        assert isinstance(friction, LuGre)
+        substeps = _expmid_substeps(friction, device, h, substeps)
+    elif substeps is None:
+        substeps = {"event": 1, "timestep": 4, "sdirk2": 2}[scheme]
+    substeps = _count("substeps", substeps, "use e.g. 4")
     s0 = float(initial_position) * lever
     v0 = float(initial_velocity) * lever
     # an initial velocity equal to a tip velocity up to unit-conversion rounding means "stuck"
@@ -1113,7 +1480,7 @@ def simulate_device(
                         -((w0 / friction.stribeck_velocity_m_per_s) ** 2)
                     )
                     z[i] = math.copysign(g0, w0) / (friction.sigma0_n_per_m * scale)
-            nrec = _lugre_kernel(
+            args = (
                 pc,
                 vc,
                 h,
@@ -1141,6 +1508,10 @@ def simulate_device(
                 np.empty(nc),
                 np.empty(nc),
             )
+            if scheme == "expmid":
+                nrec = _expmid_kernel(*args, np.zeros(2, dtype=np.int64))
+            else:
+                nrec = _lugre_kernel(*args)
 
     t: NDArray[np.float64] = np.arange(n, dtype=np.float64) * h
     pos: NDArray[np.float64] = out_s / lever
