@@ -169,3 +169,109 @@ def test_fit_cli_bad_input(tmp_path, capsys, extra, message):
     code, _, err = run(["fit", str(src), *extra, "-o", str(tmp_path / "m.toml")], capsys)
     assert code == 2 and message in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "m.toml").exists()
+
+
+def test_round_trip_chirp_records_to_fitted_model(tmp_path, capsys):
+    # simulated chirp records -> H1 -> fitted model, close to the model that made them
+    exc, rec, frf, mod = (tmp_path / n for n in ("u.csv", "rec.csv", "frf.csv", "m.toml"))
+    assert (
+        run(
+            [
+                "excite",
+                "--kind",
+                "log-multisine",
+                "--band-hz",
+                "10:2000",
+                "--lines",
+                "300",
+                "--duration-s",
+                "0.5",
+                "--periods",
+                "5",
+                "--sample-rate-hz",
+                "100000",
+                "-o",
+                str(exc),
+            ],
+            capsys,
+        )[0]
+        == 0
+    )
+    assert (
+        run(["simulate", str(exc), "--hold", "cubic", "--noise", "0.002", "-o", str(rec)], capsys)[
+            0
+        ]
+        == 0
+    )
+    assert (
+        run(
+            [
+                "estimate",
+                str(rec),
+                "--nperseg",
+                "50000",
+                "--window",
+                "boxcar",
+                "--skip-s",
+                "0.5",
+                "--band-hz",
+                "10:1000",
+                "-o",
+                str(frf),
+            ],
+            capsys,
+        )[0]
+        == 0
+    )
+    code, _out, err = run(
+        [
+            "fit",
+            str(frf),
+            "--poles",
+            "6",
+            "--zeros",
+            "4",
+            "--fixed-zeros=-94.248,-94.248",
+            "--fixed-poles=-11.938,-11.938",
+            "-o",
+            str(mod),
+        ],
+        capsys,
+    )
+    assert code == 0, err
+    fitted, true = ss.load_model(mod), ss.paper_model()
+    for (f, z), (f0, z0) in zip(fitted.resonances(), true.resonances(), strict=True):
+        assert f == pytest.approx(f0, rel=0.005) and z == pytest.approx(z0, rel=0.1)
+    grid = np.linspace(10, 1000, 200)
+    assert (
+        np.max(np.abs(fitted.frequency_response(grid) / true.frequency_response(grid) - 1)) < 0.05
+    )
+
+
+def test_fit_cli_several_measurements(tmp_path, capsys):
+    from stickslip._identify import synthetic_measurement
+    from stickslip._measure import write_frequency_response
+
+    paths = []
+    for seed in (1, 2, 3):
+        p = tmp_path / f"frf{seed}.csv"
+        write_frequency_response(
+            synthetic_measurement(ss.paper_model(), np.logspace(1, 3, 200), seed=seed), p
+        )
+        paths.append(str(p))
+    code, _out, err = run(
+        [
+            "fit",
+            *paths,
+            "--poles",
+            "6",
+            "--zeros",
+            "4",
+            "--fixed-zeros=-94.248,-94.248",
+            "--fixed-poles=-11.938,-11.938",
+            "-o",
+            str(tmp_path / "m.toml"),
+        ],
+        capsys,
+    )
+    assert code == 0, err

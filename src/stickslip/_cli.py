@@ -333,7 +333,13 @@ def build_parser() -> argparse.ArgumentParser:
     es.add_argument("--force", action="store_true")
 
     fi = sub.add_parser("fit", help="fit a model to a measured frequency response")
-    fi.add_argument("data", type=Path, help="frequency-response CSV (analyzer export)")
+    fi.add_argument(
+        "data",
+        type=Path,
+        nargs="+",
+        help="frequency-response CSV(s) (analyzer export); several measurements on "
+        "one frequency grid are averaged and their spread enters the uncertainty",
+    )
     fi.add_argument("--poles", required=True, type=_cycles, help="total poles (with fixed ones)")
     fi.add_argument("--zeros", required=True, type=int, help="total zeros (with fixed ones)")
     fi.add_argument("--band-hz", help="fit only LOW:HIGH")
@@ -877,9 +883,12 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     if args.report is not None and args.report.exists() and not args.force:
         raise StickslipError(f"{args.report} already exists; pass --force to replace it")
     columns = parse_column_map(args.columns) if args.columns else None
-    data = read_frequency_response(args.data, columns=columns, phase_unit=args.phase_unit)
+    records = [
+        read_frequency_response(p, columns=columns, phase_unit=args.phase_unit) for p in args.data
+    ]
+    data = records[0]
     ident = identify(
-        data,
+        records,
         n_poles=args.poles,
         n_zeros=args.zeros,
         band_hz=_band(args.band_hz),
@@ -888,7 +897,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         s_unit=args.s_unit,
         method=args.method,
         weight=args.weight,
-        name=f"fit of {args.data.name}",
+        name=f"fit of {args.data[0].name}"
+        + (f" (+{len(args.data) - 1})" if len(args.data) > 1 else ""),
     )
     e = ident.errors
     print(

@@ -83,7 +83,7 @@ class Identification:
 
 
 def identify(
-    data: FrequencyResponseData,
+    data: FrequencyResponseData | Sequence[FrequencyResponseData],
     *,
     n_poles: int,
     n_zeros: int,
@@ -95,7 +95,35 @@ def identify(
     weight: Literal["coherence", "none"] = "coherence",
     name: str = "fitted",
 ) -> Identification:
-    """Fit ``data`` and assess the fit (see the module docstring)."""
+    """Fit ``data`` and assess the fit (see the module docstring).
+
+    Several measurements on the same frequencies are averaged for the fit, and their spread
+    enters the uncertainty estimate.
+    """
+    records = [data] if isinstance(data, FrequencyResponseData) else list(data)
+    if not records:
+        raise StickslipError("give at least one measurement")
+    data = records[0]
+    stack = np.array([r.response for r in records])
+    for r in records[1:]:
+        if r.frequency_hz.shape != data.frequency_hz.shape or not np.allclose(
+            r.frequency_hz, data.frequency_hz, rtol=1e-9
+        ):
+            raise StickslipError(
+                f"measurement {r.source or '?'} has other frequencies than {data.source or '?'}; "
+                "several measurements must share one frequency grid"
+            )
+    if len(records) > 1:
+        cohs = [r.coherence for r in records if r.coherence is not None]
+        coh = np.mean(cohs, axis=0) if len(cohs) == len(records) else None
+        data = FrequencyResponseData(
+            data.frequency_hz,
+            stack.mean(axis=0),
+            coh,
+            data.input_unit,
+            data.output_unit,
+            source=f"mean of {len(records)} measurements",
+        )
     w = None
     if weight == "coherence" and data.coherence is not None:
         w = coherence_weight(data.coherence)
@@ -134,7 +162,9 @@ def identify(
         if lower is None
         else fit_errors(lower.model, data.frequency_hz, data.response, band_hz=band)
     )
-    unc = model_uncertainty(fit.model, data.frequency_hz, data.response, band_hz=band)
+    unc = model_uncertainty(
+        fit.model, data.frequency_hz, stack if len(records) > 1 else data.response, band_hz=band
+    )
     return Identification(
         data, fit, lower, errors, lower_errors, unc, (float(band[0]), float(band[1]))
     )
