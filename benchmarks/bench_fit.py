@@ -7,24 +7,19 @@ noise-free response; nothing is asserted (shared machines are noisy).
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
+import sys
+from pathlib import Path
 
 import numpy as np
 
 import stickslip as ss
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _timing import best_of
+
 from stickslip._fit import fit_errors, fit_model, order_scan
 from stickslip._paper import PHASE_COMPENSATING_POLES, PHASE_COMPENSATING_ZEROS
 from stickslip._uncertainty import model_uncertainty
-
-
-def best_of(fn: Callable[[], object], repeats: int = 5) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
 
 
 def main() -> None:

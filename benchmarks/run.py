@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import importlib.util
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import control
@@ -18,14 +16,8 @@ import numpy as np
 
 import stickslip as ss
 
-
-def best_of(fn: Callable[[], object], repeats: int = 5) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+sys.path.insert(0, str(Path(__file__).parent))
+from _timing import best_of
 
 
 def bench_simulate() -> None:
