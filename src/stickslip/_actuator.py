@@ -136,6 +136,20 @@ def _pad_input(u: NDArray[np.float64], lag: int, count: int) -> NDArray[np.float
     return np.concatenate([before, u, after])
 
 
+def periodic_initial_state(
+    model: ActuatorModel, u_period: ArrayLike, sample_rate_hz: float, *, hold: Hold = "zoh"
+) -> NDArray[np.float64]:
+    """State at t = 0 on the periodic steady state of the model driven by one period of samples
+    played with ``hold`` (exact for ``"zoh"`` and ``"foh"``): x0 = (I - e^{A T})^-1 x_T, where
+    x_T is the state after one period from rest."""
+    u = np.asarray(u_period, dtype=float).ravel()
+    # one period from rest, ending at the first sample of the next period (u wraps)
+    x_t = simulate(model, np.append(u, u[0]), sample_rate_hz, hold=hold).final_state
+    ss = model.state_space()
+    phi_t = scipy.linalg.expm(ss.a * (u.size / sample_rate_hz))
+    return np.asarray(np.linalg.solve(np.eye(ss.order) - phi_t, x_t))
+
+
 def simulate(
     model: ActuatorModel,
     u: ArrayLike,

@@ -29,13 +29,14 @@ from numpy.typing import NDArray
 
 from ._device import RotaryDisk
 from ._errors import StickslipError
+from ._feedforward import METHODS
 from ._friction import Coulomb, LuGre
 from ._io import atomic_write_text
 from ._model import ActuatorModel
 from ._speed import Device, Drive, motor_speed
 from ._waveform import Smoothing
 
-METHOD_NAMES = ("dc-gain", "inverse", "periodic")
+METHOD_NAMES = tuple(METHODS)
 #: Parameters the fit may free, with (lower, upper) bounds; None = relative to the start value.
 FREE_PARAMETERS: dict[str, tuple[float, float] | None] = {
     "mu_static": (0.1, 1.0),

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import __version__
 from ._errors import StickslipError
+from ._feedforward import METHODS
 from ._sweep import MOTOR_AXES
 
 DEFAULT_FREE_CLI = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_m")
@@ -170,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
         default="rest",
         help="rest: a finite move from and to rest (default); periodic: periodic steady state",
     )
-    inv.add_argument("--method", choices=["inverse", "periodic", "dc-gain"], default="inverse")
+    inv.add_argument("--method", choices=list(METHODS), default="inverse")
     _limit_options(inv)
     inv.add_argument(
         "--clip",

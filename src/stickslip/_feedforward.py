@@ -21,17 +21,19 @@ import math
 import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, Protocol, Union, cast, runtime_checkable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ._actuator import polynomial_hold, quintic_hermite_weights
+from ._actuator import Hold, periodic_initial_state, polynomial_hold, quintic_hermite_weights
 from ._errors import InputLimitError, ModelError, StickslipError
 from ._kernels import inverse_recursion, slew_limit
 from ._model import ActuatorModel
+from ._shaping import InputShaping
 from ._spectral import Spectrum, sample_series
 from ._waveform import Trajectory
+from ._zpetc import ZPETC
 
 
 class StickslipWarning(UserWarning):
@@ -73,12 +75,45 @@ class PeriodicInverse:
     name: str = "periodic"
 
 
-Method = DCGain | ExactInverse | PeriodicInverse
+@runtime_checkable
+class SampledMethod(Protocol):
+    """A feedforward method that maps the desired samples to input samples (e.g. ZPETC on the
+    sampled model, input shaping). ``feedforward`` adds the initial state and, for periodic
+    trajectories, the input's Fourier series."""
+
+    @property
+    def name(self) -> str: ...
+
+    def input_for(self, model: ActuatorModel, trajectory: Trajectory) -> NDArray[np.float64]: ...
+
+
+Method = Union[  # forward references to the stable-inversion strategies defined later
+    DCGain,
+    ExactInverse,
+    PeriodicInverse,
+    SampledMethod,
+    "NoncausalInverse",
+    "PreviewInverse",
+    "OptimalInverse",
+    "BandLimitedInverse",
+]
+
+# Imported here, after the strategies above exist: _stable_inverse imports this module.
+from ._stable_inverse import (  # noqa: E402
+    BandLimitedInverse,
+    NoncausalInverse,
+    OptimalInverse,
+    PreviewInverse,
+)
 
 METHODS: dict[str, Method] = {
     "dc-gain": DCGain(),
     "inverse": ExactInverse(),
     "periodic": PeriodicInverse(),
+    "noncausal": NoncausalInverse(),
+    "optimal": OptimalInverse(),
+    "zpetc": ZPETC(),
+    "input-shaping": InputShaping(),
 }
 
 
@@ -122,6 +157,7 @@ class Feedforward:
     initial_state: NDArray[np.float64]
     spectrum: Spectrum | None
     clipped: bool = False
+    hold: Hold = "cubic"
 
     @property
     def input_unit(self) -> str:
@@ -335,12 +371,13 @@ def feedforward(
     method = ExactInverse() if method is None else method
     n = model.state_space().order
     spectrum: Spectrum | None = None
+    hold: Hold = "cubic"
     fs = trajectory.sample_rate_hz
     if isinstance(method, DCGain):
         _check_trajectory(model, trajectory, 0)
         u = trajectory.y / model.dc_gain
-        x0 = np.zeros(n)
         spectrum = trajectory.spectrum.scaled(1.0 / model.dc_gain)
+        x0 = periodic_state(model, spectrum) if trajectory.periodic else np.zeros(n)
     elif isinstance(method, ExactInverse):
         r = model.relative_degree
         _check_trajectory(model, trajectory, r + 1)
@@ -383,6 +420,25 @@ def feedforward(
                     f"(input {edge:.3g} {model.input_unit} at the ends); add rest: settle_s >= "
                     f"{tail:.3g} s"
                 )
+    elif isinstance(
+        method, NoncausalInverse | PreviewInverse | OptimalInverse | BandLimitedInverse
+    ):
+        from ._stable_inverse import inverse_input
+
+        inv = inverse_input(model, trajectory, method)
+        u, x0, spectrum = inv.input, inv.initial_state, inv.spectrum
+    elif hasattr(method, "input_for"):
+        u = np.asarray(method.input_for(model, trajectory), dtype=float)
+        hold = cast(Hold, getattr(method, "hold", "cubic"))
+        spectrum = _sampled_spectrum(u, trajectory)
+        x0 = np.zeros(n)
+        if spectrum is not None:
+            per = round(trajectory.sample_rate_hz * trajectory.period_s)
+            x0 = (
+                periodic_initial_state(model, u[:per], fs, hold=hold)
+                if hold != "cubic"
+                else periodic_state(model, spectrum)
+            )
     else:
         raise StickslipError(f"unknown feedforward method {method!r}")
     u = np.asarray(u, dtype=float)
@@ -399,7 +455,23 @@ def feedforward(
         initial_state=np.asarray(x0, dtype=float),
         spectrum=spectrum,
         clipped=clipped,
+        hold=hold,
     )
+
+
+def _sampled_spectrum(u: NDArray[np.float64], trajectory: Trajectory) -> Spectrum | None:
+    """The Fourier series of a sampled periodic input (one period of whole samples), or None."""
+    if not trajectory.periodic:
+        return None
+    n = trajectory.sample_rate_hz * trajectory.period_s
+    if abs(n - round(n)) > 1e-9 * n or round(n) > u.size:
+        return None
+    n = round(n)
+    c = np.fft.rfft(u[:n]) / n
+    k_max = (n - 1) // 2  # drop a Nyquist bin: it is not a one-sided coefficient
+    c = np.array(c[: k_max + 1])
+    c.setflags(write=False)
+    return Spectrum(trajectory.period_s, c)
 
 
 def periodic_state(model: ActuatorModel, input_spectrum: Spectrum) -> NDArray[np.float64]:

@@ -64,13 +64,13 @@ def _errors(y: NDArray[np.float64], yd: NDArray[np.float64]) -> dict[str, float]
 def steady_state_output(model: ActuatorModel, ff: Feedforward) -> NDArray[np.float64]:
     """Output over the trajectory on the periodic steady state of the drive.
 
-    The model starts on the periodic state of the input's Fourier series (DC-gain, periodic
-    inverse) or on the exact inverse's reference state, so no start-up transient is present.
+    The model starts on the drive's ``initial_state`` (for periodic trajectories the periodic
+    state under the input, or the exact inverse's reference state), so no start-up transient
+    is present.
     """
-    from ._feedforward import periodic_state
-
-    x0 = ff.initial_state if ff.spectrum is None else periodic_state(model, ff.spectrum)
-    return np.asarray(simulate(model, ff.input, ff.desired.sample_rate_hz, x0=x0).y)
+    return np.asarray(
+        simulate(model, ff.input, ff.desired.sample_rate_hz, x0=ff.initial_state, hold=ff.hold).y
+    )
 
 
 def tracking_case(model: ActuatorModel, s: ReproduceSettings, f: float) -> TrackingCase:

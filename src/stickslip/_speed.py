@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ._actuator import simulate
+from ._actuator import periodic_initial_state, simulate
 from ._device import DeviceResult, LinearSlider, RotaryDisk, simulate_device
 from ._errors import StickslipError
 from ._feedforward import (
@@ -130,15 +130,18 @@ def tip_motion(
         unit=model.output_unit,
     )
     ff = feedforward(model, traj, method, limits=limits)
-    if actuator is None and ff.spectrum is None:
+    if actuator is None:
         x0 = ff.initial_state
+    elif ff.hold != "cubic":  # a sampled drive (e.g. ZPETC through a DAC)
+        per = round(drive.sample_rate_hz / frequency_hz)
+        x0 = periodic_initial_state(plant, ff.input[:per], drive.sample_rate_hz, hold=ff.hold)
     else:  # the periodic state of the plant under this input
         spec = ff.spectrum
         if spec is None:  # the exact inverse on a periodic trajectory equals the periodic one
             spec = feedforward(model, traj, METHODS["periodic"]).spectrum
         assert spec is not None
         x0 = periodic_state(plant, spec)
-    resp = simulate(plant, ff.input, drive.sample_rate_hz, x0=x0)
+    resp = simulate(plant, ff.input, drive.sample_rate_hz, x0=x0, hold=ff.hold)
     err = float(np.max(np.abs(resp.y - traj.y)))
     return resp.y, resp.dy, float(np.max(np.abs(ff.input))), err
 

@@ -18,7 +18,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ._errors import StickslipError
-from ._feedforward import InputLimits
+from ._feedforward import METHODS, InputLimits
 from ._model import ActuatorModel
 from ._speed import Device, Drive
 from ._sweep import MOTOR_AXES, SweepResult, grid, motor_context, motor_task, run_tasks
@@ -95,8 +95,8 @@ def speed_sweep(
     """Mean speed at every point of frequency x method x ``axes`` (see :data:`MOTOR_AXES`)."""
     check_frequencies(frequencies_hz, drive)
     for m in methods:
-        if m not in ("dc-gain", "inverse", "periodic"):
-            raise StickslipError(f"unknown method {m!r}; use dc-gain, inverse or periodic")
+        if m not in METHODS:
+            raise StickslipError(f"unknown method {m!r}; use one of {', '.join(METHODS)}")
     extra = dict(axes or {})
     for k in extra:
         if k not in MOTOR_AXES:
