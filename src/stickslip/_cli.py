@@ -20,6 +20,7 @@ import numpy as np
 
 from . import __version__
 from ._errors import StickslipError
+from ._compare import COMPARE_METHODS
 from ._feedforward import METHODS
 from ._sweep import MOTOR_AXES
 
@@ -364,6 +365,21 @@ def build_parser() -> argparse.ArgumentParser:
     fi.add_argument("-o", "--output", required=True, type=Path, help="model file to write")
     fi.add_argument("--report", type=Path, help="folder for fit.json and bode.png")
     fi.add_argument("--force", action="store_true")
+
+    co = sub.add_parser("compare", help="DC-gain, shaping, ZPETC, exact, optimal, iterative")
+    _device_options(co)
+    co.add_argument("--frequencies-hz", default="50,100,200", help="a list or START:STOP:STEP")
+    co.add_argument("--methods", default=",".join(COMPARE_METHODS))
+    co.add_argument(
+        "--optimal-weight",
+        type=_positive("optimal weight"),
+        default=1e-2,
+        help="input weight of the optimal inverse, relative to |G(0)|^2",
+    )
+    co.add_argument(
+        "--out", required=True, type=Path, help="folder for compare.csv, compare.json, compare.png"
+    )
+    co.add_argument("--force", action="store_true")
 
     m = sub.add_parser("model", help="show a model's facts, or write it as a model file")
     m.add_argument("file", nargs="?", type=Path, help="model file; default: the paper's model")
@@ -945,6 +961,57 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    from ._calibrate import speeds_csv
+    from ._compare import compare, plot_compare
+    from ._io import staged_directory
+    from ._speedsweep import parse_range
+
+    if args.out.exists() and not args.force:
+        raise StickslipError(f"{args.out} already exists; pass --force to replace it")
+    device, drive, model = _device_and_drive(args)
+    rows = compare(
+        model,
+        device,
+        drive,
+        frequencies_hz=parse_range(args.frequencies_hz, "--frequencies-hz"),
+        methods=[m.strip() for m in args.methods.split(",") if m.strip()],
+        limits=_limits(args),
+        optimal_weight=args.optimal_weight,
+    )
+    print(
+        f"{'method':>14} {'Hz':>6} {'max err':>10} {'rms err':>10} {'peak in':>9} "
+        f"{'speed':>8}  ({model.output_unit}, {model.input_unit}, {device.speed_unit})"
+    )
+    for r in rows:
+        sp = "-" if r.speed is None else f"{r.speed:.4f}"
+        print(
+            f"{r.method:>14} {r.frequency_hz:6g} {r.max_error:10.3g} {r.rms_error:10.3g} "
+            f"{r.peak_input:9.2f} {sp:>8}"
+        )
+    table = [r.as_dict() for r in rows]
+    with staged_directory(args.out, force=args.force) as tmp:
+        (tmp / "compare.json").write_text(json.dumps(table, indent=2) + "\n")
+        (tmp / "compare.csv").write_text(
+            speeds_csv(
+                [
+                    {
+                        "frequency_hz": r.frequency_hz,
+                        "method": r.method,
+                        "speed": r.speed,
+                        "max_error": r.max_error,
+                        "rms_error": r.rms_error,
+                        "peak_input": r.peak_input,
+                    }
+                    for r in rows
+                ]
+            )
+        )
+        plot_compare(rows, str(tmp / "compare.png"))
+    print(f"wrote {args.out / 'compare.csv'}, compare.json, compare.png")
+    return 0
+
+
 def _cmd_model(args: argparse.Namespace) -> int:
     from ._modelfile import save_model
 
@@ -989,6 +1056,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "estimate": _cmd_estimate,
         "simulate": _cmd_simulate,
         "fit": _cmd_fit,
+        "compare": _cmd_compare,
     }
     try:
         return handlers[args.command](args)
