@@ -19,8 +19,8 @@ from typing import Any, NoReturn
 import numpy as np
 
 from . import __version__
-from ._errors import StickslipError
 from ._compare import COMPARE_METHODS
+from ._errors import StickslipError
 from ._feedforward import METHODS
 from ._sweep import MOTOR_AXES
 
