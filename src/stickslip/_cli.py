@@ -304,6 +304,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="input between samples (default zoh: what a DAC plays)",
     )
     si.add_argument(
+        "--true-actuator",
+        choices=["paper"],
+        help="play through the simulated true actuator (hysteresis, creep, shifted resonance, "
+        "sensor noise) instead of the model; the input is one period",
+    )
+    si.add_argument("--periods", type=_cycles, default=4, help="with --true-actuator: periods")
+    si.add_argument(
         "--noise",
         type=float,
         default=0.0,
@@ -380,6 +387,52 @@ def build_parser() -> argparse.ArgumentParser:
         "--out", required=True, type=Path, help="folder for compare.csv, compare.json, compare.png"
     )
     co.add_argument("--force", action="store_true")
+
+    it = sub.add_parser("iterate", help="one iteration of inversion-based iterative control")
+    it.add_argument("--state", required=True, type=Path, help="folder holding the iteration")
+    it.add_argument(
+        "--measured", type=Path, help="CSV time_s,output: the response measured to the last input"
+    )
+    it.add_argument(
+        "--init", action="store_true", help="start: write input_0.csv for the drive given below"
+    )
+    it.add_argument("--model", type=Path, help="model file; default: the paper's model")
+    it.add_argument(
+        "--waveform", default="sawtooth", choices=["sawtooth", "parabolic", "cycloidal", "hybrid"]
+    )
+    it.add_argument("--frequency-hz", type=_positive("frequency"), default=200.0)
+    it.add_argument("--amplitude", type=_positive("amplitude"), default=50.0)
+    it.add_argument("--duty", type=_duty, default=0.8)
+    it.add_argument("--cutoff-hz", type=_positive("cutoff"), default=500.0)
+    it.add_argument("--sample-rate-hz", type=_positive("sample rate"), default=100_000.0)
+    it.add_argument("--law", choices=["model", "model-free"], default="model")
+    it.add_argument("--gain", type=_positive("gain"), default=1.0, help="learning gain rho")
+
+    mc = sub.add_parser(
+        "montecarlo", help="tracking error and speed over a population of perturbed actuators"
+    )
+    _device_options(mc)
+    mc.add_argument("--out", required=True, type=Path, help="folder (journal, montecarlo.json)")
+    mc.add_argument("--samples", type=_cycles, default=100)
+    mc.add_argument("--frequencies-hz", default="200")
+    mc.add_argument("--methods", default="dc-gain,inverse")
+    mc.add_argument(
+        "--frequency-spread",
+        type=float,
+        default=0.02,
+        help="relative std of the resonance shift (default 0.02)",
+    )
+    mc.add_argument(
+        "--damping-spread",
+        type=float,
+        default=0.2,
+        help="log-normal std of the damping scale (default 0.2)",
+    )
+    mc.add_argument("--gain-spread", type=float, default=0.05, help="relative std of the gain")
+    mc.add_argument("--seed", type=int, default=0)
+    _engine_options(mc)
+    mc.add_argument("--resume", action="store_true", help="carry on an interrupted study in --out")
+    mc.add_argument("--force", action="store_true")
 
     m = sub.add_parser("model", help="show a model's facts, or write it as a model file")
     m.add_argument("file", nargs="?", type=Path, help="model file; default: the paper's model")
@@ -837,12 +890,25 @@ def _cmd_simulate(args: argparse.Namespace) -> int:
         raise StickslipError(f"--noise must be a non-negative rms, got {args.noise}")
     model = _load(args.model)
     rec = read_time_records(args.input, output=False)
-    y = np.array(simulate(model, rec.input, rec.sample_rate_hz, hold=args.hold).y)
+    t = rec.t_s
+    if args.true_actuator:
+        from ._trueactuator import paper_true_actuator
+
+        y = np.array(
+            paper_true_actuator(model, seed=args.seed).respond(
+                rec.input, rec.sample_rate_hz, periods=args.periods
+            )
+        )
+        t = rec.t_s[0] + np.arange(y.size) / rec.sample_rate_hz
+        u = np.tile(rec.input, args.periods)
+    else:
+        y = np.array(simulate(model, rec.input, rec.sample_rate_hz, hold=args.hold).y)
+        u = rec.input
     if args.noise > 0:
         y = y + np.random.default_rng(args.seed).normal(0.0, args.noise, y.size)
     buf = io.StringIO()
     buf.write("time_s,input,output\n")
-    np.savetxt(buf, np.column_stack([rec.t_s, rec.input, y]), delimiter=",", fmt="%.10g")
+    np.savetxt(buf, np.column_stack([t, u, y]), delimiter=",", fmt="%.10g")
     atomic_write_text(args.output, buf.getvalue(), force=args.force)
     print(f"wrote {args.output}: {y.size} samples, output in {model.output_unit}")
     return 0
@@ -1012,6 +1078,84 @@ def _cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_iterate(args: argparse.Namespace) -> int:
+    from ._iterative import IterationSettings, IterationSetup, iterate_step
+    from ._waveform import WAVEFORMS, Smoothing, periodic_trajectory
+
+    if args.init == (args.measured is not None):
+        raise StickslipError("give either --init (first call) or --measured FILE (each next call)")
+    setup = None
+    if args.init:
+        model = _load(args.model)
+        traj = periodic_trajectory(
+            WAVEFORMS[args.waveform](args.duty),
+            frequency_hz=args.frequency_hz,
+            amplitude=args.amplitude,
+            sample_rate_hz=args.sample_rate_hz,
+            cycles=1,
+            smoothing=Smoothing(args.cutoff_hz),
+            derivatives=model.relative_degree + 1,
+            unit=model.output_unit,
+        )
+        text = None if args.model is None else args.model.read_text(encoding="utf-8")
+        setup = IterationSetup(
+            model, traj, IterationSettings(law=args.law, gain=args.gain), model_text=text
+        )
+    report = iterate_step(args.state, args.measured, init=setup)
+    print(report.summary())
+    return 0
+
+
+def _cmd_montecarlo(args: argparse.Namespace) -> int:
+    from ._io import atomic_write_text
+    from ._montecarlo import monte_carlo
+    from ._speedsweep import parse_range
+    from ._sweep import SweepInterrupted
+
+    _prepare_out(args.out, force=args.force, resume=args.resume)
+    device, drive, model = _device_and_drive(args)
+    try:
+        res = monte_carlo(
+            device,
+            model,
+            drive,
+            samples=args.samples,
+            frequencies_hz=parse_range(args.frequencies_hz, "--frequencies-hz"),
+            methods=[m.strip() for m in args.methods.split(",") if m.strip()],
+            frequency_spread=args.frequency_spread,
+            damping_spread=args.damping_spread,
+            gain_spread=args.gain_spread,
+            seed=args.seed,
+            limits=_limits(args),
+            out_dir=args.out,
+            resume=args.resume,
+            **_engine(args),
+        )
+    except SweepInterrupted as exc:
+        print(
+            f"stickslip montecarlo: interrupted; {len(exc.result.results)} of {exc.n_total} "
+            f"points kept; carry on with --resume --out {args.out}",
+            file=sys.stderr,
+        )
+        return 130
+    for s in res.summary:
+        print(
+            f"{s['method']:>8} {s['frequency_hz']:6g} Hz: max error median "
+            f"{s['max_error_median']:.3g} um (95 % {s['max_error_p95']:.3g}); speed mean "
+            f"{s['speed_mean']:.4f}, 5 % {s['speed_p05']:.4f} {device.speed_unit}"
+        )
+    atomic_write_text(
+        args.out / "montecarlo.json",
+        json.dumps(
+            {"summary": list(res.summary), "samples": args.samples, "seed": args.seed}, indent=2
+        )
+        + "\n",
+        force=True,
+    )
+    print(f"wrote {args.out / 'montecarlo.json'}")
+    return 0
+
+
 def _cmd_model(args: argparse.Namespace) -> int:
     from ._modelfile import save_model
 
@@ -1057,6 +1201,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         "simulate": _cmd_simulate,
         "fit": _cmd_fit,
         "compare": _cmd_compare,
+        "iterate": _cmd_iterate,
+        "montecarlo": _cmd_montecarlo,
     }
     try:
         return handlers[args.command](args)

@@ -12,8 +12,9 @@ smoothing). Methods:
 - ``inverse``: the exact inverse, Eqs. (6)-(9);
 - ``optimal``: optimal inversion with an input weight ``Q = optimal_weight * K_dc^-2``... see
   :func:`optimal_method` (it backs off where the model gain is small);
-- ``iterative``: inversion-based iterative control run on the model (it converges to the exact
-  inverse on a perfect model; on a real device use ``stickslip iterate``).
+- ``iterative``: inversion-based iterative control (model-based update, Tien, Zou, Devasia
+  2005): 5 iterations against the model itself, started from the exact inverse (on a perfect
+  model it stays at the exact inverse; on a real device use ``stickslip iterate``).
 """
 
 from __future__ import annotations
@@ -67,6 +68,38 @@ def _method(name: str, model: ActuatorModel, optimal_weight: float) -> Method:
     return METHODS[name]
 
 
+@dataclass(frozen=True)
+class GivenInput:
+    """A feedforward 'method' that plays a fixed one-period input (the result of iterations)."""
+
+    period_input: tuple[float, ...]
+    name: str = "iterative"
+
+    def input_for(self, model: ActuatorModel, trajectory: Any) -> Any:
+        u = np.asarray(self.period_input)
+        reps = -(-trajectory.n_samples // u.size)
+        return np.tile(u, reps)[: trajectory.n_samples]
+
+
+def iterative_input(model: ActuatorModel, trajectory: Any, iterations: int = 5) -> GivenInput:
+    """Model-based iterative control on the model itself, from the exact inverse."""
+    from ._feedforward import periodic_state
+    from ._iterative import run_iterations, start_iteration
+    from ._spectral import Spectrum
+
+    state, _ = start_iteration(model, trajectory)
+    fs = trajectory.sample_rate_hz
+
+    def respond(u: Any) -> Any:
+        n = len(u)
+        c = np.fft.rfft(np.asarray(u)) / n
+        x0 = periodic_state(model, Spectrum(n / fs, np.array(c[: (n - 1) // 2 + 1])))
+        return simulate(model, u, fs, x0=x0).y
+
+    run_iterations(state, respond, iterations)
+    return GivenInput(tuple(float(x) for x in state.input_samples()))
+
+
 def compare(
     model: ActuatorModel,
     device: Device,
@@ -81,18 +114,7 @@ def compare(
     """Tracking error, peak input and device speed per method and frequency."""
     rows = []
     for name in methods:
-        if name == "iterative":
-            try:
-                import stickslip._iterative  # noqa: F401
-            except ImportError:
-                raise StickslipError("iterative control is not available in this build") from None
         for f in frequencies_hz:
-            if name == "iterative":
-                method: Method = METHODS["inverse"]
-                note = "iterative control on a perfect model converges to the exact inverse"
-            else:
-                method = _method(name, model, optimal_weight)
-                note = ""
             traj = periodic_trajectory(
                 drive.waveform,
                 frequency_hz=f,
@@ -103,6 +125,12 @@ def compare(
                 derivatives=model.relative_degree + 1,
                 unit=model.output_unit,
             )
+            note = ""
+            if name == "iterative":
+                method: Method = iterative_input(model, traj)
+                note = "5 model-based iterations on the model, started from the exact inverse"
+            else:
+                method = _method(name, model, optimal_weight)
             ff = feedforward(model, traj, method, limits=limits)
             y = simulate(model, ff.input, drive.sample_rate_hz, x0=ff.initial_state, hold=ff.hold).y
             err = y - traj.y

@@ -844,7 +844,9 @@ def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
     from ._speed import motor_speed
 
     ctx = task["context"]
-    unknown = sorted(set(task) - {"frequency_hz", "method", "context", _ID_KEY, *MOTOR_AXES})
+    unknown = sorted(
+        set(task) - {"frequency_hz", "method", "context", "sample", _ID_KEY, *MOTOR_AXES}
+    )
     if unknown:
         raise StickslipError(f"motor_task does not know {unknown}; axes: {list(MOTOR_AXES)}")
     device = device_from_dict(ctx["device"])
