@@ -103,3 +103,147 @@ def test_compare_cli(tmp_path, capsys):
     code = main(["compare", "--out", str(out), "--methods", "magic", "--force"])
     assert code == 2 and "unknown method" in capsys.readouterr().err
     assert (out / "compare.json").exists()  # the old results are kept
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        ["--method", "noncausal"],
+        ["--method", "preview"],
+        ["--method", "optimal", "--input-weight", "0.01"],
+        ["--method", "band-limited", "--band-hz", "0:800"],
+        ["--method", "zpetc"],
+        ["--method", "input-shaping"],
+    ],
+)
+def test_invert_cli_every_method(tmp_path, capsys, extra):
+    out = tmp_path / "d.csv"
+    code = main(
+        [
+            "invert",
+            "--waveform",
+            "sawtooth",
+            "--frequency-hz",
+            "200",
+            "--amplitude",
+            "50",
+            "--duty",
+            "0.8",
+            "--cycles",
+            "3",
+            *extra,
+            "-o",
+            str(out),
+        ]
+    )
+    assert code == 0, capsys.readouterr().err
+    d = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert abs(d[0, 2]) < 1e-3 and abs(d[-1, 2]) < 1e-3  # the drive starts and ends at rest
+    err = np.max(np.abs(d[:, 3] - d[:, 1]))
+    if extra[1] in ("noncausal", "preview"):
+        assert err < 1e-4  # exact from rest
+    side = json.loads(out.with_suffix(".json").read_text())
+    assert side["hold"] == ("zoh" if extra[1] == "zpetc" else "cubic")
+
+
+def test_noncausal_cli_pre_actuation_on_nonminimum_phase(tmp_path, capsys):
+    m = ss.ActuatorModel.from_zpk([2000.0], [-1500.0, -3000.0 + 4000j, -3000.0 - 4000j], -1e7)
+    p = tmp_path / "nmp.toml"
+    ss.save_model(m, p)
+    out = tmp_path / "d.csv"
+    code = main(
+        [
+            "invert",
+            "--model",
+            str(p),
+            "--waveform",
+            "sawtooth",
+            "--frequency-hz",
+            "100",
+            "--amplitude",
+            "1",
+            "--duty",
+            "0.8",
+            "--method",
+            "noncausal",
+            "-o",
+            str(out),
+        ]
+    )
+    assert code == 0, capsys.readouterr().err
+    _t, desired, u, sim = np.loadtxt(out, delimiter=",", skiprows=1).T
+    first_motion = np.argmax(np.abs(desired) > 1e-2 * np.ptp(desired))
+    assert np.max(np.abs(u[:first_motion])) > 1e-3  # the input moves before the output
+    assert np.max(np.abs(sim - desired)) < 1e-6
+
+
+def test_iterate_cli_on_the_true_actuator(tmp_path, capsys):
+    state = tmp_path / "it"
+    assert main(["iterate", "--state", str(state), "--init"]) == 0
+    errors = []
+    for k in range(4):
+        y = tmp_path / f"y{k}.csv"
+        assert (
+            main(
+                [
+                    "simulate",
+                    str(state / f"input_{k}.csv"),
+                    "--true-actuator",
+                    "paper",
+                    "--seed",
+                    str(k),
+                    "--periods",
+                    "4",
+                    "-o",
+                    str(y),
+                ]
+            )
+            == 0
+        )
+        assert main(["iterate", "--state", str(state), "--measured", str(y)]) == 0
+        line = capsys.readouterr().out.strip().splitlines()[-1]
+        errors.append(float(line.split("max error ")[1].split(" um")[0]))
+    assert 1.0 < errors[0] < 2.5  # plain inversion on the true actuator: ~1.6 um (paper)
+    assert errors[-1] < 0.1
+    # a measured file of the wrong length is refused with one line
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time_s,output\n0,1\n1e-5,2\n")
+    code = main(["iterate", "--state", str(state), "--measured", str(bad)])
+    assert code == 2 and len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_montecarlo_cli(tmp_path, capsys):
+    out = tmp_path / "mc"
+    code = main(
+        [
+            "montecarlo",
+            "--out",
+            str(out),
+            "--samples",
+            "6",
+            "--serial",
+            "--no-progress",
+            "--frequencies-hz",
+            "200",
+        ]
+    )
+    assert code == 0, capsys.readouterr().err
+    s = {r["method"]: r for r in json.loads((out / "montecarlo.json").read_text())["summary"]}
+    # inversion keeps most of its advantage under model error
+    assert s["inverse"]["speed_mean"] > 2 * abs(s["dc-gain"]["speed_mean"])
+    assert s["inverse"]["max_error_median"] < s["dc-gain"]["max_error_median"]
+    code = main(
+        [
+            "montecarlo",
+            "--out",
+            str(out),
+            "--samples",
+            "6",
+            "--serial",
+            "--resume",
+            "--no-progress",
+            "--frequencies-hz",
+            "200",
+        ]
+    )
+    assert code == 0

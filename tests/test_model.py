@@ -178,3 +178,15 @@ def test_bad_models_are_refused(zeros, poles, gain, message):
 def test_unknown_s_unit():
     with pytest.raises(ss.ModelError, match="unit"):
         ss.ActuatorModel.from_zpk([], [-1.0], 1.0, s_unit="Hz")
+
+
+def test_repeated_pole_pairs_keep_the_cascade():
+    # two sections with the same poles: the block-diagonalizing Sylvester equation is singular,
+    # so the recursion stays on the (exact) cascade realization
+    w = 2 * np.pi * 200
+    p = -0.1 * w + 1j * w * np.sqrt(0.99)
+    m = ss.ActuatorModel.from_zpk([], [p, np.conj(p), p, np.conj(p)], w**4)
+    assert m.modal_state_space() is None
+    u = np.ones(20000)
+    y = ss.simulate(m, u, 100_000.0, hold="zoh").y
+    assert y[-1] == pytest.approx(m.dc_gain, rel=1e-6)

@@ -46,6 +46,14 @@ Identification (``_measure``, ``_excite``, ``_fit``, ``_uncertainty``, ``_identi
     model_uncertainty -> ModelUncertainty   |dG/G|, inversion band, recommended cutoff
     identify -> Identification   the Fig. 3 workflow in one call
 
+Beyond exact inversion (``_stable_inverse``, ``_zpetc``, ``_shaping``, ``_iterative``,
+``_hysteresis``, ``_trueactuator``, ``_montecarlo``, ``_compare``)
+    NoncausalInverse, PreviewInverse, OptimalInverse, BandLimitedInverse   feedforward methods
+    ZPETC, InputShaping (zv, zvd, ei shapers)                               the usual rivals
+    start_iteration, IterationSettings, iterate_step   inversion-based iterative control
+    PrandtlIshlinskii, TrueActuator, paper_true_actuator
+    monte_carlo, compare
+
 Report (``_reproduce``)
     reproduce(out)           the paper's Sec. II and III, as ``stickslip reproduce``
 
@@ -59,6 +67,7 @@ __version__ = "0.1.0"
 
 from ._actuator import ActuatorResponse, simulate
 from ._calibrate import CalibrationResult, SpeedData, calibrate, read_speeds
+from ._compare import compare
 from ._design import DesignResult, design
 from ._device import DeviceResult, LinearSlider, RotaryDisk, simulate_device
 from ._devicefile import load_device, paper_device_path, paper_speeds_path, save_device
@@ -78,7 +87,9 @@ from ._feedforward import (
 )
 from ._fit import FitResult, OrderScan, bode_figure, fit_errors, fit_model, order_scan
 from ._friction import Coulomb, LuGre
+from ._hysteresis import PrandtlIshlinskii, hysteresis_inverse
 from ._identify import Identification, identify
+from ._iterative import IterationSettings, iterate_step, run_iterations, start_iteration
 from ._measure import (
     FrequencyResponseData,
     estimate_frequency_response,
@@ -88,12 +99,22 @@ from ._measure import (
 )
 from ._model import S_UNITS, ActuatorModel, DiscreteModel, StateSpace
 from ._modelfile import load_model, paper_model_path, save_model
+from ._montecarlo import MonteCarloResult, monte_carlo
 from ._paper import paper_lower_order_model, paper_model, paper_state_space_model
 from ._reproduce import ReproduceSettings, reproduce
+from ._shaping import InputShaping, ei, zv, zvd
 from ._spectral import Spectrum
 from ._speed import Device, Drive, SpeedPoint, motor_speed, simulate_motor
 from ._speedsweep import SpeedCurve, fig8_findings, speed_sweep
+from ._stable_inverse import (
+    BandLimitedInverse,
+    NoncausalInverse,
+    OptimalInverse,
+    PreviewInverse,
+    preview_needed_s,
+)
 from ._sweep import SweepInterrupted, SweepResult, grid, run_tasks
+from ._trueactuator import TrueActuator, paper_true_actuator
 from ._uncertainty import ModelUncertainty, model_uncertainty
 from ._waveform import (
     Cycloidal,
@@ -107,11 +128,14 @@ from ._waveform import (
     periodic_trajectory,
     required_sample_rate_hz,
 )
+from ._zpetc import ZPETC
 
 __all__ = [
     "S_UNITS",
+    "ZPETC",
     "ActuatorModel",
     "ActuatorResponse",
+    "BandLimitedInverse",
     "CalibrationResult",
     "Coulomb",
     "Cycloidal",
@@ -130,15 +154,22 @@ __all__ = [
     "Identification",
     "InputLimitError",
     "InputLimits",
+    "InputShaping",
     "InversePlan",
+    "IterationSettings",
     "LinearSlider",
     "LuGre",
     "ModelError",
     "ModelUncertainty",
+    "MonteCarloResult",
+    "NoncausalInverse",
     "NormalForm",
+    "OptimalInverse",
     "OrderScan",
     "Parabolic",
     "PeriodicInverse",
+    "PrandtlIshlinskii",
+    "PreviewInverse",
     "ReproduceSettings",
     "RotaryDisk",
     "Samples",
@@ -154,12 +185,15 @@ __all__ = [
     "SweepInterrupted",
     "SweepResult",
     "Trajectory",
+    "TrueActuator",
     "WaveformError",
     "band_limited_noise",
     "bode_figure",
     "calibrate",
     "chirp",
+    "compare",
     "design",
+    "ei",
     "estimate_frequency_response",
     "exact_inverse_blocks",
     "feedforward",
@@ -168,10 +202,13 @@ __all__ = [
     "fit_errors",
     "fit_model",
     "grid",
+    "hysteresis_inverse",
     "identify",
+    "iterate_step",
     "load_device",
     "load_model",
     "model_uncertainty",
+    "monte_carlo",
     "motor_speed",
     "multisine",
     "order_scan",
@@ -181,12 +218,15 @@ __all__ = [
     "paper_model_path",
     "paper_speeds_path",
     "paper_state_space_model",
+    "paper_true_actuator",
     "periodic_trajectory",
+    "preview_needed_s",
     "read_frequency_response",
     "read_speeds",
     "read_time_records",
     "reproduce",
     "required_sample_rate_hz",
+    "run_iterations",
     "run_tasks",
     "save_device",
     "save_model",
@@ -194,5 +234,8 @@ __all__ = [
     "simulate_device",
     "simulate_motor",
     "speed_sweep",
+    "start_iteration",
     "write_frequency_response",
+    "zv",
+    "zvd",
 ]

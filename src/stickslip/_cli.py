@@ -172,7 +172,19 @@ def build_parser() -> argparse.ArgumentParser:
         default="rest",
         help="rest: a finite move from and to rest (default); periodic: periodic steady state",
     )
-    inv.add_argument("--method", choices=list(METHODS), default="inverse")
+    inv.add_argument("--method", choices=[*METHODS, "preview", "band-limited"], default="inverse")
+    inv.add_argument(
+        "--preview-s",
+        type=float,
+        help="preview: preview time in s (default: what 1e-6 accuracy needs)",
+    )
+    inv.add_argument("--band-hz", help="band-limited: invert within LOW:HIGH, DC-gain outside")
+    inv.add_argument(
+        "--input-weight",
+        type=float,
+        default=0.0,
+        help="optimal: input weight relative to |G(0)|^2 (0: exact inversion)",
+    )
     _limit_options(inv)
     inv.add_argument(
         "--clip",
@@ -475,9 +487,56 @@ def _cmd_reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _invert_method(args: argparse.Namespace, model: Any) -> Any:
+    from ._stable_inverse import (
+        BandLimitedInverse,
+        OptimalInverse,
+        PreviewInverse,
+        preview_needed_s,
+    )
+
+    if args.method == "preview":
+        t = args.preview_s if args.preview_s is not None else preview_needed_s(model, 1e-6)
+        if not (math.isfinite(t) and t >= 0):
+            raise StickslipError(f"--preview-s must be a non-negative time, got {t}")
+        return PreviewInverse(t)
+    if args.method == "band-limited":
+        band = _band(args.band_hz)
+        if band is None:
+            raise StickslipError("--method band-limited needs --band-hz LOW:HIGH")
+        return BandLimitedInverse(band)
+    if args.method == "optimal":
+        if not (math.isfinite(args.input_weight) and args.input_weight >= 0):
+            raise StickslipError(f"--input-weight must be >= 0, got {args.input_weight}")
+        return OptimalInverse(input_weight=args.input_weight * model.dc_gain**2)
+    return METHODS[args.method]
+
+
+#: Methods whose input starts before or goes on after the motion (frequency domain, noncausal,
+#: or inverting slow internal dynamics like ZPETC): finite moves get rest for them.
+_NONCAUSAL = ("periodic", "noncausal", "preview", "optimal", "band-limited", "zpetc")
+
+
+def _finite_move_for(method: str, model: Any, waveform: Any, common: dict[str, Any]) -> Any:
+    """A finite move with enough rest for the method: post-actuation rest after the motion and,
+    for models with right-half-plane zeros, pre-actuation rest before it."""
+    from ._stable_inverse import actuation_times, with_lead_in
+    from ._waveform import finite_move
+
+    if method not in _NONCAUSAL:
+        return finite_move(waveform, **common)
+    times = actuation_times(model)
+    post = max(times.post_s, 14 * model.internal_time_constant_s())
+    if method == "band-limited":  # the band edge's taper rings on in time: give it as long again
+        post *= 2
+    pre = times.pre_s if not model.is_minimum_phase else 0.0
+    move = finite_move(waveform, settle_s=post + pre, **common)
+    return with_lead_in(move, pre) if pre > 0 else move
+
+
 def _cmd_invert(args: argparse.Namespace) -> int:
     from ._actuator import simulate
-    from ._feedforward import METHODS, feedforward
+    from ._feedforward import feedforward
     from ._io import write_files_atomically
     from ._modelfile import model_to_toml
     from ._waveform import (
@@ -485,7 +544,6 @@ def _cmd_invert(args: argparse.Namespace) -> int:
         Hybrid,
         Samples,
         Smoothing,
-        finite_move,
         periodic_trajectory,
     )
 
@@ -506,7 +564,7 @@ def _cmd_invert(args: argparse.Namespace) -> int:
     else:
         wf = WAVEFORMS[args.waveform](args.duty)
     smoothing = Smoothing(args.cutoff_hz, args.filter, args.filter_order)
-    method = METHODS[args.method]
+    method = _invert_method(args, model)
     common: dict[str, Any] = dict(
         frequency_hz=args.frequency_hz,
         amplitude=args.amplitude,
@@ -520,8 +578,7 @@ def _cmd_invert(args: argparse.Namespace) -> int:
     if args.start == "periodic":
         traj = periodic_trajectory(wf, **common)
     else:
-        settle = 14 * model.internal_time_constant_s() if args.method == "periodic" else 0.0
-        traj = finite_move(wf, settle_s=settle, **common)
+        traj = _finite_move_for(args.method, model, wf, common)
     limits = _limits(args, clip=args.clip)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -529,7 +586,7 @@ def _cmd_invert(args: argparse.Namespace) -> int:
     for w in caught:
         print(f"stickslip: warning: {w.message}", file=sys.stderr)
     # "simulated" is the model's response to the input from rest, as the file promises.
-    sim = simulate(model, ff.input, args.sample_rate_hz)
+    sim = simulate(model, ff.input, args.sample_rate_hz, hold=ff.hold)
     buf = io.StringIO()
     buf.write("time_s,desired,input,simulated\n")
     np.savetxt(
@@ -555,6 +612,7 @@ def _cmd_invert(args: argparse.Namespace) -> int:
             "clip": limits.clip,
         },
         "clipped": ff.clipped,
+        "hold": ff.hold,
         "model": {
             "file": None if args.model is None else str(args.model),
             "toml": model_to_toml(model),

@@ -703,6 +703,15 @@ def _block_diagonalize(
     With T = [[I, 0], [X, I]] and A22 X - X A11 = A21 the first block decouples; recurse on
     the rest. Returns None when the transform would be ill-conditioned (close poles).
     """
+    try:
+        return _block_diagonalize_unchecked(ss, sizes, max_condition)
+    except (np.linalg.LinAlgError, scipy.linalg.LinAlgError):
+        return None  # sections share a pole (singular Sylvester equation): keep the cascade
+
+
+def _block_diagonalize_unchecked(
+    ss: StateSpace, sizes: list[int], max_condition: float
+) -> tuple[StateSpace, NDArray[np.float64]] | None:
     n = ss.order
     t = np.eye(n)
     a = np.array(ss.a, dtype=float)

@@ -402,7 +402,7 @@ def _check(model: ActuatorModel, trajectory: Trajectory, need: int) -> None:
 
 def _rest_s(trajectory: Trajectory) -> tuple[float, float]:
     """Rest (s) before the first and after the last sample where the trajectory moves."""
-    d = trajectory.derivatives
+    d = trajectory.derivatives[:2]  # position and velocity: rest means not moving
     dev = np.abs(d - d[:, :1])
     scale = np.max(np.abs(d), axis=1, keepdims=True)
     moving = np.any(dev > _REST_TOL * np.maximum(scale, 1e-300), axis=0)
@@ -703,7 +703,9 @@ def band_limited_inverse(
         raise ModelError("the model has a zero on the imaginary axis inside the band")
     inv[use] = 1.0 / g[use]
     rest = (1.0 - w) / model.dc_gain if method.outside == "dc-gain" else 0.0
-    return _spectral_result(model, trajectory, w * inv + rest, method.name)
+    # the band edge's raised-cosine taper has a time kernel that decays only algebraically
+    # (~1/t^3), so the record ends hold ~1e-6 of the input: allow 1e-5 there
+    return _spectral_result(model, trajectory, w * inv + rest, method.name, tolerance=1e-5)
 
 
 # ---------------------------------------------------------------------------- helpers
