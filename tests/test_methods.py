@@ -12,6 +12,34 @@ from stickslip._feedforward import METHODS
 FS = 100_000.0
 
 
+def _nmp_invert(tmp_path, method, *extra):
+    """Write the NMP test model and run `stickslip invert` with it; returns (code, out path)."""
+    m = ss.ActuatorModel.from_zpk([2000.0], [-1500.0, -3000.0 + 4000j, -3000.0 - 4000j], -1e7)
+    p = tmp_path / "nmp.toml"
+    ss.save_model(m, p, force=True)
+    out = tmp_path / "d.csv"
+    args = [
+        "invert",
+        "--model",
+        str(p),
+        "--waveform",
+        "sawtooth",
+        "--frequency-hz",
+        "100",
+        "--amplitude",
+        "1",
+        "--duty",
+        "0.8",
+        "--method",
+        method,
+        *extra,
+        "-o",
+        str(out),
+        "--force",
+    ]
+    return main(args), out
+
+
 @pytest.mark.parametrize("name", list(METHODS))
 def test_every_method_on_a_periodic_drive(paper, name):
     tr = ss.periodic_trajectory(
@@ -29,52 +57,9 @@ def test_every_method_on_a_periodic_drive(paper, name):
 
 
 def test_noncausal_method_on_a_nonminimum_phase_model_from_the_cli(tmp_path, capsys):
-    m = ss.ActuatorModel.from_zpk([2000.0], [-1500.0, -3000.0 + 4000j, -3000.0 - 4000j], -1e7)
-    p = tmp_path / "nmp.toml"
-    ss.save_model(m, p)
-    out = tmp_path / "d.csv"
-    code = main(
-        [
-            "invert",
-            "--model",
-            str(p),
-            "--waveform",
-            "sawtooth",
-            "--frequency-hz",
-            "100",
-            "--amplitude",
-            "1",
-            "--duty",
-            "0.8",
-            "--method",
-            "inverse",
-            "-o",
-            str(out),
-        ]
-    )
-    err = capsys.readouterr().err
-    assert code == 2 and "periodic" in err
-    code = main(
-        [
-            "invert",
-            "--model",
-            str(p),
-            "--waveform",
-            "sawtooth",
-            "--frequency-hz",
-            "100",
-            "--amplitude",
-            "1",
-            "--duty",
-            "0.8",
-            "--method",
-            "periodic",
-            "--start",
-            "periodic",
-            "-o",
-            str(out),
-        ]
-    )
+    code, _ = _nmp_invert(tmp_path, "inverse")
+    assert code == 2 and "periodic" in capsys.readouterr().err
+    code, _ = _nmp_invert(tmp_path, "periodic", "--start", "periodic")
     assert code == 0
 
 
@@ -147,29 +132,7 @@ def test_invert_cli_every_method(tmp_path, capsys, extra):
 
 
 def test_noncausal_cli_pre_actuation_on_nonminimum_phase(tmp_path, capsys):
-    m = ss.ActuatorModel.from_zpk([2000.0], [-1500.0, -3000.0 + 4000j, -3000.0 - 4000j], -1e7)
-    p = tmp_path / "nmp.toml"
-    ss.save_model(m, p)
-    out = tmp_path / "d.csv"
-    code = main(
-        [
-            "invert",
-            "--model",
-            str(p),
-            "--waveform",
-            "sawtooth",
-            "--frequency-hz",
-            "100",
-            "--amplitude",
-            "1",
-            "--duty",
-            "0.8",
-            "--method",
-            "noncausal",
-            "-o",
-            str(out),
-        ]
-    )
+    code, out = _nmp_invert(tmp_path, "noncausal")
     assert code == 0, capsys.readouterr().err
     _t, desired, u, sim = np.loadtxt(out, delimiter=",", skiprows=1).T
     first_motion = np.argmax(np.abs(desired) > 1e-2 * np.ptp(desired))
