@@ -185,6 +185,10 @@ def test_reproduce_end_to_end(tmp_path, capsys):
     assert max(m["inverse_vs_periodic_relative_difference"].values()) < 1e-6
     html = (out / "report.html").read_text()
     assert "17.4" in html and "data:image/png;base64," in html and 'src="http' not in html
+    for section in ("Fig. 3", "Fig. 5", "Fig. 7", "Fig. 8", "synthetic measurement", "findings"):
+        assert section in html
+    assert m["speed"]["frequency_hz"][0] == 30 and len(m["speed"]["inverse"]) == 18
+    assert m["identification"]["errors"]["phase_deg_max"] < 5.0
     for name in ("fig3_bode.png", "fig5_50hz.png", "fig5_200hz.png", "fig7_errors.png"):
         assert (out / name).stat().st_size > 10_000
     # an existing folder is kept unless --force
