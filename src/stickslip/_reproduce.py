@@ -142,7 +142,7 @@ def _fig_drives(case: TrackingCase, path: Path, unit_in: str, unit_out: str) -> 
     a1.plot(t, case.move_drives["inverse"].input, "-", label="inverse input")
     a1.set_ylabel(f"input ({unit_in})")
     a1.legend(loc="upper right")
-    a2.plot(t, case.move.y, ":", color="k", label="desired")
+    a2.plot(t, case.move.y, ":", color="k", label="desired", zorder=3)
     a2.plot(t, case.move_outputs["dc_gain"], "--", label="DC-gain output")
     a2.plot(t, case.move_outputs["inverse"], "-", label="inverse output")
     a2.set_ylabel(f"output ({unit_out})")
