@@ -210,3 +210,30 @@ def test_montecarlo_cli(tmp_path, capsys):
         ]
     )
     assert code == 0
+
+
+def test_hysteresis_inverse_in_series_with_the_linear_inverse(tmp_path, capsys):
+    common = [
+        "invert",
+        "--waveform",
+        "sawtooth",
+        "--frequency-hz",
+        "200",
+        "--amplitude",
+        "50",
+        "--duty",
+        "0.8",
+        "--start",
+        "periodic",
+        "--cycles",
+        "2",
+    ]
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    assert main([*common, "-o", str(a)]) == 0
+    assert main([*common, "--hysteresis-inverse", "paper", "-o", str(b)]) == 0
+    da, db = (np.loadtxt(p, delimiter=",", skiprows=1) for p in (a, b))
+    assert not np.allclose(da[:, 2], db[:, 2])  # the compensated input differs
+    # on the true actuator (hysteresis, creep, shifted resonance), the compensated drive
+    # leaves about a micrometre (the linear part of the model error), the paper measured 1.6 um
+    assert np.max(np.abs(db[:, 3] - db[:, 1])) < 1.2
+    assert main([*common[:-4], "--hysteresis-inverse", "paper", "-o", str(tmp_path / "c.csv")]) == 2

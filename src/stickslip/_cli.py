@@ -180,6 +180,13 @@ def build_parser() -> argparse.ArgumentParser:
     )
     inv.add_argument("--band-hz", help="band-limited: invert within LOW:HIGH, DC-gain outside")
     inv.add_argument(
+        "--hysteresis-inverse",
+        choices=["paper"],
+        help="put the Prandtl-Ishlinskii inverse of the simulated true actuator in "
+        "series with the linear inverse (with --start periodic); 'simulated' is "
+        "then the true actuator's noise-free response",
+    )
+    inv.add_argument(
         "--input-weight",
         type=float,
         default=0.0,
@@ -534,6 +541,28 @@ def _finite_move_for(method: str, model: Any, waveform: Any, common: dict[str, A
     return with_lead_in(move, pre) if pre > 0 else move
 
 
+def _with_hysteresis_inverse(
+    args: argparse.Namespace, model: Any, traj: Any, ff: Any
+) -> tuple[Any, Any]:
+    """The linear inverse followed by the true actuator's hysteresis inverse, and the true
+    actuator's noise-free periodic response to it."""
+    from ._trueactuator import paper_true_actuator
+
+    if not traj.periodic:
+        raise StickslipError("--hysteresis-inverse needs --start periodic (a periodic drive)")
+    n = round(args.sample_rate_hz / args.frequency_hz)
+    if abs(n - args.sample_rate_hz / args.frequency_hz) > 1e-9 * n:
+        raise StickslipError("--hysteresis-inverse needs a whole number of samples per period")
+    true = paper_true_actuator(model, noise_rms=0.0)
+    u_period = true.hysteresis_compensation(np.asarray(ff.input[:n]))
+    y_period = true.respond(u_period, args.sample_rate_hz, periods=1, noise=False)
+    reps = -(-traj.n_samples // n)
+    return (
+        np.tile(u_period, reps)[: traj.n_samples],
+        np.tile(np.asarray(y_period), reps)[: traj.n_samples],
+    )
+
+
 def _cmd_invert(args: argparse.Namespace) -> int:
     from ._actuator import simulate
     from ._feedforward import feedforward
@@ -585,14 +614,16 @@ def _cmd_invert(args: argparse.Namespace) -> int:
         ff = feedforward(model, traj, method, limits=limits)
     for w in caught:
         print(f"stickslip: warning: {w.message}", file=sys.stderr)
-    # "simulated" is the model's response to the input from rest, as the file promises.
-    sim = simulate(model, ff.input, args.sample_rate_hz, hold=ff.hold)
+    u_out = np.asarray(ff.input)
+    if args.hysteresis_inverse:
+        u_out, sim_y = _with_hysteresis_inverse(args, model, traj, ff)
+    else:
+        # "simulated" is the model's response to the input from rest, as the file promises.
+        sim_y = simulate(model, ff.input, args.sample_rate_hz, hold=ff.hold).y
     buf = io.StringIO()
     buf.write("time_s,desired,input,simulated\n")
-    np.savetxt(
-        buf, np.column_stack([traj.t_s, traj.y, ff.input, sim.y]), delimiter=",", fmt="%.10g"
-    )
-    err = sim.y - traj.y
+    np.savetxt(buf, np.column_stack([traj.t_s, traj.y, u_out, sim_y]), delimiter=",", fmt="%.10g")
+    err = sim_y - traj.y
     sidecar: dict[str, Any] = {
         "command": "invert",
         "columns": {
@@ -613,12 +644,13 @@ def _cmd_invert(args: argparse.Namespace) -> int:
         },
         "clipped": ff.clipped,
         "hold": ff.hold,
+        "hysteresis_inverse": args.hysteresis_inverse,
         "model": {
             "file": None if args.model is None else str(args.model),
             "toml": model_to_toml(model),
         },
         "results": {
-            "max_abs_input": float(np.max(np.abs(ff.input))),
+            "max_abs_input": float(np.max(np.abs(u_out))),
             "max_tracking_error": float(np.max(np.abs(err))),
             "rms_tracking_error": float(np.sqrt(np.mean(err**2))),
         },
@@ -633,7 +665,8 @@ def _cmd_invert(args: argparse.Namespace) -> int:
     r = sidecar["results"]
     print(
         f"wrote {out_csv} ({traj.n_samples} samples) and {out_json}; max |input| "
-        f"{r['max_abs_input']:.4g} {model.input_unit}, max tracking error (simulated from rest) "
+        f"{r['max_abs_input']:.4g} {model.input_unit}, max tracking error ("
+        f"{'true actuator, periodic' if args.hysteresis_inverse else 'simulated from rest'}) "
         f"{r['max_tracking_error']:.3g} {model.output_unit}"
     )
     return 0

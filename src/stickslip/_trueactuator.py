@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ._errors import StickslipError
-from ._hysteresis import PrandtlIshlinskii, periodic_hysteresis
+from ._hysteresis import PrandtlIshlinskii, periodic_hysteresis, periodic_hysteresis_inverse
 from ._model import ActuatorModel
 
 __all__ = ["PAPER_TRUE_ACTUATOR", "TrueActuator", "paper_true_actuator"]
@@ -118,6 +118,15 @@ class TrueActuator:
             return u.copy()
         c = self.hysteresis_center
         return c + periodic_hysteresis(self.hysteresis, u - c)
+
+    def hysteresis_compensation(self, v_period: ArrayLike) -> NDArray[np.float64]:
+        """``u``: one period of input whose periodic hysteresis output is ``v_period`` (the
+        Prandtl-Ishlinskii inverse, a feedforward stage in series with the linear inverse)."""
+        v = np.asarray(v_period, dtype=float).ravel()
+        if self.hysteresis is None:
+            return v.copy()
+        c = self.hysteresis_center
+        return c + periodic_hysteresis_inverse(self.hysteresis, v - c)
 
     # ------------------------------------------------------------------ response
     def respond(
