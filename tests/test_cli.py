@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import stickslip as ss
-from stickslip._cli import main
+from _helpers import run
 
 INVERT = [
     "invert",
@@ -26,12 +26,6 @@ INVERT = [
     "--cycles",
     "4",
 ]
-
-
-def run(args, capsys):
-    code = main(args)
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def test_invert_end_to_end(tmp_path, capsys):

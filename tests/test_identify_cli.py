@@ -4,14 +4,8 @@ import numpy as np
 import pytest
 
 import stickslip as ss
-from stickslip._cli import main
+from _helpers import run
 from stickslip._measure import read_frequency_response
-
-
-def run(args, capsys):
-    code = main(args)
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def test_excite_simulate_estimate_round_trip(tmp_path, capsys):

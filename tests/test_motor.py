@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import stickslip as ss
+from _helpers import run
 from stickslip._calibrate import SpeedData, calibrate, read_speeds
-from stickslip._cli import main
 from stickslip._device import RotaryDisk
 from stickslip._devicefile import load_device, paper_device_path, paper_speeds_path
 from stickslip._friction import Coulomb
@@ -112,12 +112,6 @@ def test_parse_range():
     assert parse_range("1,2.5") == [1.0, 2.5]
     with pytest.raises(ss.StickslipError, match="START:STOP:STEP"):
         parse_range("30:20:10")
-
-
-def run(args, capsys):
-    code = main(args)
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def test_sweep_cli_default_and_resume(tmp_path, capsys):

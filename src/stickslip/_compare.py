@@ -10,8 +10,9 @@ smoothing). Methods:
 - ``zpetc``: Tomizuka's zero-phase-error tracking controller on the sampled model, played
   through a zero-order hold;
 - ``inverse``: the exact inverse, Eqs. (6)-(9);
-- ``optimal``: optimal inversion with an input weight ``Q = optimal_weight * K_dc^-2``... see
-  :func:`optimal_method` (it backs off where the model gain is small);
+- ``optimal``: optimal inversion with a constant input weight ``Q = optimal_weight * K_dc^2``
+  (:func:`optimal_method`): it backs off where the model gain falls below
+  ``sqrt(optimal_weight) * K_dc``;
 - ``iterative``: inversion-based iterative control (model-based update, Tien, Zou, Devasia
   2005): 5 iterations against the model itself, started from the exact inverse (on a perfect
   model it stays at the exact inverse; on a real device use ``stickslip iterate``).
@@ -83,17 +84,14 @@ class GivenInput:
 
 def iterative_input(model: ActuatorModel, trajectory: Any, iterations: int = 5) -> GivenInput:
     """Model-based iterative control on the model itself, from the exact inverse."""
-    from ._feedforward import periodic_state
+    from ._feedforward import period_spectrum, periodic_state
     from ._iterative import run_iterations, start_iteration
-    from ._spectral import Spectrum
 
     state, _ = start_iteration(model, trajectory)
     fs = trajectory.sample_rate_hz
 
     def respond(u: Any) -> Any:
-        n = len(u)
-        c = np.fft.rfft(np.asarray(u)) / n
-        x0 = periodic_state(model, Spectrum(n / fs, np.array(c[: (n - 1) // 2 + 1])))
+        x0 = periodic_state(model, period_spectrum(np.asarray(u), len(u) / fs))
         return simulate(model, u, fs, x0=x0).y
 
     run_iterations(state, respond, iterations)

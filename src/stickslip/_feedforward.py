@@ -466,12 +466,17 @@ def _sampled_spectrum(u: NDArray[np.float64], trajectory: Trajectory) -> Spectru
     n = trajectory.sample_rate_hz * trajectory.period_s
     if abs(n - round(n)) > 1e-9 * n or round(n) > u.size:
         return None
-    n = round(n)
-    c = np.fft.rfft(u[:n]) / n
+    return period_spectrum(u[: round(n)], trajectory.period_s)
+
+
+def period_spectrum(u_period: NDArray[np.float64], period_s: float) -> Spectrum:
+    """The Fourier series of one period of samples (read as band-limited and periodic)."""
+    n = u_period.size
+    c = np.fft.rfft(u_period) / n
     k_max = (n - 1) // 2  # drop a Nyquist bin: it is not a one-sided coefficient
     c = np.array(c[: k_max + 1])
     c.setflags(write=False)
-    return Spectrum(trajectory.period_s, c)
+    return Spectrum(period_s, c)
 
 
 def periodic_state(model: ActuatorModel, input_spectrum: Spectrum) -> NDArray[np.float64]:

@@ -748,7 +748,8 @@ _SPEED_KEYS = frozenset(
 
 
 def speed_task(task: Mapping[str, Any]) -> dict[str, Any]:
-    """Motor speed of the paper-like rotary disk driven by the paper's model at one point.
+    """Motor speed of the paper-like rotary disk driven by the paper's model at one point
+    (a shortcut to :func:`motor_task` with that device and model as the context).
 
     Task keys: ``frequency_hz`` (Hz), ``method`` (``"inverse"``, ``"periodic"``, ``"dc-gain"``),
     and optionally ``friction`` (``"coulomb"``, default, or ``"lugre"``), ``cycles``,
@@ -760,7 +761,7 @@ def speed_task(task: Mapping[str, Any]) -> dict[str, Any]:
     from ._device import RotaryDisk
     from ._friction import Coulomb, LuGre
     from ._paper import paper_model
-    from ._speed import Device, Drive, motor_speed
+    from ._speed import Device, Drive
 
     unknown = sorted(set(task) - _SPEED_KEYS)
     if unknown:
@@ -775,22 +776,20 @@ def speed_task(task: Mapping[str, Any]) -> dict[str, Any]:
         cycles=task.get("cycles", defaults.cycles),
         steady_cycles=task.get("steady_cycles", defaults.steady_cycles),
     )
-    point = motor_speed(
-        Device(RotaryDisk.paper_like(), frictions[name]()),
-        paper_model(),
-        float(task["frequency_hz"]),
-        task["method"],
-        drive,
+    ctx = motor_context(Device(RotaryDisk.paper_like(), frictions[name]()), paper_model(), drive)
+    result = motor_task(
+        {"frequency_hz": task["frequency_hz"], "method": task["method"], "context": ctx}
     )
-    return {
-        "speed": point.speed,
-        "unit": point.unit,
-        "step_per_cycle": point.step_per_cycle,
-        "back_slip_per_cycle": point.back_slip_per_cycle,
-        "stick_fraction": point.stick_fraction,
-        "peak_input": point.peak_input,
-        "max_tracking_error": point.max_tracking_error,
-    }
+    keys = (
+        "speed",
+        "unit",
+        "step_per_cycle",
+        "back_slip_per_cycle",
+        "stick_fraction",
+        "peak_input",
+        "max_tracking_error",
+    )
+    return {k: result[k] for k in keys}
 
 
 #: Axes a motor sweep may vary besides frequency_hz and method.
