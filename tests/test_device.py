@@ -18,6 +18,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
+from stickslip import _device
 from stickslip._device import G_M_PER_S2, LinearSlider, RotaryDisk, simulate_device
 from stickslip._friction import Coulomb, LuGre
 
@@ -529,6 +530,43 @@ def test_lugre_differing_actuators_schemes_agree():
     assert abs(ours.mean_speed()) > 0.01
     assert ours.mean_speed() == pytest.approx(tight.mean_speed(), rel=1e-3)
     assert abs(ours.mean_speed()) < abs(same.mean_speed())
+
+
+@pytest.mark.parametrize("freq", [50, 200])
+def test_lugre_expmid_single_contact_kernel_matches_general_kernel(freq):
+    """Identical actuators (one lumped contact) run the scalar single-contact expmid kernel; the
+    general per-contact kernel on the same contact gives the same motion, friction force, stick
+    flags and transitions to rounding (the scalar kernel may fuse multiply-adds)."""
+    saw = Sawtooth(50e-6, freq)
+    _, x, v = saw.samples(FS_HZ, 8 / freq)
+    fr = LuGre()
+    ours = simulate_device(DISK, x, v, FS_HZ, friction=fr, period_s=1 / freq)
+    # the general kernel, called as simulate_device calls it for nc > 1, on the one contact
+    h = 1.0 / FS_HZ
+    n = x.size
+    s0, s1, s2 = (3 * q for q in (fr.sigma0_n_per_m, fr.sigma1_n_s_per_m, fr.sigma2_n_s_per_m))
+    fc, fs = fr.mu_kinetic * N_TOT, fr.mu_static * N_TOT
+    w0 = -v[0]
+    g0 = fc + (fs - fc) * math.exp(-((w0 / fr.stribeck_velocity_m_per_s) ** 2))
+    z = np.array([math.copysign(g0, w0) / s0 if w0 != 0.0 else 0.0])
+    out = [np.empty(n) for _ in range(3)]
+    stick = np.empty(n, dtype=np.bool_)
+    cap = max(64, n // 2 + 64)
+    ev_t, ev_stick = np.empty(cap), np.empty(cap, dtype=np.bool_)
+    scratch = [np.empty(1) for _ in range(6)]
+    nrec = _device._expmid_kernel(
+        x[None, :], v[None, :], h, 1, M_EFF, fc, fs, s0, s1, s2, fr.stribeck_velocity_m_per_s,
+        0.0, 0.0, z, *out, stick, ev_t, ev_stick, *scratch, np.zeros(2, dtype=np.int64),
+    )  # fmt: skip
+    pos, vel, force = out[0] / R, out[1] / R, out[2]
+    travel = np.abs(pos).max()
+    assert np.abs(ours.position - pos).max() <= 1e-10 * travel
+    assert np.abs(ours.velocity - vel).max() <= 1e-9 * np.abs(vel).max()
+    assert np.abs(ours.friction_force_n - force).max() <= 1e-9 * fs
+    assert np.array_equal(ours.stick, stick)
+    assert ours.transition_t_s.size == nrec > 0
+    np.testing.assert_allclose(ours.transition_t_s, ev_t[:nrec], rtol=0, atol=1e-12)
+    assert np.array_equal(ours.transition_to_stick, ev_stick[:nrec])
 
 
 @pytest.mark.parametrize(

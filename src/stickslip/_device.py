@@ -69,7 +69,10 @@ Numerical schemes (``scheme`` argument of :func:`simulate_device`):
   more than ``v_s / 4`` is refined by the factor needed to keep each substep under that
   (capped at 32), because ``g(w)`` varies on the scale ``v_s``.
 
-Everything inside the time loop is compiled with numba and allocation-free.
+Everything inside the time loop is compiled with numba and allocation-free. Identical actuators
+are lumped into one contact carrying the totals; for ``"expmid"`` that single contact runs a
+kernel specialised to one contact (scalar state, multiply-adds fused), which agrees with the
+general per-contact kernel to rounding.
 """
 
 from __future__ import annotations
@@ -1194,6 +1197,178 @@ def _expmid_kernel(
     return nrec
 
 
+@numba.njit(cache=True, error_model="numpy", fastmath={"contract"})
+def _expmid_kernel_1(
+    p: NDArray[np.float64],
+    vt: NDArray[np.float64],
+    h_sample: float,
+    substeps: int,
+    m: float,
+    fc: float,
+    fs: float,
+    s0: float,
+    s1: float,
+    s2: float,
+    vs: float,
+    sp0: float,
+    v0: float,
+    z0: float,
+    out_s: NDArray[np.float64],
+    out_v: NDArray[np.float64],
+    out_f: NDArray[np.float64],
+    out_stick: NDArray[np.bool_],
+    ev_t: NDArray[np.float64],
+    ev_stick: NDArray[np.bool_],
+    stats: NDArray[np.int64],
+) -> int:
+    """:func:`_expmid_kernel` for a single contact (``nc == 1``), every quantity a scalar.
+
+    The same scheme and the same operations as the general kernel on one contact, written
+    without the per-contact arrays (``z``, the tip coefficients, ``bt``, ...) so that the state
+    stays in registers. It is compiled with ``fastmath={"contract"}``: the only relaxation is
+    that ``a * b + c`` may be fused into one multiply-add (rounded once instead of twice), so
+    the results agree with :func:`_expmid_kernel` to rounding, not bit for bit; inf/nan
+    semantics are untouched. ``p`` and ``vt`` are the tip samples of the one contact. The
+    friction force written to ``out_f`` at each sample does not feed back into the time
+    stepping, so it overlaps with the serial Newton chain of the next substep.
+    """
+    n = p.size
+    ih = 1.0 / h_sample
+    dfs = fs - fc
+    ivs = 1.0 / vs
+    hm = 0.5 / m
+    im = 1.0 / m
+    vtol = _LUGRE_STICK_FRACTION * vs
+    accept = _EXPMID_ACCEPT * vs
+    wband = _EXPMID_KAPPA * vs
+    dwmax = _EXPMID_THETA * vs
+    cap = ev_t.size
+    nrec = 0
+    nsub_total = 0
+    nev = 0
+    s = sp0
+    v = v0
+    z = z0
+    acc = 0.0  # body acceleration of the last substep, for the predictor
+    w = v - vt[0]
+    stuck = not abs(w) >= vtol
+    lam, _ = _lugre_rate_fast(w, fc, dfs, s0, ivs)
+    out_s[0] = s
+    out_v[0] = v
+    out_f[0] = 0.0 - (s0 * z + s1 * (w - lam * z) + s2 * w)
+    out_stick[0] = stuck
+    for k in range(n - 1):
+        va = vt[k]
+        vb = vt[k + 1]
+        d = (p[k + 1] - p[k]) * ih
+        c2 = 2.0 * (3.0 * d - 2.0 * va - vb) * ih  # v_tip = va + t (c2 + c3 t)
+        c3 = 3.0 * (va + vb - 2.0 * d) * ih * ih
+        # refine where the relative velocity sweeps through the Stribeck range quickly
+        nref = 1
+        wa = v - va
+        wb = v + acc * h_sample - vb
+        wlo = min(wa, wb)
+        whi = max(wa, wb)
+        if wlo < wband and whi > -wband and whi - wlo > dwmax:
+            nref = max(1, min(math.ceil((whi - wlo) / dwmax), _EXPMID_MAX_REFINE))
+        nsub = substeps * nref
+        nsub_total += nsub
+        hh = h_sample / nsub
+        ihh = 1.0 / hh
+        for q in range(nsub):
+            tm = (q + 0.5) * hh
+            bt = va + tm * (c2 + c3 * tm)  # COUPLING
+            # --- solve r(vm) = vm - v + imp(vm) / (2 m) = 0
+            vm = v + 0.5 * acc * hh
+            lo = -math.inf
+            hi = math.inf
+            rlo = 0.0
+            rhi = 0.0
+            side = 0
+            rtol = 1e-13 * (abs(v) + vs)
+            imp = 0.0
+            zn = z
+            for _ in range(60):
+                w = vm - bt
+                lam, dlam = _lugre_rate_fast(w, fc, dfs, s0, ivs)
+                e, p1, p2, p3 = _ephi(lam * hh)
+                wh = w * hh
+                zn = e * z + wh * p1  # z at the end of the substep
+                jz = hh * (z * p1 + wh * p2)  # integral of z over the substep
+                dx = hh * dlam
+                q1 = p1 - p2
+                dzn = hh * p1 - (z * e + wh * q1) * dx
+                djz = hh * (hh * p2 - (z * q1 + wh * (p2 - 2.0 * p3)) * dx)
+                imp = s0 * jz + s1 * (zn - z) + s2 * wh
+                dimp = s0 * djz + s1 * dzn + s2 * hh
+                r = (vm - v) + hm * imp
+                dr = 1.0 + hm * dimp
+                nev += 1
+                if abs(r) <= rtol:
+                    break
+                if r > 0.0:
+                    hi = vm
+                    rhi = r
+                    if w == 0.0:  # the derivative for w -> 0- is larger: the root is below
+                        dr += hm * (2.0 * s0 * z * hh * (0.5 * s0 * hh + s1) / (fc + dfs))
+                else:
+                    lo = vm
+                    rlo = r
+                vn = vm - r / dr if dr > 0.0 else vm - r
+                crossed = (vm - bt) * (vn - bt) < 0.0  # never step over the kink of |w|
+                if crossed:
+                    vn = bt
+                dv = vn - vm
+                if not crossed and dr > 0.0 and abs(dv) <= accept:
+                    # small correction: first order in dv is exact to O(dv²)
+                    imp += dimp * dv
+                    zn += dzn * dv
+                    break
+                if not (lo < vn < hi):
+                    if math.isfinite(lo) and math.isfinite(hi):
+                        vn = (lo * rhi - hi * rlo) / (rhi - rlo)  # Illinois false position
+                        if r > 0.0:
+                            if side == 1:
+                                rlo *= 0.5
+                            side = 1
+                        else:
+                            if side == -1:
+                                rhi *= 0.5
+                            side = -1
+                        if not (lo < vn < hi):
+                            vn = 0.5 * (lo + hi)
+                    elif math.isfinite(lo):
+                        vn = lo + 2.0 * abs(r / dr) + rtol
+                    else:
+                        vn = hi - 2.0 * abs(r / dr) - rtol
+                if hi - lo <= rtol:
+                    break
+                vm = vn
+            vnew = v - imp * im
+            s += 0.5 * hh * (v + vnew)
+            acc = (vnew - v) * ihh
+            v = vnew
+            z = zn
+            t2 = (q + 1) * hh
+            bt = vb if q == nsub - 1 else va + t2 * (c2 + c3 * t2)
+            now_stuck = not abs(v - bt) >= vtol
+            if now_stuck != stuck:
+                if nrec < cap:
+                    ev_t[nrec] = (k + t2 * ih) * h_sample
+                    ev_stick[nrec] = now_stuck
+                nrec += 1
+                stuck = now_stuck
+        w = v - vb
+        lam, _ = _lugre_rate_fast(w, fc, dfs, s0, ivs)
+        out_s[k + 1] = s
+        out_v[k + 1] = v
+        out_f[k + 1] = 0.0 - (s0 * z + s1 * (w - lam * z) + s2 * w)
+        out_stick[k + 1] = stuck
+    stats[0] = nsub_total
+    stats[1] = nev
+    return nrec
+
+
 # =============================================================================================
 # Cycle metrics and entry point
 # =============================================================================================
@@ -1257,6 +1432,26 @@ def _back_slip_at(
             j += 1
 
 
+@numba.njit(cache=True)
+def _times_and_body_units(
+    h: float,
+    lever: float,
+    t: NDArray[np.float64],
+    s: NDArray[np.float64],
+    v: NDArray[np.float64],
+) -> None:
+    """Fill ``t[k] = k h`` and divide the contact-coordinate ``s``, ``v`` by ``lever`` in place.
+
+    The same values as ``np.arange(n) * h`` and ``s / lever``, without temporaries.
+    """
+    for k in range(t.size):
+        t[k] = k * h
+    for k in range(s.size):
+        s[k] = s[k] / lever
+    for k in range(v.size):
+        v[k] = v[k] / lever
+
+
 def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
     arr = np.asarray(a, dtype=np.float64)
     if arr.ndim == 1:
@@ -1267,7 +1462,7 @@ def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
         )
     if arr.shape[1] < 2:
         raise StickslipError(f"{name} has {arr.shape[1]} samples; give at least 2")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise StickslipError(f"{name} contains NaN or inf; pass finite tip samples")
     return np.ascontiguousarray(arr)
 
@@ -1480,42 +1675,34 @@ def simulate_device(
                         -((w0 / friction.stribeck_velocity_m_per_s) ** 2)
                     )
                     z[i] = math.copysign(g0, w0) / (friction.sigma0_n_per_m * scale)
-            args = (
-                pc,
-                vc,
-                h,
-                substeps,
-                m,
+            law = (
                 friction.mu_kinetic * n_i,
                 friction.mu_static * n_i,
                 friction.sigma0_n_per_m * scale,
                 friction.sigma1_n_s_per_m * scale,
                 friction.sigma2_n_s_per_m * scale,
                 friction.stribeck_velocity_m_per_s,
-                s0,
-                v0,
-                z,
-                out_s,
-                out_v,
-                out_f,
-                out_stick,
-                ev_t,
-                ev_stick,
-                cc1,
-                cc2,
-                cc3,
-                bt,
-                np.empty(nc),
-                np.empty(nc),
             )
-            if scheme == "expmid":
-                nrec = _expmid_kernel(*args, np.zeros(2, dtype=np.int64))
+            stats = np.zeros(2, dtype=np.int64)
+            if scheme == "expmid" and nc == 1:
+                nrec = _expmid_kernel_1(
+                    pc[0], vc[0], h, substeps, m, *law, s0, v0, float(z[0]),
+                    out_s, out_v, out_f, out_stick, ev_t, ev_stick, stats,
+                )  # fmt: skip
             else:
-                nrec = _lugre_kernel(*args)
+                args = (
+                    pc, vc, h, substeps, m, *law, s0, v0, z,
+                    out_s, out_v, out_f, out_stick, ev_t, ev_stick,
+                    cc1, cc2, cc3, bt, np.empty(nc), np.empty(nc),
+                )  # fmt: skip
+                if scheme == "expmid":
+                    nrec = _expmid_kernel(*args, stats)
+                else:
+                    nrec = _lugre_kernel(*args)
 
-    t: NDArray[np.float64] = np.arange(n, dtype=np.float64) * h
-    pos: NDArray[np.float64] = out_s / lever
-    vel: NDArray[np.float64] = out_v / lever
+    t: NDArray[np.float64] = np.empty(n)
+    _times_and_body_units(h, lever, t, out_s, out_v)
+    pos, vel = out_s, out_v
     kept = min(nrec, cap)
     if period_s is not None:
         c_start, c_step, c_back = _cycle_metrics(t, pos, vel, period_s)
