@@ -32,9 +32,10 @@ Friction and device (``_friction``, ``_device``, ``_devicefile``)
     simulate_device -> DeviceResult   body motion, stick/slip, per-cycle step, mean speed
     Device, load_device, save_device, paper_device_path
 
-Motor, sweeps, calibration, design (``_speed``, ``_sweep``, ``_speedsweep``, ``_calibrate``,
-``_design``)
+Motor, sweeps, calibration, design (``_speed``, ``_steady``, ``_sweep``, ``_speedsweep``,
+``_calibrate``, ``_design``)
     Drive, motor_speed, simulate_motor -> SpeedPoint
+    periodic_orbit -> PeriodicOrbit, block_cycles   the body's periodic steady state
     speed_sweep, fig8_findings; run_tasks, grid, SweepResult, SweepInterrupted
     read_speeds, calibrate -> CalibrationResult; design -> DesignResult
 
@@ -113,6 +114,7 @@ from ._stable_inverse import (
     PreviewInverse,
     preview_needed_s,
 )
+from ._steady import PeriodicOrbit, block_cycles, periodic_orbit
 from ._sweep import SweepInterrupted, SweepResult, grid, run_tasks
 from ._trueactuator import TrueActuator, paper_true_actuator
 from ._uncertainty import ModelUncertainty, model_uncertainty
@@ -168,6 +170,7 @@ __all__ = [
     "OrderScan",
     "Parabolic",
     "PeriodicInverse",
+    "PeriodicOrbit",
     "PrandtlIshlinskii",
     "PreviewInverse",
     "ReproduceSettings",
@@ -188,6 +191,7 @@ __all__ = [
     "TrueActuator",
     "WaveformError",
     "band_limited_noise",
+    "block_cycles",
     "bode_figure",
     "calibrate",
     "chirp",
@@ -219,6 +223,7 @@ __all__ = [
     "paper_speeds_path",
     "paper_state_space_model",
     "paper_true_actuator",
+    "periodic_orbit",
     "periodic_trajectory",
     "preview_needed_s",
     "read_frequency_response",

@@ -27,8 +27,9 @@ Layout::
     filter = "butterworth"
     filter_order = 4
     sample_rate_hz = 100000.0
-    cycles = 24
-    steady_cycles = 12
+    steady_state = "periodic"      # the body on its periodic steady state, or "from-rest"
+    steady_cycles = 12             # cycles averaged (at least)
+    cycles = 24                    # from-rest only: the length of the run
 
 A ``[calibration]`` table written by ``stickslip calibrate`` records the fit; it is not read back.
 """
@@ -137,6 +138,7 @@ def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | 
         "cycles",
         "steady_cycles",
         "direction",
+        "steady_state",
     }
     _check_keys(t, allowed, source, "drive")
     wname = t.get("waveform", "sawtooth")
@@ -160,6 +162,7 @@ def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | 
             cycles=int(t.get("cycles", 24)),
             steady_cycles=int(t.get("steady_cycles", 12)),
             direction=str(t.get("direction", "forward")),
+            steady_state=str(t.get("steady_state", "periodic")),
         )
     except (TypeError, ValueError) as exc:
         raise StickslipError(f"{source}: [drive]: {exc}") from None
@@ -217,6 +220,7 @@ def drive_to_dict(drive: Drive) -> dict[str, Any]:
         cycles=int(drive.cycles),
         steady_cycles=int(drive.steady_cycles),
         direction=drive.direction,
+        steady_state=drive.steady_state,
     )
     return out
 

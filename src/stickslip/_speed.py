@@ -1,15 +1,19 @@
 """Motor speed: the actuator's motion under a drive, turned into the device's mean speed.
 
 For one driving frequency and feedforward method: the desired periodic trajectory, the input,
-the actuator-tip motion on its periodic steady state (the drive has been running), and the body
-simulated from rest over ``drive.cycles`` cycles; the mean speed is taken over the last
-``drive.steady_cycles`` cycles (rad/s for a disk, m/s for a slider).
+the actuator-tip motion on its periodic steady state (the drive has been running), and the body.
+By default (``drive.steady_state = "periodic"``) the body is put on its own periodic steady state
+(:mod:`stickslip._steady`: the fixed point of the block map, then a warm-up block) and the mean
+speed is taken over at least ``drive.steady_cycles`` cycles of it — what a measurement of a
+settled motor sees. With ``"from-rest"`` the body starts at rest and runs ``drive.cycles``
+cycles, the mean speed over the last ``drive.steady_cycles`` (a short run: the body may not have
+settled). Speeds in rad/s for a disk, m/s for a slider.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -26,17 +30,22 @@ from ._feedforward import (
 )
 from ._friction import Coulomb, FrictionModel
 from ._model import ActuatorModel
+from ._steady import block_cycles, periodic_orbit
 from ._waveform import Sawtooth, Smoothing, Waveform, periodic_trajectory
 
 UM = 1e-6  # m per um
+#: How the body's steady state is reached (see :class:`Drive`).
+STEADY_STATES = ("periodic", "from-rest")
 
 
 @dataclass(frozen=True)
 class Drive:
     """The driving waveform and how long to run it.
 
-    ``amplitude`` is in the model's output unit (um); ``cycles`` are simulated for the body,
-    the mean speed is over the last ``steady_cycles``.
+    ``amplitude`` is in the model's output unit (um). ``steady_state``: ``"periodic"``
+    (default) puts the body on its periodic steady state and averages at least
+    ``steady_cycles`` cycles of it; ``"from-rest"`` simulates ``cycles`` cycles from rest and
+    averages the last ``steady_cycles`` (``cycles`` is used only then).
     """
 
     waveform: Waveform = field(default_factory=lambda: Sawtooth(0.8))
@@ -46,8 +55,13 @@ class Drive:
     cycles: int = 24
     steady_cycles: int = 12
     direction: str = "forward"
+    steady_state: str = "periodic"
 
     def __post_init__(self) -> None:
+        if self.steady_state not in STEADY_STATES:
+            raise StickslipError(
+                f"steady_state must be one of {', '.join(STEADY_STATES)}, got {self.steady_state!r}"
+            )
         if not (
             isinstance(self.cycles, int)
             and isinstance(self.steady_cycles, int)
@@ -89,7 +103,12 @@ class Device:
 
 @dataclass(frozen=True)
 class SpeedPoint:
-    """The motor at one driving frequency and method."""
+    """The motor at one driving frequency and method.
+
+    ``velocity_drift`` is the change of the body velocity over the averaged cycles (body unit;
+    about 0 once settled); ``settled`` says the periodic steady state was found to tolerance
+    (always False for a run from rest, which is not checked).
+    """
 
     frequency_hz: float
     method: str
@@ -100,6 +119,8 @@ class SpeedPoint:
     peak_input: float
     max_tracking_error: float
     unit: str
+    velocity_drift: float = 0.0
+    settled: bool = True
 
 
 def tip_motion(
@@ -167,32 +188,61 @@ def simulate_motor(
         raise StickslipError(
             f"the device simulation needs the model's output in um, got {model.output_unit!r}"
         )
+    periodic = drive.steady_state == "periodic"
+    if periodic:
+        c, n_block = block_cycles(frequency_hz, drive.sample_rate_hz)
+        blocks = math.ceil(drive.steady_cycles / c)
+        # the warm-up block, the measured blocks and one cycle more (the closing sample)
+        record = replace(drive, cycles=(1 + blocks) * c + 1, steady_cycles=1)
+    else:
+        record = drive
     y, dy, peak, err = tip_motion(
-        model, frequency_hz, meth, drive, limits=limits, actuator=actuator
+        model, frequency_hz, meth, record, limits=limits, actuator=actuator
     )
     pos, vel = y * UM, dy * UM
     if device.actuator_gains is not None:
         g = np.asarray(device.actuator_gains)[:, None]
         pos, vel = g * pos[None, :], g * vel[None, :]
-    res = simulate_device(
-        device.body,
-        pos,
-        vel,
-        drive.sample_rate_hz,
-        friction=device.friction,
-        period_s=1.0 / frequency_hz,
-    )
-    k = min(drive.steady_cycles, res.n_cycles)
+    if periodic:
+        orbit = periodic_orbit(
+            device.body,
+            pos,
+            vel,
+            drive.sample_rate_hz,
+            period_s=1.0 / frequency_hz,
+            block_samples=n_block,
+            measured_blocks=blocks,
+            friction=device.friction,
+        )
+        res, k, speed = orbit.record, orbit.measured_cycles, orbit.speed
+        drift, settled = orbit.drift, orbit.converged
+    else:
+        res = simulate_device(
+            device.body,
+            pos,
+            vel,
+            drive.sample_rate_hz,
+            friction=device.friction,
+            period_s=1.0 / frequency_hz,
+        )
+        k = min(drive.steady_cycles, res.n_cycles)
+        speed = res.mean_speed(k)
+        t_a = float(res.cycle_start_s[-k]) if 0 < k <= res.cycle_start_s.size else 0.0
+        t_b = t_a + k * (1.0 / frequency_hz)
+        drift = float(np.interp(t_b, res.t_s, res.velocity) - np.interp(t_a, res.t_s, res.velocity))
+        settled = False  # a run from rest: not checked
     point = SpeedPoint(
         frequency_hz=float(frequency_hz),
         method=meth.name,
-        speed=res.mean_speed(k),
+        speed=speed,
         step_per_cycle=float(np.mean(res.cycle_step[-k:])),
         back_slip_per_cycle=float(np.mean(res.cycle_back_slip[-k:])),
         stick_fraction=res.stick_fraction,
         peak_input=peak,
         max_tracking_error=err,
         unit=device.speed_unit,
+        velocity_drift=drift,
+        settled=settled,
     )
     return res, point
 

@@ -885,4 +885,6 @@ def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
         "stick_fraction": p.stick_fraction,
         "peak_input": p.peak_input,
         "max_tracking_error": p.max_tracking_error,
+        "velocity_drift": p.velocity_drift,
+        "settled": p.settled,
     }
