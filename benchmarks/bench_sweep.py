@@ -3,8 +3,11 @@
 Run: ``python benchmarks/bench_sweep.py`` (``make bench`` calls :func:`main`).
 
 The sweep is 18 driving frequencies (30..200 Hz, step 10) x 2 feedforward methods ("dc-gain",
-"inverse") with the :class:`~stickslip._speed.Drive` defaults (24 cycles, 100 kHz tip samples),
-on ``Device(RotaryDisk.paper_like(), LuGre())``. Both sides get the same input: the actuator-tip
+"inverse"), 24 cycles from rest at 100 kHz tip samples (``Drive(steady_state="from-rest")``: a
+fixed workload, the same for both integrators), on ``Device(RotaryDisk.paper_like(), LuGre())``.
+``stickslip sweep`` itself puts the body on its periodic steady state (a handful of block
+simulations per point, :mod:`stickslip._steady`); its end-to-end time is printed last, for
+information. Both sides get the same input: the actuator-tip
 motion of every point is computed once (timed separately) and handed to
 
 * ours: :func:`~stickslip._device.simulate_device` with its default LuGre scheme ("expmid",
@@ -290,7 +293,7 @@ def _lsoda_points(
 
 
 def main() -> None:
-    drive = Drive()
+    drive = Drive(steady_state="from-rest")
     model = stickslip.paper_model()
     disk = RotaryDisk.paper_like()
     fr = LuGre()
@@ -474,6 +477,18 @@ def main() -> None:
         )
         verdict = "at least as accurate as" if e_ls <= e_ours else "LESS accurate than"
         print(f"    LSODA at this setting is {verdict} {scheme} over those points")
+    # 4. for information: the default sweep end to end, as `stickslip sweep` runs it
+    from stickslip._speedsweep import speed_sweep
+
+    dev = Device(disk, fr)
+    t_sw = math.inf
+    for _ in range(2):
+        t0 = time.perf_counter()
+        speed_sweep(dev, model, Drive(), executor="serial", progress=False)
+        t_sw = min(t_sw, time.perf_counter() - t0)
+    summary.append(
+        f"default sweep end to end (tip motions + periodic steady states, serial): {t_sw:.2f} s"
+    )
     print("  summary:")
     for line in summary:
         print(f"    {line}")

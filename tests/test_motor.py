@@ -52,15 +52,21 @@ def test_perturbed_actuator_costs_tracking(paper):
 
 
 def test_fig8_findings_reproduced(paper_sweep):
+    # the findings of Fig. 8 / Sec. III-C (the stretch goals are reported, not required)
     f = fig8_findings(paper_sweep)
-    # reproduced (see the issue note for the ones that are not)
-    assert f["inverse_rises"]["pass"]
-    assert f["inverse_at_180hz"]["pass"]
-    assert f["dc_negative_at_130hz"]["pass"]
+    for name in (
+        "inverse_rises",
+        "inverse_at_180hz",
+        "dc_below_half_of_inverse_max",
+        "dc_negative_at_130hz",
+        "dc_negative_at_3_of_160_200hz",
+        "agree_30_60hz_within_25pct",
+    ):
+        assert f[name]["pass"], (name, f[name])
     inv = np.array(paper_sweep.speed["inverse"])
     dc = np.array(paper_sweep.speed["dc-gain"])
-    assert np.max(inv) > 1.8 * np.max(dc)  # inversion is much faster at its best
-    assert np.sum(dc[-5:] < 0) >= 2  # the DC-gain drive reverses at high frequency
+    assert np.max(inv) > 2.0 * np.max(dc)  # "more than doubled"
+    assert np.sum(dc[-5:] < 0) >= 3  # the DC-gain drive reverses at high frequency
 
 
 def test_processes_and_serial_sweeps_identical(tmp_path):

@@ -305,7 +305,7 @@ def speed_section(
     """The default Fig. 8 sweep on the shipped calibrated paper device."""
     import tomllib
 
-    from ._devicefile import device_to_dict, load_device, paper_device_path
+    from ._devicefile import device_to_dict, drive_to_dict, load_device, paper_device_path
     from ._speedsweep import curve_of, fig8_findings, speed_sweep
 
     device, drive = load_device(paper_device_path())
@@ -315,11 +315,7 @@ def speed_section(
     info = device_to_dict(device)
     calib = tomllib.loads(paper_device_path().read_text()).get("calibration", {})
     info["calibration"] = calib
-    info["drive"] = {
-        "duty": getattr(drive.waveform, "duty", None),
-        "amplitude": drive.amplitude,
-        "cutoff_hz": drive.smoothing.cutoff_hz,
-    }
+    info["drive"] = drive_to_dict(drive)
     speed = {
         "frequency_hz": list(curve.frequency_hz),
         "dc_gain": list(curve.speed["dc-gain"]),
@@ -488,10 +484,12 @@ def _speed_html(metrics: dict[str, Any]) -> str:
 friction, calibrated by <code>stickslip calibrate</code> to what the paper's text reports of
 Fig. 8 (<code>data/paper_speeds.csv</code>: 0.42 rad/s at 180 Hz with inversion, 0.18 rad/s at
 80 Hz and almost zero at 120 Hz with the DC-gain drive, reversed rotation at 130 and 160-200 Hz),
-with speeds below 0.035 rad/s counted as zero as the paper did. The drive is the one above
-(ramp fraction {dev["drive"]["duty"]}, {dev["drive"]["amplitude"]:g} um,
-{dev["drive"]["cutoff_hz"]:g} Hz smoothing). The friction reaction on the actuators is
-neglected, as in the paper.</p>
+with speeds below 0.035 rad/s counted as zero as the paper did; the fit freed
+{", ".join(cal.get("free", []))}. The drive is the device file's: {dev["drive"]["waveform"]}, ramp
+fraction {dev["drive"]["duty"]:.3g}, {dev["drive"]["amplitude"]:g} um,
+{dev["drive"]["cutoff_hz"]:g} Hz smoothing. Each speed is that of the settled motor (the disk on
+its periodic steady state, averaged over at least {dev["drive"]["steady_cycles"]} cycles). The
+friction reaction on the actuators is neglected, as in the paper.</p>
 <h3>The findings of Sec. III-C, checked on the simulated curve</h3>
 <table><tr><th>finding</th><th>reproduced</th><th>our values</th></tr>{"".join(rows)}</table>
 <h3>Fitted device parameters</h3><table>{prow}</table>
