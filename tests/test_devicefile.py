@@ -1,5 +1,7 @@
 """Device files and speed files."""
 
+import tomllib
+
 import numpy as np
 import pytest
 
@@ -68,7 +70,10 @@ def test_shipped_files_load():
     device, drive = load_device(paper_device_path())
     assert isinstance(device.body, RotaryDisk)
     assert drive is not None and drive.amplitude == 50.0
-    assert getattr(drive.waveform, "duty", None) == 0.8
+    assert drive.smoothing.cutoff_hz == 500.0 and drive.steady_state == "periodic"
+    # the reproduction's drive except for the ramp fraction, which the calibration freed
+    free = tomllib.loads(paper_device_path().read_text())["calibration"]["free"]
+    assert "duty" in free and 0.8 < getattr(drive.waveform, "duty", 0.0) < 1.0
     data = read_speeds(paper_speeds_path())
     assert len(data) >= 3 and data.speed[list(data.method).index("inverse")] == 0.42
 
