@@ -59,7 +59,7 @@ def test_block_cycles():
         (180.0, "dc-gain", Coulomb(), 4.0),  # turns backwards; slow spin-up
         (200.0, "inverse", Coulomb(), 4.0),
         (70.0, "dc-gain", Coulomb(0.4, 0.2), 4.0),
-        (123.4567, "inverse", Coulomb(), 0.3),  # no whole-sample block (slow to sample)
+        (123.4567, "inverse", Coulomb(), 2.0),  # no whole-sample block
         (130.0, "dc-gain", LuGre(), 1.0),
     ],
 )

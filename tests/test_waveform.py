@@ -191,12 +191,23 @@ def test_bad_duty(duty):
         ss.Sawtooth(duty)
 
 
-def test_non_integer_samples_per_period():
-    # 30 Hz at 100 kHz: 3333.3 samples per period; the series is still exact at every sample
+@pytest.mark.parametrize(
+    "f, cycles",
+    [
+        (30.0, 3),  # 3333.3 samples per period: a common grid of 3 periods (one inverse FFT)
+        (123.4567, 40),  # no short common grid: chirp-z blocks
+        (77.77, 20),  # a grid of 7777 periods, far longer than the record: chirp-z blocks
+    ],
+)
+def test_non_integer_samples_per_period(f, cycles):
+    # the series and its first derivative stay exact at every sample
     tr = ss.periodic_trajectory(
-        ss.Sawtooth(0.8), frequency_hz=30, amplitude=1, sample_rate_hz=FS, cycles=3
+        ss.Sawtooth(0.8), frequency_hz=f, amplitude=1, sample_rate_hz=FS, cycles=cycles
     )
     c, w = tr.spectrum.coefficients, 2 * np.pi * tr.spectrum.frequencies_hz
-    t = tr.t_s[::997]
-    direct = c[0].real + 2 * np.real(np.exp(1j * np.outer(t, w[1:])) @ c[1:])
-    np.testing.assert_allclose(tr.y[::997], direct, atol=1e-12)
+    idx = np.r_[0 : tr.t_s.size : 997, tr.t_s.size - 1]
+    e = np.exp(1j * np.outer(tr.t_s[idx], w[1:]))
+    direct = c[0].real + 2 * np.real(e @ c[1:])
+    slope = 2 * np.real(e @ (1j * w[1:] * c[1:]))
+    np.testing.assert_allclose(tr.y[idx], direct, atol=1e-11)
+    np.testing.assert_allclose(tr.derivatives[1][idx], slope, atol=1e-11 * np.max(np.abs(slope)))

@@ -14,10 +14,12 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.signal import czt
 
 from ._errors import WaveformError
 
 _MAX_GRID = 1 << 24
+_CZT_BLOCK = 4096  # samples per chirp-z block off the grid
 
 
 @dataclass(frozen=True)
@@ -64,7 +66,12 @@ def sample_series(
     k_max = spec.coefficients.size - 1
     out = np.empty((len(orders), n_samples))
     grid = _grid(spec.period_s, sample_rate_hz)
-    if grid is not None and 2 * k_max * grid[1] < grid[0]:
+    # the common grid (one inverse FFT of q points) unless q is far longer than the record
+    if (
+        grid is not None
+        and 2 * k_max * grid[1] < grid[0]
+        and grid[0] <= max(4 * n_samples, 1 << 16)
+    ):
         q, p = grid
         for i, m in enumerate(orders):
             x = np.zeros(q // 2 + 1, dtype=complex)
@@ -79,16 +86,19 @@ def sample_series(
             f"frequency of sample rate {sample_rate_hz:.6g} Hz; raise the sample rate to at least "
             f"{2 * k_max / spec.period_s:.6g} Hz"
         )
-    # No short common grid: evaluate directly in chunks (cost K x N).
-    t = np.arange(n_samples) / sample_rate_hz
-    w = 2 * np.pi * spec.frequencies_hz
+    # No short common grid: the series at t_k = k / fs is a chirp-z transform of the coefficients
+    # (z = exp(i w_1 / fs)); in blocks of _CZT_BLOCK samples, each started by rotating the
+    # coefficients to its first sample, so the chirp phases stay small (rounding ~1e-12).
+    step = spec.period_s * sample_rate_hz  # samples per period
+    j = np.arange(k_max + 1)
+    w = np.exp(2j * np.pi / step)
     for i, m in enumerate(orders):
         c = spec.derivative_coefficients(m)
-        acc = np.full(n_samples, c[0].real)
-        for start in range(1, k_max + 1, 256):
-            sl = slice(start, min(start + 256, k_max + 1))
-            acc += 2 * np.real(np.exp(1j * np.outer(t, w[sl])) @ c[sl])
-        out[i] = acc
+        for k0 in range(0, n_samples, _CZT_BLOCK):
+            nb = min(_CZT_BLOCK, n_samples - k0)
+            turns = np.mod(j * (k0 / step), 1.0)  # phase of harmonic j at sample k0, in turns
+            x = czt(c * np.exp(2j * np.pi * turns), m=nb, w=w, a=1.0)
+            out[i, k0 : k0 + nb] = 2.0 * x.real - c[0].real
     return out
 
 
