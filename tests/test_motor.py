@@ -128,6 +128,7 @@ def test_sweep_cli_default_and_resume(tmp_path, capsys):
     assert lines[0] == "frequency_hz,method,speed" and len(lines) == 37
     summary = json.loads((out / "sweep.json").read_text())
     assert summary["speed"]["frequency_hz"][0] == 30 and "fig8_findings" in summary
+    assert summary["unsettled"] == [] and "warning" not in err  # every point settled
     assert (out / "speed.png").stat().st_size > 10_000
     # an existing folder is not overwritten; --resume reuses every point
     code, _, err = run(["sweep", "--out", str(out), "--serial"], capsys)

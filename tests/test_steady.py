@@ -1,5 +1,6 @@
 """The body's periodic steady state: block map fixed point against long runs from rest."""
 
+import json
 import math
 
 import numpy as np
@@ -156,3 +157,87 @@ def test_drive_file_round_trip():
     with pytest.raises(StickslipError, match="steady_state"):
         drive_from_dict({"drive": {"steady_state": "never"}})
     assert math.isfinite(ss.Drive().amplitude)
+
+
+def test_lugre_bristles_can_carry_the_body_beyond_the_tip_velocities():
+    # a tiny sinusoid that never breaks the stick: with LuGre the block map is negative even at
+    # the slowest tip velocity (the bristles), so the bracket has to be widened
+    body = RotaryDisk.paper_like()
+    f = 100.0
+    _, n = block_cycles(f, FS)
+    t = np.arange(3 * n + 1) / FS
+    w = 2 * np.pi * f
+    p, v = -1e-6 * np.sin(w * t), -1e-6 * w * np.cos(w * t)  # slowest tip velocity at t = 0
+    for fr in (Coulomb(), LuGre()):
+        orb = periodic_orbit(
+            body, p, v, FS, period_s=1 / f, block_samples=n, measured_blocks=2, friction=fr
+        )
+        assert orb.converged and orb.settled
+        assert abs(orb.speed) < 1e-12  # stuck: it goes nowhere
+
+
+def test_a_neutral_orbit_is_not_called_settled(paper):
+    # differing tips, first-order stick decisions (timestep scheme, 4 substeps): the block map is
+    # exactly flat over a stretch of velocities, so the speed depends on the history; flagged
+    body = RotaryDisk(3.4633719015325915e-05, 0.010699916439241328, 0.034)
+    gains = (1.0091351608313794, 1.1097461514417801, 0.9747610603939545)
+    dev = Device(body, Coulomb(0.7307137201449148, 0.14805073001456356), gains)
+    point = motor_speed(dev, paper, 250.0, "dc-gain", Drive())
+    assert not point.settled
+
+
+def test_several_orbits_the_one_reached_from_rest(paper):
+    # LuGre with a strong Stribeck drop: this slider has two attracting orbits (0.0137 and
+    # 0.0229 m/s) and an unstable one between them; the motor started from rest reaches the first
+    body = ss.LinearSlider(0.07876498478619842, 3)
+    fr = LuGre(
+        sigma1_n_s_per_m=10.0,
+        mu_static=0.7554407765982669,
+        mu_kinetic=0.10479707395747484,
+        stribeck_velocity_m_per_s=0.003,
+    )
+    f = 300.0
+    c, n = block_cycles(f, FS)
+    p, v = _tips(paper, f, "inverse", 3 * c + 1)
+    orb = periodic_orbit(
+        body, p, v, FS, period_s=1 / f, block_samples=n, measured_blocks=2, friction=fr
+    )
+    assert orb.settled and 0.6 < orb.map_slope < 0.8  # dP/dv = 1 + g' with g' = -0.30
+    speed, drift = _long_run(body, fr, paper, f, "inverse", 1.0, 0.1)
+    assert abs(drift) < 1e-6
+    assert orb.speed == pytest.approx(speed, rel=1e-6)
+
+
+@pytest.mark.parametrize("method", ["zpetc", "input-shaping"])
+def test_sampled_drives_settle_before_the_block_map(paper, method):
+    # a drive played through a DAC at 180 Hz (no whole number of samples per period) starts the
+    # actuator off its steady state; the leading blocks are dropped until the tip motion repeats
+    dev = Device(RotaryDisk.paper_like(), Coulomb())
+    point = motor_speed(dev, paper, 180.0, method, Drive())
+    assert point.settled
+    rest = motor_speed(
+        dev, paper, 180.0, method, Drive(cycles=720, steady_cycles=180, steady_state="from-rest")
+    )
+    assert abs(rest.velocity_drift) < 1e-3 * abs(rest.speed)
+    assert point.speed == pytest.approx(rest.speed, rel=5e-4)
+
+
+def test_sweep_cli_lists_unsettled_points(tmp_path, capsys):
+    # the neutral case above, through `stickslip sweep`: listed in sweep.json and warned about
+    from _helpers import run
+
+    dev = tmp_path / "dev.toml"
+    dev.write_text(
+        "[device]\nkind = 'disk'\ninertia_kg_m2 = 3.4633719015325915e-05\n"
+        "contact_radius_m = 0.010699916439241328\nmass_kg = 0.034\n"
+        "actuator_gains = [1.0091351608313794, 1.1097461514417801, 0.9747610603939545]\n"
+        "[friction]\nmodel = 'coulomb'\nmu_static = 0.7307137201449148\n"
+        "mu_kinetic = 0.14805073001456356\n"
+    )
+    out = tmp_path / "sw"
+    args = ["sweep", "--out", str(out), "--device", str(dev), "--serial", "--no-progress"]
+    code, _, err = run([*args, "--frequencies-hz", "250", "--methods", "dc-gain"], capsys)
+    assert code == 0, err
+    summary = json.loads((out / "sweep.json").read_text())
+    assert summary["unsettled"] == [{"frequency_hz": 250.0, "method": "dc-gain"}]
+    assert "1 point(s) did not settle" in err

@@ -862,6 +862,14 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         "elapsed_s": res.elapsed_s,
         "speed": curve.as_dict(),
     }
+    unsettled = [
+        {"frequency_hz": t.get("frequency_hz"), "method": t.get("method")}
+        | {k: t[k] for k in axes if k in t}
+        for t, r in zip(res.tasks, res.results, strict=True)
+        if r.get("feasible", True) and r.get("settled") is False
+    ]
+    if drive.steady_state == "periodic":
+        summary["unsettled"] = unsettled
     if not axes and {"dc-gain", "inverse"} <= set(methods):
         try:
             summary["fig8_findings"] = fig8_findings(curve)
@@ -872,6 +880,13 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
         f"{len(rows)} points ({res.n_resumed} resumed) in {res.elapsed_s:.1f} s; wrote "
         f"{out / 'speed.csv'}, {out / 'speed.png'}, {out / 'sweep.json'}"
     )
+    if drive.steady_state == "periodic" and unsettled:
+        print(
+            f"stickslip sweep: warning: {len(unsettled)} point(s) did not settle on an attracting "
+            "periodic orbit (listed in sweep.json 'unsettled'); their speeds depend on the "
+            "history of the run",
+            file=sys.stderr,
+        )
     return 0
 
 

@@ -62,13 +62,16 @@ class Drive:
             raise StickslipError(
                 f"steady_state must be one of {', '.join(STEADY_STATES)}, got {self.steady_state!r}"
             )
-        if not (
-            isinstance(self.cycles, int)
-            and isinstance(self.steady_cycles, int)
-            and 1 <= self.steady_cycles <= self.cycles
-        ):
+        if not (isinstance(self.cycles, int) and self.cycles >= 1):
+            raise StickslipError(f"cycles must be a whole number >= 1, got {self.cycles!r}")
+        if not (isinstance(self.steady_cycles, int) and self.steady_cycles >= 1):
             raise StickslipError(
-                f"need 1 <= steady_cycles <= cycles, got {self.steady_cycles} and {self.cycles}"
+                f"steady_cycles must be a whole number >= 1, got {self.steady_cycles!r}"
+            )
+        if self.steady_state == "from-rest" and self.steady_cycles > self.cycles:
+            raise StickslipError(
+                f"need steady_cycles <= cycles for a run from rest, got {self.steady_cycles} "
+                f"and {self.cycles}"
             )
         if not (math.isfinite(self.amplitude) and self.amplitude > 0):
             raise StickslipError(f"drive amplitude must be positive, got {self.amplitude!r}")
@@ -106,8 +109,9 @@ class SpeedPoint:
     """The motor at one driving frequency and method.
 
     ``velocity_drift`` is the change of the body velocity over the averaged cycles (body unit;
-    about 0 once settled); ``settled`` says the periodic steady state was found to tolerance
-    (always False for a run from rest, which is not checked).
+    about 0 once settled); ``settled`` says the periodic steady state was found to tolerance,
+    attracts (the block map contracts there) and repeats, on a tip motion that repeats; False
+    flags a speed to distrust (always False for a run from rest, which is not checked).
     """
 
     frequency_hz: float
@@ -189,16 +193,29 @@ def simulate_motor(
             f"the device simulation needs the model's output in um, got {model.output_unit!r}"
         )
     periodic = drive.steady_state == "periodic"
+    repeats = True
     if periodic:
         c, n_block = block_cycles(frequency_hz, drive.sample_rate_hz)
         blocks = math.ceil(drive.steady_cycles / c)
         # the warm-up block, the measured blocks and one cycle more (the closing sample)
         record = replace(drive, cycles=(1 + blocks) * c + 1, steady_cycles=1)
+        y, dy, peak, err = tip_motion(
+            model, frequency_hz, meth, record, limits=limits, actuator=actuator
+        )
+        if not _repeats(dy, n_block):
+            # a sampled drive (a DAC at a period of no whole samples) starts the actuator off
+            # its steady state: let that transient die out over a few blocks first
+            lead = _LEAD_BLOCKS * n_block
+            record = replace(record, cycles=record.cycles + _LEAD_BLOCKS * c)
+            y, dy, peak, err = tip_motion(
+                model, frequency_hz, meth, record, limits=limits, actuator=actuator
+            )
+            y, dy = y[lead:], dy[lead:]
+            repeats = _repeats(dy, n_block)
     else:
-        record = drive
-    y, dy, peak, err = tip_motion(
-        model, frequency_hz, meth, record, limits=limits, actuator=actuator
-    )
+        y, dy, peak, err = tip_motion(
+            model, frequency_hz, meth, drive, limits=limits, actuator=actuator
+        )
     pos, vel = y * UM, dy * UM
     if device.actuator_gains is not None:
         g = np.asarray(device.actuator_gains)[:, None]
@@ -215,7 +232,7 @@ def simulate_motor(
             friction=device.friction,
         )
         res, k, speed = orbit.record, orbit.measured_cycles, orbit.speed
-        drift, settled = orbit.drift, orbit.converged
+        drift, settled = orbit.drift, orbit.settled and repeats
     else:
         res = simulate_device(
             device.body,
@@ -245,6 +262,18 @@ def simulate_motor(
         settled=settled,
     )
     return res, point
+
+
+_LEAD_BLOCKS = 3  # blocks dropped when the tip motion does not repeat from the start
+_REPEAT_RTOL = 1e-6  # tip velocity, relative to its largest value
+
+
+def _repeats(dy: NDArray[np.float64], n: int) -> bool:
+    """Does the tip velocity repeat from the first block to the second?"""
+    scale = float(np.max(np.abs(dy[: 2 * n + 1])))
+    return bool(
+        np.max(np.abs(dy[n : 2 * n + 1] - dy[: n + 1])) <= _REPEAT_RTOL * max(scale, 1e-300)
+    )
 
 
 def motor_speed(

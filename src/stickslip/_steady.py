@@ -12,9 +12,14 @@ of whole drive periods the state that carries over is the body velocity ``v`` at
 and the steady state is a fixed point of the block map ``P(v)`` = velocity at the end of the block
 when it starts with ``v``. The root of ``g(v) = P(v) - v`` is bracketed by the tip velocities:
 a body slower than every tip is pushed forward for the whole block (``g > 0``), one faster than
-every tip is held back (``g < 0``). :func:`periodic_orbit` tightens that bracket with secant
-steps from rest and finishes with Brent's method (:func:`scipy.optimize.brentq`), then simulates
-one warm-up block and the measured blocks from the fixed point.
+every tip is held back (``g < 0``) — exactly so for Coulomb friction; LuGre's elastic bristles
+can carry the body slightly beyond, and the bracket is widened when its sign says so.
+:func:`periodic_orbit` tightens that bracket with secant steps from rest and finishes with
+Brent's method (:func:`scipy.optimize.brentq`), then simulates one warm-up block and the measured
+blocks from the fixed point. It also measures the slope of the map there: a map can have several
+fixed points (LuGre with a strong Stribeck drop) or flat stretches (a first-order stick decision
+with differing tips), and an orbit that does not attract, or a record that does not repeat, is
+reported as not settled rather than trusted.
 
 Blocks are whole numbers of samples: :func:`block_cycles` picks the fewest whole cycles (at least
 ``min_cycles``) that span a whole number of samples. When no block of up to ``max_cycles`` does
@@ -44,6 +49,10 @@ ORBIT_RTOL = 1e-7
 #: Secant steps tried to tighten the bracket before Brent's method takes over.
 _SECANT_STEPS = 4
 _MAX_EVALUATIONS = 80
+#: An orbit counts as attracting when dP/dv <= 1 - this (neutral maps are flagged).
+_MIN_CONTRACTION = 1e-3
+#: Drift over the measured cycles allowed for a settled orbit, relative to the largest tip speed.
+_DRIFT_RTOL = 2e-4
 
 
 @dataclass(frozen=True)
@@ -53,7 +62,13 @@ class PeriodicOrbit:
     ``record`` starts at the orbit: one warm-up block, then the measured blocks
     (``measured_cycles`` cycles at its end). Velocities are in the body's unit (rad/s for a disk,
     m/s for a slider); ``drift`` is the change of the body velocity over the measured cycles
-    (0 on an exact orbit), ``residual`` the fixed-point residual ``|P(v) - v|`` of one block.
+    (0 on an exact orbit), ``residual`` the fixed-point residual ``|P(v) - v|`` of one block, and
+    ``map_slope`` the slope ``dP/dv`` of the block map there (the larger of the secants over a
+    small step to either side): the orbit attracts when it lies in (-1, 1), not too close to 1.
+
+    ``converged``: the residual is within tolerance. ``settled``: converged, attracting, and the
+    measured record repeats (``|drift|`` small); False flags an orbit the motor may not sit on
+    (an unstable or neutral fixed point, several orbits, a tip motion that is not periodic).
     """
 
     record: DeviceResult
@@ -66,6 +81,8 @@ class PeriodicOrbit:
     residual: float
     drift: float
     converged: bool
+    map_slope: float
+    settled: bool
 
 
 def block_cycles(
@@ -183,6 +200,16 @@ def periodic_orbit(
     residual = abs(values[x_star]) if x_star in values else math.nan
     if not residual <= 10 * tol:
         converged = False
+    # the slope of the map on either side of the orbit (secants): is it attracting? The worse
+    # side counts, so that a flat stretch of the map (a neutral orbit) is caught at its edge.
+    slope = math.nan
+    if converged and math.isfinite(residual):
+        d = max(1e3 * tol, 1e-4 * (hi - lo))
+        g0 = values[x_star]
+        try:
+            slope = 1.0 + max((g(x_star + d) - g0) / d, (g0 - g(x_star - d)) / d)
+        except _Exhausted:
+            pass
     m = measured_blocks
     rec = simulate_device(
         body,
@@ -199,6 +226,8 @@ def periodic_orbit(
     k = max(1, min(m * c, rec.n_cycles))  # the cycles after the warm-up block
     speed = float(rec.position[(1 + m) * n] - rec.position[n]) / (m * n * h)
     drift = float(rec.velocity[(1 + m) * n] - rec.velocity[n])
+    attracting = -1.0 < slope <= 1.0 - _MIN_CONTRACTION
+    repeats = abs(drift) * lever <= _DRIFT_RTOL * max(abs(lo), abs(hi))
     return PeriodicOrbit(
         record=rec,
         initial_velocity=x_star / lever,
@@ -210,6 +239,8 @@ def periodic_orbit(
         residual=residual / lever,
         drift=drift,
         converged=converged,
+        map_slope=slope,
+        settled=bool(converged and attracting and repeats),
     )
 
 
@@ -247,10 +278,23 @@ def _solve(g: Any, lo: float, hi: float, tol: float) -> float:
             x1 = 0.5 * (a + b)
     if b - a <= tol:
         return 0.5 * (a + b)
+    # the tip-velocity bracket is exact for Coulomb friction; LuGre's elastic bristles can carry
+    # the body a little beyond the tip velocities, so widen an end point whose sign is wrong
     ga, gb = g(a), g(b)
-    if ga == 0.0:
+    width = hi - lo
+    for i in range(12):
+        if ga >= -tol:
+            break
+        a -= (0.05 * width + 10 * tol) * 2.0**i
+        ga = g(a)
+    for i in range(12):
+        if gb <= tol:
+            break
+        b += (0.05 * width + 10 * tol) * 2.0**i
+        gb = g(b)
+    if abs(ga) <= tol:
         return a
-    if gb == 0.0:
+    if abs(gb) <= tol:
         return b
     if ga * gb > 0:
         raise StickslipError(
