@@ -483,7 +483,8 @@ def _speed_html(metrics: dict[str, Any]) -> str:
     return f"""<p>The device: the paper-like glass disk on three actuators with Coulomb
 friction, calibrated by <code>stickslip calibrate</code> to what the paper's text reports of
 Fig. 8 (<code>data/paper_speeds.csv</code>: 0.42 rad/s at 180 Hz with inversion, 0.18 rad/s at
-80 Hz and almost zero at 120 Hz with the DC-gain drive, reversed rotation at 130 and 160-200 Hz),
+80 Hz and almost zero at 120 Hz with the DC-gain drive, reversed rotation at 130 and 160-200 Hz,
+and, those being the maxima, nothing faster at the other frequencies),
 with speeds below 0.035 rad/s counted as zero as the paper did; the fit freed
 {", ".join(cal.get("free", []))}. The drive is the device file's: {dev["drive"]["waveform"]}, ramp
 fraction {dev["drive"]["duty"]:.3g}, {dev["drive"]["amplitude"]:g} um,
