@@ -31,6 +31,18 @@ Layout::
     steady_cycles = 12             # cycles averaged (at least)
     cycles = 24                    # from-rest only: the length of the run
 
+Actuators that differ from the drive's model may each be given, one ``[[actuator]]`` table per
+actuator (in order, as many as ``n_actuators``), either as a model file or with a model file's
+``[model]`` keys::
+
+    [[actuator]]
+    file = "actuator1.toml"        # relative to the device file
+    [[actuator]]
+    s_unit = "rad/ms"
+    gain = 0.2173
+    zeros = [[-0.118, 2.92], [-0.118, -2.92], -94.2, -94.2]
+    poles = [[-0.121, 2.85], [-0.121, -2.85], [-0.110, 3.19], [-0.110, -3.19], -11.9, -11.9]
+
 A ``[calibration]`` table written by ``stickslip calibrate`` records the fit; it is not read back.
 """
 
@@ -49,6 +61,8 @@ from ._device import LinearSlider, RotaryDisk
 from ._errors import StickslipError
 from ._friction import Coulomb, LuGre
 from ._io import atomic_write_text
+from ._model import ActuatorModel
+from ._modelfile import load_model, model_from_dict, model_to_dict
 from ._speed import Device, Drive
 from ._waveform import WAVEFORMS, Smoothing
 
@@ -86,7 +100,42 @@ def _check_keys(t: dict[str, Any], allowed: set[str], source: str, table: str) -
         )
 
 
-def device_from_dict(data: dict[str, Any], *, source: str = "device") -> Device:
+def _actuators(
+    data: dict[str, Any], source: str, base_dir: Path | None
+) -> tuple[ActuatorModel, ...] | None:
+    """The ``[[actuator]]`` tables: each a model file (``file = ...``) or a model's keys."""
+    acts = data.get("actuator")
+    if acts is None:
+        return None
+    if not isinstance(acts, list) or not all(isinstance(a, dict) for a in acts):
+        raise StickslipError(
+            f"{source}: [[actuator]] must be tables (one per actuator), each with file = "
+            "'model.toml' or a model's keys"
+        )
+    models = []
+    for i, a in enumerate(acts, start=1):
+        where = f"{source}: [[actuator]] {i}"
+        if "file" in a:
+            if len(a) != 1 or not isinstance(a["file"], str):
+                raise StickslipError(
+                    f"{where}: give either file = 'model.toml' or the model's keys, not both"
+                )
+            path = Path(a["file"])
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            try:
+                models.append(load_model(path))
+            except StickslipError as exc:
+                raise StickslipError(f"{where}: {exc}") from None
+        else:
+            models.append(model_from_dict({"model": a}, source=where))
+    return tuple(models)
+
+
+def device_from_dict(
+    data: dict[str, Any], *, source: str = "device", base_dir: Path | None = None
+) -> Device:
+    """The device of a parsed device file; ``base_dir`` resolves ``[[actuator]]`` file paths."""
     d = _table(data, "device", source)
     kind = d.get("kind", "disk")
     if kind not in _BODY_KEYS:
@@ -119,7 +168,17 @@ def device_from_dict(data: dict[str, Any], *, source: str = "device") -> Device:
     gains = d.get("actuator_gains")
     if gains is not None and not isinstance(gains, list):
         raise StickslipError(f"{source}: actuator_gains must be an array of numbers")
-    return Device(body, friction, None if gains is None else tuple(gains), str(d.get("name", "")))
+    actuators = _actuators(data, source, base_dir)
+    try:
+        return Device(
+            body,
+            friction,
+            None if gains is None else tuple(gains),
+            str(d.get("name", "")),
+            actuators,
+        )
+    except StickslipError as exc:
+        raise StickslipError(f"{source}: {exc}") from None
 
 
 def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | None:
@@ -178,7 +237,7 @@ def load_device(path: str | os.PathLike[str]) -> tuple[Device, Drive | None]:
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise StickslipError(f"device file {p} is not valid TOML: {exc}") from None
     src = f"device file {p}"
-    return device_from_dict(data, source=src), drive_from_dict(data, source=src)
+    return device_from_dict(data, source=src, base_dir=p.parent), drive_from_dict(data, source=src)
 
 
 def _value(v: Any) -> str:
@@ -235,7 +294,10 @@ def device_to_dict(device: Device) -> dict[str, Any]:
         d["actuator_gains"] = list(device.actuator_gains)
     fr = {k: v for k, v in asdict(device.friction).items() if k != "name"}  # type: ignore[call-overload]
     model = "lugre" if isinstance(device.friction, LuGre) else "coulomb"
-    return {"device": d, "friction": {"model": model, **fr}}
+    out: dict[str, Any] = {"device": d, "friction": {"model": model, **fr}}
+    if device.actuators is not None:
+        out["actuator"] = [model_to_dict(m) for m in device.actuators]
+    return out
 
 
 def device_to_toml(
@@ -245,6 +307,8 @@ def device_to_toml(
     lines = ["# stickslip device file (SI units: kg, m, N, kg m^2; drive amplitude in um)", ""]
     lines += _lines("device", data["device"])
     lines += _lines("friction", data["friction"])
+    for act in data.get("actuator", []):
+        lines += ["[[actuator]]", *_lines("", act)[1:]]
     if drive is not None:
         lines += _lines("drive", drive_to_dict(drive))
     if calibration:

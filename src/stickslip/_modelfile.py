@@ -104,6 +104,23 @@ def _fmt_root(r: complex) -> str:
     return _fmt(r.real) if r.imag == 0 else f"[{_fmt(r.real)}, {_fmt(r.imag)}]"
 
 
+def model_to_dict(model: ActuatorModel) -> dict[str, Any]:
+    """The ``[model]`` table of a model file as a dict (roots as numbers or ``[real, imag]``)."""
+
+    def root(r: complex) -> float | list[float]:
+        return float(r.real) if r.imag == 0 else [float(r.real), float(r.imag)]
+
+    return {
+        "name": model.name,
+        "s_unit": model.s_unit,
+        "input_unit": model.input_unit,
+        "output_unit": model.output_unit,
+        "gain": float(model.gain),
+        "zeros": [root(z) for z in model.zeros],
+        "poles": [root(p) for p in model.poles],
+    }
+
+
 def model_to_toml(model: ActuatorModel) -> str:
     def esc(s: str) -> str:
         return s.replace("\\", "\\\\").replace('"', '\\"')

@@ -13,6 +13,7 @@ settled). Speeds in rad/s for a disk, m/s for a slider.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -79,18 +80,34 @@ class Drive:
 
 @dataclass(frozen=True)
 class Device:
-    """A stick-slip device: the body, the friction at its contacts, and per-actuator gains.
+    """A stick-slip device: the body, the friction at its contacts, and its actuators.
 
-    ``actuator_gains`` scales each actuator's tip motion (1.0 each by default: identical
-    actuators). The friction reaction on the actuators is neglected, as in the paper.
+    The same input voltage drives every actuator. ``actuators`` gives each actuator's own model
+    (V -> um), when they differ from the model the drive is computed from; ``actuator_gains``
+    scales each actuator's tip motion. By default both are None: identical actuators, each the
+    drive's model. The friction reaction on the actuators is neglected, as in the paper.
     """
 
     body: RotaryDisk | LinearSlider
     friction: FrictionModel = field(default_factory=Coulomb)
     actuator_gains: tuple[float, ...] | None = None
     name: str = ""
+    actuators: tuple[ActuatorModel, ...] | None = None
 
     def __post_init__(self) -> None:
+        if self.actuators is not None:
+            a = tuple(self.actuators)
+            if len(a) != self.body.n_actuators or not all(isinstance(m, ActuatorModel) for m in a):
+                raise StickslipError(
+                    f"actuators needs {self.body.n_actuators} actuator models (one per actuator), "
+                    f"got {len(a)}"
+                )
+            bad = [m.output_unit for m in a if m.output_unit != "um"]
+            if bad:
+                raise StickslipError(
+                    f"the actuator models must give the tip motion in um, got {bad[0]!r}"
+                )
+            object.__setattr__(self, "actuators", a)
         if self.actuator_gains is not None:
             g = tuple(float(x) for x in self.actuator_gains)
             if len(g) != self.body.n_actuators or not all(math.isfinite(x) for x in g):
@@ -142,7 +159,26 @@ def tip_motion(
     perturbed actuator shows what model error costs). Returns (y, dy, peak |input|, max
     tracking error).
     """
-    plant = model if actuator is None else actuator
+    y, dy, peak, err = tip_motions(
+        model, frequency_hz, method, drive, limits=limits, actuators=(actuator,)
+    )
+    return y[0], dy[0], peak, err
+
+
+def tip_motions(
+    model: ActuatorModel,
+    frequency_hz: float,
+    method: Method,
+    drive: Drive,
+    *,
+    limits: InputLimits | None = None,
+    actuators: Sequence[ActuatorModel | None] = (None,),
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
+    """:func:`tip_motion` of several actuators driven by the same input, computed once.
+
+    Returns (y, dy) of shape ``(len(actuators), n)`` (None: the model itself), the peak
+    |input| and the largest tracking error of them.
+    """
     traj = periodic_trajectory(
         drive.waveform,
         frequency_hz=frequency_hz,
@@ -155,20 +191,25 @@ def tip_motion(
         unit=model.output_unit,
     )
     ff = feedforward(model, traj, method, limits=limits)
-    if actuator is None:
-        x0 = ff.initial_state
-    elif ff.hold != "cubic":  # a sampled drive (e.g. ZPETC through a DAC)
-        per = round(drive.sample_rate_hz / frequency_hz)
-        x0 = periodic_initial_state(plant, ff.input[:per], drive.sample_rate_hz, hold=ff.hold)
-    else:  # the periodic state of the plant under this input
-        spec = ff.spectrum
-        if spec is None:  # the exact inverse on a periodic trajectory equals the periodic one
-            spec = feedforward(model, traj, METHODS["periodic"]).spectrum
-        assert spec is not None
-        x0 = periodic_state(plant, spec)
-    resp = simulate(plant, ff.input, drive.sample_rate_hz, x0=x0, hold=ff.hold)
-    err = float(np.max(np.abs(resp.y - traj.y)))
-    return resp.y, resp.dy, float(np.max(np.abs(ff.input))), err
+    spec = ff.spectrum
+    ys, dys, err = [], [], 0.0
+    for actuator in actuators:
+        plant = model if actuator is None else actuator
+        if actuator is None:
+            x0 = ff.initial_state
+        elif ff.hold != "cubic":  # a sampled drive (e.g. ZPETC through a DAC)
+            per = round(drive.sample_rate_hz / frequency_hz)
+            x0 = periodic_initial_state(plant, ff.input[:per], drive.sample_rate_hz, hold=ff.hold)
+        else:  # the periodic state of the plant under this input
+            if spec is None:  # the exact inverse on a periodic trajectory equals the periodic one
+                spec = feedforward(model, traj, METHODS["periodic"]).spectrum
+            assert spec is not None
+            x0 = periodic_state(plant, spec)
+        resp = simulate(plant, ff.input, drive.sample_rate_hz, x0=x0, hold=ff.hold)
+        err = max(err, float(np.max(np.abs(resp.y - traj.y))))
+        ys.append(resp.y)
+        dys.append(resp.dy)
+    return np.array(ys), np.array(dys), float(np.max(np.abs(ff.input))), err
 
 
 def simulate_motor(
@@ -184,7 +225,8 @@ def simulate_motor(
     """Run the device at one frequency and method; returns the body's record and the summary.
 
     ``actuator`` is the true actuator when it differs from the ``model`` the drive is computed
-    from (all actuators of the device alike; ``device.actuator_gains`` scale them).
+    from (all actuators of the device alike); ``device.actuators`` gives each its own model
+    instead, and ``device.actuator_gains`` scale them.
     """
     drive = Drive() if drive is None else drive
     meth = METHODS[method] if isinstance(method, str) else method
@@ -192,6 +234,13 @@ def simulate_motor(
         raise StickslipError(
             f"the device simulation needs the model's output in um, got {model.output_unit!r}"
         )
+    if device.actuators is not None and actuator is not None:
+        raise StickslipError(
+            "the device lists its actuators' models; give those, or one true actuator, not both"
+        )
+    plants: tuple[ActuatorModel | None, ...] = (
+        device.actuators if device.actuators is not None else (actuator,)
+    )
     periodic = drive.steady_state == "periodic"
     repeats = True
     if periodic:
@@ -199,27 +248,30 @@ def simulate_motor(
         blocks = math.ceil(drive.steady_cycles / c)
         # the warm-up block, the measured blocks and one cycle more (the closing sample)
         record = replace(drive, cycles=(1 + blocks) * c + 1, steady_cycles=1)
-        y, dy, peak, err = tip_motion(
-            model, frequency_hz, meth, record, limits=limits, actuator=actuator
+        y, dy, peak, err = tip_motions(
+            model, frequency_hz, meth, record, limits=limits, actuators=plants
         )
         if not _repeats(dy, n_block):
             # a sampled drive (a DAC at a period of no whole samples) starts the actuator off
             # its steady state: let that transient die out over a few blocks first
             lead = _LEAD_BLOCKS * n_block
             record = replace(record, cycles=record.cycles + _LEAD_BLOCKS * c)
-            y, dy, peak, err = tip_motion(
-                model, frequency_hz, meth, record, limits=limits, actuator=actuator
+            y, dy, peak, err = tip_motions(
+                model, frequency_hz, meth, record, limits=limits, actuators=plants
             )
-            y, dy = y[lead:], dy[lead:]
+            y, dy = y[:, lead:], dy[:, lead:]
             repeats = _repeats(dy, n_block)
     else:
-        y, dy, peak, err = tip_motion(
-            model, frequency_hz, meth, drive, limits=limits, actuator=actuator
+        y, dy, peak, err = tip_motions(
+            model, frequency_hz, meth, drive, limits=limits, actuators=plants
         )
+    # one row per actuator, or one row for identical actuators
     pos, vel = y * UM, dy * UM
     if device.actuator_gains is not None:
         g = np.asarray(device.actuator_gains)[:, None]
-        pos, vel = g * pos[None, :], g * vel[None, :]
+        pos, vel = g * pos, g * vel
+    if pos.shape[0] == 1:
+        pos, vel = pos[0], vel[0]
     if periodic:
         orbit = periodic_orbit(
             device.body,
@@ -269,11 +321,10 @@ _REPEAT_RTOL = 1e-6  # tip velocity, relative to its largest value
 
 
 def _repeats(dy: NDArray[np.float64], n: int) -> bool:
-    """Does the tip velocity repeat from the first block to the second?"""
-    scale = float(np.max(np.abs(dy[: 2 * n + 1])))
-    return bool(
-        np.max(np.abs(dy[n : 2 * n + 1] - dy[: n + 1])) <= _REPEAT_RTOL * max(scale, 1e-300)
-    )
+    """Does the tip velocity (one row per actuator) repeat from the first block to the second?"""
+    scale = float(np.max(np.abs(dy[:, : 2 * n + 1])))
+    err = float(np.max(np.abs(dy[:, n : 2 * n + 1] - dy[:, : n + 1])))
+    return err <= _REPEAT_RTOL * max(scale, 1e-300)
 
 
 def motor_speed(
@@ -292,4 +343,12 @@ def motor_speed(
     )[1]
 
 
-__all__ = ["Device", "Drive", "SpeedPoint", "motor_speed", "simulate_motor", "tip_motion"]
+__all__ = [
+    "Device",
+    "Drive",
+    "SpeedPoint",
+    "motor_speed",
+    "simulate_motor",
+    "tip_motion",
+    "tip_motions",
+]

@@ -29,7 +29,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import IO, Any, Literal, TypeAlias
 
@@ -858,9 +858,16 @@ def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
     actuator = None
     scales = [float(task.get(k, 1.0)) for k in ("frequency_scale", "damping_scale", "gain_scale")]
     if any(v != 1.0 for v in scales):
-        actuator = model.perturbed(
-            frequency_scale=scales[0], damping_scale=scales[1], gain_scale=scales[2]
-        )
+
+        def perturb(a: Any) -> Any:
+            return a.perturbed(
+                frequency_scale=scales[0], damping_scale=scales[1], gain_scale=scales[2]
+            )
+
+        if device.actuators is not None:  # each actuator's own model, perturbed alike
+            device = replace(device, actuators=tuple(perturb(a) for a in device.actuators))
+        else:
+            actuator = perturb(model)
     lim = ctx.get("limits")
     limits = None if lim is None else InputLimits(lim["low"], lim["high"], lim["slew_per_s"])
     try:
