@@ -133,3 +133,21 @@ def test_sweep_cli_with_differing_actuators(tmp_path, capsys, paper):
     assert code == 2 and "4" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "sw3").exists()
     assert ss.Device is Device
+
+
+def test_calibrate_keeps_the_actuators(tmp_path, capsys, paper):
+    # switching the friction law of the start device (--friction) keeps its actuator models
+    dev = Device(RotaryDisk.paper_like(), Coulomb(), actuators=_three(paper))
+    save_device(dev, tmp_path / "start.toml", drive=RUN)
+    speeds = tmp_path / "s.csv"
+    speeds.write_text("frequency_hz,method,speed\n180,inverse,0.3\n")
+    out = tmp_path / "dev.toml"
+    args = ["calibrate", str(speeds), "-o", str(out), "--device", str(tmp_path / "start.toml")]
+    code, _, err = run(
+        [*args, "--friction", "lugre", "--free", "contact_radius_m", "--max-evaluations", "6"],
+        capsys,
+    )
+    assert code == 0, err
+    fitted, _ = load_device(out)
+    assert isinstance(fitted.friction, ss.LuGre) and fitted.actuators is not None
+    np.testing.assert_allclose(fitted.actuators[1].poles, _three(paper)[1].poles, rtol=1e-15)

@@ -7,6 +7,7 @@ when a run fails.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import io
 import json
 import math
@@ -686,11 +687,8 @@ def _start_device(path: Path | None, friction: str | None) -> tuple[Any, Any]:
         fr = device.friction
         law = Coulomb if friction == "coulomb" else LuGre
         if not isinstance(fr, law):
-            device = type(device)(
-                device.body,
-                law(mu_static=fr.mu_static, mu_kinetic=fr.mu_kinetic),
-                device.actuator_gains,
-                device.name,
+            device = dataclasses.replace(
+                device, friction=law(mu_static=fr.mu_static, mu_kinetic=fr.mu_kinetic)
             )
     return device, Drive() if drive is None else drive
 
