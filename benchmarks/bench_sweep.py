@@ -270,6 +270,108 @@ def lsoda_unlimited(case: Case, c: Contact, h: float, rtol: float) -> tuple[floa
 # ---------------------------------------------------------------------------------------------
 
 
+SETTLE_RTOL = 0.01  # the issue's accuracy criterion: 1 % in mean speed (or 1e-3 rad/s near 0)
+SETTLE_MAX_S = 3.0  # the longest run from rest given to LSODA
+
+
+def settled_comparison(
+    model: object, disk: RotaryDisk, fr: LuGre, c: Contact, h: float, rtol: float, max_step: float
+) -> str:
+    """The settled speed on EXTRAPOLATION_POINTS: ours (block map) against LSODA from rest.
+
+    ``stickslip sweep`` reports the speed of the settled motor. Ours finds it as the fixed point
+    of the block map (:func:`stickslip._steady.periodic_orbit`, device part timed); a
+    hand-written LSODA model has to run from rest until the speed of each block stays within
+    SETTLE_RTOL of the settled value (ours, itself checked against long runs in the tests),
+    and is timed for exactly that run (at most SETTLE_MAX_S; a point that has not settled by
+    then counts with that time, so the ratio is then a lower bound). Tip motions are computed
+    outside both timings.
+    """
+    from stickslip._speed import tip_motions
+    from stickslip._steady import block_cycles, periodic_orbit
+
+    print(
+        f"  settled speeds ({len(EXTRAPOLATION_POINTS)} points): ours (block map) vs LSODA "
+        f"from rest until every later block is within {SETTLE_RTOL:.0%} (rtol {rtol:.0e}, "
+        f"max_step {max_step * 1e6:.0f} us, numba RHS)"
+    )
+    t_ours = t_ls = 0.0
+    lower_bound = False
+    for f, meth in EXTRAPOLATION_POINTS:
+        cyc, n = block_cycles(f, 1.0 / h)
+        blocks = math.ceil(Drive().steady_cycles / cyc)
+        rec = Drive(cycles=(1 + blocks) * cyc + 1, steady_cycles=1)
+        y, dy, _, _ = tip_motions(model, f, METHODS[meth], rec)  # type: ignore[arg-type]
+        p, v = np.ascontiguousarray(y[0] * UM), np.ascontiguousarray(dy[0] * UM)
+        best = math.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            orb = periodic_orbit(
+                disk,
+                p,
+                v,
+                1.0 / h,
+                period_s=1.0 / f,
+                block_samples=n,
+                measured_blocks=blocks,
+                friction=fr,
+            )
+            best = min(best, time.perf_counter() - t0)
+        t_ours += best
+        settled = orb.speed
+        # LSODA from rest: block speeds over SETTLE_MAX_S
+        n_blocks = math.ceil(SETTLE_MAX_S * f / cyc)
+        y, dy, _, _ = tip_motions(model, f, METHODS[meth], Drive(cycles=n_blocks * cyc + 1))  # type: ignore[arg-type]
+        x_l, v_l = np.ascontiguousarray(y[0] * UM), np.ascontiguousarray(dy[0] * UM)
+        t_end = n_blocks * n * h
+        case = Case((f, meth), x_l, v_l, t_end, 0.0, t_end)
+        rhs = jit_rhs(case, c, h)
+        tb = np.arange(n_blocks + 1) * n * h
+        sol = solve_ivp(
+            rhs,
+            (0.0, t_end),
+            lugre_initial_state(case, c),
+            method="LSODA",
+            rtol=rtol,
+            atol=rtol * _atol_scale(c),
+            max_step=max_step,
+            t_eval=tb,
+        )
+        sp = np.diff(sol.y[0]) / (n * h) / c.lever
+        ok = np.abs(sp - settled) <= SETTLE_RTOL * max(abs(settled), 0.1)
+        bad = np.nonzero(~ok)[0]
+        j = 0 if bad.size == 0 else int(bad[-1]) + 1  # first block from which all are within
+        need = n_blocks if j >= n_blocks else j + 1
+        if j >= n_blocks:
+            lower_bound = True
+        t_need = need * n * h
+        t0 = time.perf_counter()
+        solve_ivp(
+            rhs,
+            (0.0, t_need),
+            lugre_initial_state(case, c),
+            method="LSODA",
+            rtol=rtol,
+            atol=rtol * _atol_scale(c),
+            max_step=max_step,
+            t_eval=[t_need],
+        )
+        dt = time.perf_counter() - t0
+        t_ls += dt
+        print(
+            f"    {_fmt_point((f, meth))}: settled {settled:+.4f} rad/s; ours {best * 1e3:6.1f} ms "
+            f"({orb.evaluations} block simulations); LSODA needs "
+            f"{'> ' if j >= n_blocks else ''}{t_need:.2f} s from rest: {dt:6.2f} s"
+        )
+    bound = " (a lower bound: a point had not settled)" if lower_bound else ""
+    line = (
+        f"settled speeds on {len(EXTRAPOLATION_POINTS)} points at {SETTLE_RTOL:.0%}: LSODA from "
+        f"rest {t_ls:.2f} s / ours {t_ours:.3f} s = {t_ls / t_ours:.0f}x{bound}"
+    )
+    print(f"  {line}")
+    return line
+
+
 def _fmt_point(p: Point) -> str:
     return f"{p[0]:3d} Hz {p[1]:8s}"
 
@@ -412,6 +514,7 @@ def main() -> None:
         return out
 
     summary: list[str] = []
+    lsoda_settings: dict[str, tuple[float, float]] = {}
     for scheme, _sub in SCHEMES:
         mine = ours[scheme]
         err_acc = max(abs(mine[p] - ref[p]) for p in ACCURACY_POINTS)
@@ -441,6 +544,7 @@ def main() -> None:
             print("  no LSODA setting of the grid reaches this accuracy; timing the tightest one")
             chosen = (RTOLS[-1], h, math.inf, {})
         rtol, max_step, _, lsoda_acc = chosen
+        lsoda_settings[scheme] = (rtol, max_step)
 
         t_py, sp_py, nf_py, note_py = run_lsoda(rtol, max_step, python_rhs)
         t_jit, sp_jit, _, note_jit = run_lsoda(rtol, max_step, jit_rhs)
@@ -477,7 +581,11 @@ def main() -> None:
         )
         verdict = "at least as accurate as" if e_ls <= e_ours else "LESS accurate than"
         print(f"    LSODA at this setting is {verdict} {scheme} over those points")
-    # 4. for information: the default sweep end to end, as `stickslip sweep` runs it
+    # 4. settled speeds: what the sweep reports, both ways, at the same accuracy
+    rtol, max_step = lsoda_settings[SCHEMES[0][0]]
+    summary.append(settled_comparison(model, disk, fr, contact, h, rtol, max_step))
+
+    # 5. for information: the default sweep end to end, as `stickslip sweep` runs it
     from stickslip._speedsweep import speed_sweep
 
     dev = Device(disk, fr)
