@@ -45,6 +45,7 @@ import stickslip
 from stickslip._device import RotaryDisk, simulate_device
 from stickslip._feedforward import METHODS
 from stickslip._friction import LuGre
+from stickslip._model import ActuatorModel
 from stickslip._speed import UM, Device, Drive, motor_speed, tip_motion
 
 FREQS_HZ = tuple(range(30, 201, 10))
@@ -275,7 +276,13 @@ SETTLE_MAX_S = 3.0  # the longest run from rest given to LSODA
 
 
 def settled_comparison(
-    model: object, disk: RotaryDisk, fr: LuGre, c: Contact, h: float, rtol: float, max_step: float
+    model: ActuatorModel,
+    disk: RotaryDisk,
+    fr: LuGre,
+    c: Contact,
+    h: float,
+    rtol: float,
+    max_step: float,
 ) -> str:
     """The settled speed on EXTRAPOLATION_POINTS: ours (block map) against LSODA from rest.
 
@@ -287,8 +294,8 @@ def settled_comparison(
     then counts with that time, so the ratio is then a lower bound). Tip motions are computed
     outside both timings.
     """
-    from stickslip._speed import tip_motions
-    from stickslip._steady import block_cycles, periodic_orbit
+    from stickslip._speed import periodic_record, tip_motions
+    from stickslip._steady import periodic_orbit
 
     print(
         f"  settled speeds ({len(EXTRAPOLATION_POINTS)} points): ours (block map) vs LSODA "
@@ -298,10 +305,8 @@ def settled_comparison(
     t_ours = t_ls = 0.0
     lower_bound = False
     for f, meth in EXTRAPOLATION_POINTS:
-        cyc, n = block_cycles(f, 1.0 / h)
-        blocks = math.ceil(Drive().steady_cycles / cyc)
-        rec = Drive(cycles=(1 + blocks) * cyc + 1, steady_cycles=1)
-        y, dy, _, _ = tip_motions(model, f, METHODS[meth], rec)  # type: ignore[arg-type]
+        cyc, n, blocks, rec = periodic_record(Drive(), f)
+        y, dy, _, _ = tip_motions(model, f, METHODS[meth], rec)
         p, v = np.ascontiguousarray(y[0] * UM), np.ascontiguousarray(dy[0] * UM)
         best = math.inf
         for _ in range(3):
@@ -321,7 +326,7 @@ def settled_comparison(
         settled = orb.speed
         # LSODA from rest: block speeds over SETTLE_MAX_S
         n_blocks = math.ceil(SETTLE_MAX_S * f / cyc)
-        y, dy, _, _ = tip_motions(model, f, METHODS[meth], Drive(cycles=n_blocks * cyc + 1))  # type: ignore[arg-type]
+        y, dy, _, _ = tip_motions(model, f, METHODS[meth], Drive(cycles=n_blocks * cyc + 1))
         x_l, v_l = np.ascontiguousarray(y[0] * UM), np.ascontiguousarray(dy[0] * UM)
         t_end = n_blocks * n * h
         case = Case((f, meth), x_l, v_l, t_end, 0.0, t_end)

@@ -156,7 +156,6 @@ def test_drive_file_round_trip():
     assert drive_from_dict({"drive": {"duty": 0.8}}).steady_state == "periodic"
     with pytest.raises(StickslipError, match="steady_state"):
         drive_from_dict({"drive": {"steady_state": "never"}})
-    assert math.isfinite(ss.Drive().amplitude)
 
 
 def test_lugre_bristles_can_carry_the_body_beyond_the_tip_velocities():

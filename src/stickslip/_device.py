@@ -991,6 +991,74 @@ def _ephi(x: float) -> tuple[float, float, float, float]:
     return e, p1, p2, p3
 
 
+@numba.njit(cache=True, inline="always")
+def _bristle_substep(
+    z: float,
+    w: float,
+    hh: float,
+    fc: float,
+    dfs: float,
+    s0: float,
+    s1: float,
+    s2: float,
+    ivs: float,
+) -> tuple[float, float, float, float]:
+    """One bristle over an ``"expmid"`` substep of length ``hh`` with ``w`` frozen.
+
+    Returns ``(zn, dzn, imp, dimp)``: the bristle state at the end of the substep (advanced
+    exactly), its derivative in ``w``, the impulse the contact takes from the body over the
+    substep (``int sigma0 z + sigma1 z' + sigma2 w``) and its derivative in ``w``.
+    """
+    lam, dlam = _lugre_rate_fast(w, fc, dfs, s0, ivs)
+    e, p1, p2, p3 = _ephi(lam * hh)
+    wh = w * hh
+    zn = e * z + wh * p1  # z at the end of the substep
+    jz = hh * (z * p1 + wh * p2)  # integral of z over the substep
+    dx = hh * dlam
+    q1 = p1 - p2
+    dzn = hh * p1 - (z * e + wh * q1) * dx
+    djz = hh * (hh * p2 - (z * q1 + wh * (p2 - 2.0 * p3)) * dx)
+    return zn, dzn, s0 * jz + s1 * (zn - z) + s2 * wh, s0 * djz + s1 * dzn + s2 * hh
+
+
+@numba.njit(cache=True, inline="always")
+def _safeguard(
+    vn: float,
+    lo: float,
+    hi: float,
+    rlo: float,
+    rhi: float,
+    r: float,
+    dr: float,
+    side: int,
+    rtol: float,
+) -> tuple[float, float, float, int]:
+    """Keep a Newton iterate ``vn`` inside the bracket ``(lo, hi)`` of the midpoint equation.
+
+    Outside it: Illinois false position when both ends are known (halving the residual kept at
+    an end that is kept twice), else a step past the known end. Returns ``(vn, rlo, rhi, side)``.
+    """
+    if lo < vn < hi:
+        return vn, rlo, rhi, side
+    if math.isfinite(lo) and math.isfinite(hi):
+        vn = (lo * rhi - hi * rlo) / (rhi - rlo)  # Illinois false position
+        if r > 0.0:
+            if side == 1:
+                rlo *= 0.5
+            side = 1
+        else:
+            if side == -1:
+                rhi *= 0.5
+            side = -1
+        if not (lo < vn < hi):
+            vn = 0.5 * (lo + hi)
+    elif math.isfinite(lo):
+        vn = lo + 2.0 * abs(r / dr) + rtol
+    else:
+        vn = hi - 2.0 * abs(r / dr) - rtol
+    return vn, rlo, rhi, side
+
+
 @numba.njit(cache=True)
 def _expmid_kernel(
     p: NDArray[np.float64],
@@ -1100,20 +1168,12 @@ def _expmid_kernel(
                 dimp = 0.0
                 for i in range(nc):
                     w = vm - bt[i]
-                    lam, dlam = _lugre_rate_fast(w, fc, dfs, s0, ivs)
-                    e, p1, p2, p3 = _ephi(lam * hh)
                     zi = z[i]
-                    wh = w * hh
-                    zn = e * zi + wh * p1  # z at the end of the substep
-                    jz = hh * (zi * p1 + wh * p2)  # integral of z over the substep
-                    dx = hh * dlam
-                    q1 = p1 - p2
-                    dzn = hh * p1 - (zi * e + wh * q1) * dx
-                    djz = hh * (hh * p2 - (zi * q1 + wh * (p2 - 2.0 * p3)) * dx)
+                    zn, dzn, imp_i, dimp_i = _bristle_substep(zi, w, hh, fc, dfs, s0, s1, s2, ivs)
                     z1[i] = zn
                     dz[i] = dzn
-                    imp += s0 * jz + s1 * (zn - zi) + s2 * wh
-                    dimp += s0 * djz + s1 * dzn + s2 * hh
+                    imp += imp_i
+                    dimp += dimp_i
                     if w == 0.0:  # the derivative for w -> 0- differs by this amount
                         kink += 2.0 * s0 * zi * hh * (0.5 * s0 * hh + s1) / (fc + dfs)
                 r += hm * imp
@@ -1141,23 +1201,7 @@ def _expmid_kernel(
                     for i in range(nc):
                         z1[i] += dz[i] * dv
                     break
-                if not (lo < vn < hi):
-                    if math.isfinite(lo) and math.isfinite(hi):
-                        vn = (lo * rhi - hi * rlo) / (rhi - rlo)  # Illinois false position
-                        if r > 0.0:
-                            if side == 1:
-                                rlo *= 0.5
-                            side = 1
-                        else:
-                            if side == -1:
-                                rhi *= 0.5
-                            side = -1
-                        if not (lo < vn < hi):
-                            vn = 0.5 * (lo + hi)
-                    elif math.isfinite(lo):
-                        vn = lo + 2.0 * abs(r / dr) + rtol
-                    else:
-                        vn = hi - 2.0 * abs(r / dr) - rtol
+                vn, rlo, rhi, side = _safeguard(vn, lo, hi, rlo, rhi, r, dr, side, rtol)
                 if hi - lo <= rtol:
                     break
                 vm = vn
@@ -1290,17 +1334,7 @@ def _expmid_kernel_1(
             zn = z
             for _ in range(60):
                 w = vm - bt
-                lam, dlam = _lugre_rate_fast(w, fc, dfs, s0, ivs)
-                e, p1, p2, p3 = _ephi(lam * hh)
-                wh = w * hh
-                zn = e * z + wh * p1  # z at the end of the substep
-                jz = hh * (z * p1 + wh * p2)  # integral of z over the substep
-                dx = hh * dlam
-                q1 = p1 - p2
-                dzn = hh * p1 - (z * e + wh * q1) * dx
-                djz = hh * (hh * p2 - (z * q1 + wh * (p2 - 2.0 * p3)) * dx)
-                imp = s0 * jz + s1 * (zn - z) + s2 * wh
-                dimp = s0 * djz + s1 * dzn + s2 * hh
+                zn, dzn, imp, dimp = _bristle_substep(z, w, hh, fc, dfs, s0, s1, s2, ivs)
                 r = (vm - v) + hm * imp
                 dr = 1.0 + hm * dimp
                 nev += 1
@@ -1324,23 +1358,7 @@ def _expmid_kernel_1(
                     imp += dimp * dv
                     zn += dzn * dv
                     break
-                if not (lo < vn < hi):
-                    if math.isfinite(lo) and math.isfinite(hi):
-                        vn = (lo * rhi - hi * rlo) / (rhi - rlo)  # Illinois false position
-                        if r > 0.0:
-                            if side == 1:
-                                rlo *= 0.5
-                            side = 1
-                        else:
-                            if side == -1:
-                                rhi *= 0.5
-                            side = -1
-                        if not (lo < vn < hi):
-                            vn = 0.5 * (lo + hi)
-                    elif math.isfinite(lo):
-                        vn = lo + 2.0 * abs(r / dr) + rtol
-                    else:
-                        vn = hi - 2.0 * abs(r / dr) - rtol
+                vn, rlo, rhi, side = _safeguard(vn, lo, hi, rlo, rhi, r, dr, side, rtol)
                 if hi - lo <= rtol:
                     break
                 vm = vn

@@ -244,10 +244,7 @@ def simulate_motor(
     periodic = drive.steady_state == "periodic"
     repeats = True
     if periodic:
-        c, n_block = block_cycles(frequency_hz, drive.sample_rate_hz)
-        blocks = math.ceil(drive.steady_cycles / c)
-        # the warm-up block, the measured blocks and one cycle more (the closing sample)
-        record = replace(drive, cycles=(1 + blocks) * c + 1, steady_cycles=1)
+        c, n_block, blocks, record = periodic_record(drive, frequency_hz)
         y, dy, peak, err = tip_motions(
             model, frequency_hz, meth, record, limits=limits, actuators=plants
         )
@@ -314,6 +311,15 @@ def simulate_motor(
         settled=settled,
     )
     return res, point
+
+
+def periodic_record(drive: Drive, frequency_hz: float) -> tuple[int, int, int, Drive]:
+    """The tip record the periodic steady state needs: ``(cycles per block, samples per block,
+    measured blocks, drive)``, the drive's record holding the warm-up block, the measured blocks
+    (at least ``drive.steady_cycles`` cycles) and one cycle more (for the closing sample)."""
+    c, n_block = block_cycles(frequency_hz, drive.sample_rate_hz)
+    blocks = math.ceil(drive.steady_cycles / c)
+    return c, n_block, blocks, replace(drive, cycles=(1 + blocks) * c + 1, steady_cycles=1)
 
 
 _LEAD_BLOCKS = 3  # blocks dropped when the tip motion does not repeat from the start
