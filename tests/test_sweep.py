@@ -345,6 +345,62 @@ def test_ctrl_c_on_process_pool_stops_promptly_and_keeps_journal(tmp_path):
     assert "Traceback" not in stderr  # the workers ignored the SIGINT quietly
 
 
+STARTUP_SCRIPT = """
+import json, pathlib, sys, time
+sys.path.insert(0, {tests!r})
+if __name__ == "__mp_main__":
+    time.sleep(4.0)  # a spawned worker re-imports this script: it is still starting up
+from _sweep_tasks import sleep_task
+from stickslip._sweep import SweepInterrupted, grid, run_tasks
+
+if __name__ == "__main__":
+    pathlib.Path({marker!r}).write_text("pool starting")
+    try:
+        run_tasks(sleep_task, grid(index=[0, 1, 2], delay=[0.05]), workers=2, out_dir={out!r},
+                  progress=False)
+    except SweepInterrupted as exc:
+        print(json.dumps({{"done": len(exc.result.tasks), "message": str(exc)}}))
+        sys.exit(3)
+"""
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_ctrl_c_while_workers_start_up_is_quiet(tmp_path):
+    # Ctrl-C reaches the whole process group, workers included, and a spawned worker only ignores
+    # it once its initializer has run: before that (importing numpy, scipy, the task's module) the
+    # SIGINT used to end it with a KeyboardInterrupt traceback on stderr.
+    script, out, marker = tmp_path / "sweep.py", tmp_path / "out", tmp_path / "marker"
+    script.write_text(
+        textwrap.dedent(
+            STARTUP_SCRIPT.format(tests=str(TESTS_DIR), out=str(out), marker=str(marker))
+        )
+    )
+    proc = subprocess.Popen(
+        [sys.executable, str(script)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 30
+        while not marker.exists():
+            if time.monotonic() > deadline:
+                pytest.fail("the sweep script did not start within 30 s")
+            time.sleep(0.02)
+        time.sleep(1.5)  # the workers are sleeping inside their start-up import
+        os.killpg(proc.pid, signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
+    assert proc.returncode == 3, stderr
+    assert json.loads(stdout)["done"] == 0
+    assert "Traceback" not in stderr, stderr
+    assert "KeyboardInterrupt" not in stderr, stderr
+
+
 # --- progress -----------------------------------------------------------------------------------
 
 

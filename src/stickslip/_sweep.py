@@ -25,10 +25,12 @@ import os
 import pickle
 import signal
 import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import IO, Any, Literal, TypeAlias
@@ -386,8 +388,35 @@ def _result_json(fn: TaskFn, task: Task) -> str:
 
 
 def _init_worker() -> None:
-    """Process-pool worker: leave Ctrl-C to the parent, which cancels and shuts the pool down."""
+    """Process-pool worker: leave Ctrl-C to the parent, which cancels and shuts the pool down.
+
+    The worker was started with SIGINT blocked (:func:`_sigint_held`), so a Ctrl-C that came while
+    it was still starting up is pending; ignoring SIGINT before unblocking it drops that one too.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+@contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Hold back Ctrl-C in this thread while worker processes are started.
+
+    Ctrl-C reaches the whole process group. A spawned worker only ignores it once its initializer
+    has run; before that (while it imports numpy, scipy and the task's module) a SIGINT would end it
+    with a KeyboardInterrupt traceback. Workers inherit the blocked signal mask, and here a Ctrl-C
+    that arrives meanwhile stays pending and is raised as soon as the mask is restored.
+    """
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not (
+        threading.main_thread()
+    ):
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _chunks(items: list[Task], size: int) -> Iterator[list[Task]]:
@@ -610,8 +639,9 @@ def _run_pool(
     pending: dict[Future[list[_Outcome]], list[Task]] = {}
     clean = False
     try:
-        for chunk in _chunks(todo, chunksize):
-            pending[pool.submit(_run_chunk, fn, chunk)] = chunk
+        with _sigint_held():  # the workers are started by the submits
+            for chunk in _chunks(todo, chunksize):
+                pending[pool.submit(_run_chunk, fn, chunk)] = chunk
         failure: _TaskFailed | None = None
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
