@@ -345,6 +345,40 @@ def test_ctrl_c_on_process_pool_stops_promptly_and_keeps_journal(tmp_path):
     assert "Traceback" not in stderr  # the workers ignored the SIGINT quietly
 
 
+UNGUARDED_SCRIPT = """
+import sys
+sys.path.insert(0, {tests!r})
+from _sweep_tasks import sleep_task
+from stickslip._errors import StickslipError
+from stickslip._sweep import grid, run_tasks
+
+def main():
+    return run_tasks(sleep_task, grid(index=[0, 1], delay=[0.0]), workers=2, progress=False)
+
+try:
+    main()
+except StickslipError as exc:
+    print(exc)
+    sys.exit(2)
+"""
+
+
+def test_process_pool_from_an_unguarded_script_is_refused_with_the_fix(tmp_path):
+    # A spawned worker re-runs the main script's top level as it starts: unguarded, that starts
+    # the sweep again inside the worker and the pool breaks ("a worker process died").
+    script = tmp_path / "unguarded.py"
+    script.write_text(textwrap.dedent(UNGUARDED_SCRIPT.format(tests=str(TESTS_DIR))))
+    proc = subprocess.run(
+        [sys.executable, str(script)], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 2, proc.stderr
+    msg = proc.stdout.strip()
+    assert msg.count("\n") == 0
+    assert f"{script}, line 12, starts a sweep on worker processes" in msg
+    assert 'if __name__ == "__main__":' in msg and "executor='serial'" in msg
+    assert "Traceback" not in proc.stderr  # refused before any worker started
+
+
 STARTUP_SCRIPT = """
 import json, pathlib, sys, time
 sys.path.insert(0, {tests!r})

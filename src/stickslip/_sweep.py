@@ -16,6 +16,7 @@ computed one are the same objects.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import itertools
 import json
@@ -468,7 +469,8 @@ def run_tasks(
             chunk's results are journaled when the whole chunk is done).
 
     With ``executor="processes"`` the workers are spawned: as with any ``multiprocessing``
-    code, a script calling this must guard its entry point with ``if __name__ == "__main__":``.
+    code, a script calling this must guard its entry point with ``if __name__ == "__main__":``
+    (a call from the unguarded top level of the main script is refused with that fix).
 
     Raises:
         StickslipError: bad arguments, a refused journal, or a task that raised (the message
@@ -632,6 +634,7 @@ def _run_pool(
     chunksize: int,
 ) -> None:
     _check_importable(fn)
+    _check_main_guard()
     # "spawn": fresh interpreters, safe with numba, threads and any platform (fork after threads
     # are running can deadlock).
     ctx = multiprocessing.get_context("spawn")
@@ -664,6 +667,52 @@ def _run_pool(
             pool.shutdown(wait=True)
         else:
             _shutdown_now(pool)
+
+
+def _is_main_test(test: ast.expr) -> bool:
+    """``__name__ == "__main__"`` (either way round)."""
+    if not (isinstance(test, ast.Compare) and len(test.ops) == 1 and len(test.comparators) == 1):
+        return False
+    sides = (test.left, test.comparators[0])
+    names = [x for x in sides if isinstance(x, ast.Name) and x.id == "__name__"]
+    mains = [x for x in sides if isinstance(x, ast.Constant) and x.value == "__main__"]
+    return isinstance(test.ops[0], ast.Eq) and len(names) == 1 and len(mains) == 1
+
+
+def _check_main_guard() -> None:
+    """Refuse a process pool started from the unguarded top level of the ``__main__`` script.
+
+    Spawned workers import the main script again as they start; its top level would then start
+    the sweep once more inside each worker, which ``multiprocessing`` refuses, and the pool
+    breaks with no useful message. Looked up from the call stack and the script's source; when
+    either is unavailable nothing is checked.
+    """
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if not path:
+        return
+    frame = sys._getframe(1)
+    while frame is not None:
+        g = frame.f_globals
+        if frame.f_code.co_name == "<module>" and g.get("__name__") == "__main__":
+            break
+        frame = frame.f_back
+    if frame is None or frame.f_code.co_filename != path:
+        return
+    line = frame.f_lineno
+    try:
+        tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+    except (OSError, SyntaxError, ValueError, UnicodeDecodeError):
+        return
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and _is_main_test(node.test):
+            if node.lineno <= line <= (node.end_lineno or node.lineno):
+                return
+    raise StickslipError(
+        f"{path}, line {line}, starts a sweep on worker processes from the top level of the "
+        "script, which every spawned worker runs again as it starts; put that code under "
+        "`if __name__ == \"__main__\":` (or use executor='serial')"
+    )
 
 
 def _check_importable(fn: TaskFn) -> None:
