@@ -34,6 +34,7 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
+from types import FrameType
 from typing import IO, Any, Literal, TypeAlias
 
 from ._errors import StickslipError
@@ -691,7 +692,7 @@ def _check_main_guard() -> None:
     path = getattr(main, "__file__", None)
     if not path:
         return
-    frame = sys._getframe(1)
+    frame: FrameType | None = sys._getframe(1)
     while frame is not None:
         g = frame.f_globals
         if frame.f_code.co_name == "<module>" and g.get("__name__") == "__main__":
