@@ -54,6 +54,28 @@ def test_each_actuator_gets_its_own_response_to_the_same_input(paper):
     assert abs(point.speed - same.speed) > 0.01
 
 
+@pytest.mark.parametrize("f", [160.0, 200.0])
+def test_differing_actuators_settle_with_the_default_substeps(paper, f):
+    # one actuator 5 % off resonance: differing tips are time-stepped (first order). With the
+    # default 16 substeps the motor settles and its speed is within 0.5 % of a 128-substep run;
+    # 4 substeps (the earlier default) left these two points unsettled and 0.4-0.9 % off.
+    dev, drive = ss.load_device(ss.paper_device_path())
+    dev = Device(
+        dev.body, dev.friction, actuators=(paper, paper.perturbed(frequency_scale=1.05), paper)
+    )
+    point = motor_speed(dev, paper, f, "dc-gain", drive)
+    fine = motor_speed(dev, paper, f, "dc-gain", Drive(**{**vars(drive), "substeps": 128}))
+    assert point.settled and fine.settled
+    assert abs(point.speed - fine.speed) <= 5e-3 * max(abs(fine.speed), 0.1)
+    assert point.speed != fine.speed  # the drive's substeps reach the simulation
+
+
+@pytest.mark.parametrize("bad", [0, -2, 2.5, True, "8"])
+def test_bad_substeps(bad):
+    with pytest.raises(StickslipError, match="substeps must be a whole number"):
+        Drive(substeps=bad)
+
+
 def test_actuator_models_and_a_true_actuator_are_exclusive(paper):
     dev = Device(RotaryDisk.paper_like(), Coulomb(), actuators=_three(paper))
     with pytest.raises(StickslipError, match="not both"):

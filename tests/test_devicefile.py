@@ -27,7 +27,7 @@ from stickslip._speed import Device, Drive
 )
 def test_round_trip(tmp_path, device):
     p = tmp_path / "d.toml"
-    drive = Drive(ss.Hybrid(0.85, 0.3), amplitude=30.0, cycles=10, steady_cycles=4)
+    drive = Drive(ss.Hybrid(0.85, 0.3), amplitude=30.0, cycles=10, steady_cycles=4, substeps=8)
     save_device(device, p, drive=drive, calibration={"rms_residual": 0.01})
     back, drv = load_device(p)
     assert back == device
@@ -57,6 +57,8 @@ def test_no_overwrite(tmp_path):
         ("[device]\nkind='slider'\nmass_kg=1.0\n", r"no \[friction\]"),
         ("not = toml = at all", "not valid TOML"),
         ("[device]\nkind='slider'\nmass_kg=1.0\n[friction]\n[drive]\nduty=1.5\n", "duty"),
+        ("[device]\nkind='slider'\nmass_kg=1.0\n[friction]\n[drive]\nsubsteps=0\n", "substeps"),
+        ("[device]\nkind='slider'\nmass_kg=1.0\n[friction]\n[drive]\nsubsteps=2.5\n", "substeps"),
     ],
 )
 def test_bad_device_files(tmp_path, text, message):

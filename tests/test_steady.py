@@ -181,7 +181,7 @@ def test_a_neutral_orbit_is_not_called_settled(paper):
     body = RotaryDisk(3.4633719015325915e-05, 0.010699916439241328, 0.034)
     gains = (1.0091351608313794, 1.1097461514417801, 0.9747610603939545)
     dev = Device(body, Coulomb(0.7307137201449148, 0.14805073001456356), gains)
-    point = motor_speed(dev, paper, 250.0, "dc-gain", Drive())
+    point = motor_speed(dev, paper, 250.0, "dc-gain", Drive(substeps=4))
     assert not point.settled
 
 
@@ -222,7 +222,8 @@ def test_sampled_drives_settle_before_the_block_map(paper, method):
 
 
 def test_sweep_cli_lists_unsettled_points(tmp_path, capsys):
-    # the neutral case above, through `stickslip sweep`: listed in sweep.json and warned about
+    # the neutral case above, through `stickslip sweep` (its drive from the device file):
+    # listed in sweep.json and warned about
     from _helpers import run
 
     dev = tmp_path / "dev.toml"
@@ -232,6 +233,7 @@ def test_sweep_cli_lists_unsettled_points(tmp_path, capsys):
         "actuator_gains = [1.0091351608313794, 1.1097461514417801, 0.9747610603939545]\n"
         "[friction]\nmodel = 'coulomb'\nmu_static = 0.7307137201449148\n"
         "mu_kinetic = 0.14805073001456356\n"
+        "[drive]\nsubsteps = 4\n"  # the coarse time stepping that leaves the map flat
     )
     out = tmp_path / "sw"
     args = ["sweep", "--out", str(out), "--device", str(dev), "--serial", "--no-progress"]

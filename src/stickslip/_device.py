@@ -1540,8 +1540,12 @@ def simulate_device(
         friction: :class:`~stickslip._friction.Coulomb` (default) or
             :class:`~stickslip._friction.LuGre`, same law at every contact.
         substeps: integration substeps per sample interval. Ignored by the exact ``"event"``
-            scheme; default 4 for ``"timestep"`` (first order) and 2 for ``"sdirk2"`` (second
-            order; at 100 kHz tip samples this resolves the bristle dynamics of the defaults).
+            scheme; default 16 for ``"timestep"`` (first order: on the paper device with one
+            actuator 5 % off resonance, 60-200 Hz, the settled speed is within 0.3 % of a
+            256-substep run, against 0.9 % with 4 substeps, whose coarser stick decisions also
+            left the periodic-orbit map with steps that flagged two points unsettled) and 2 for
+            ``"sdirk2"`` (second order; at 100 kHz tip samples this resolves the bristle
+            dynamics of the defaults).
             For ``"expmid"`` (second order) the default resolves the contact resonance and
             damping (1 at 100 kHz for the default LuGre on the paper-like disk) and it is a
             base count that the scheme refines where a relative velocity sweeps quickly
@@ -1613,7 +1617,7 @@ def simulate_device(
         assert isinstance(friction, LuGre)
         substeps = _expmid_substeps(friction, device, h, substeps)
     elif substeps is None:
-        substeps = {"event": 1, "timestep": 4, "sdirk2": 2}[scheme]
+        substeps = {"event": 1, "timestep": 16, "sdirk2": 2}[scheme]
     substeps = _count("substeps", substeps, "use e.g. 4")
     s0 = float(initial_position) * lever
     v0 = float(initial_velocity) * lever

@@ -30,6 +30,7 @@ Layout::
     steady_state = "periodic"      # the body on its periodic steady state, or "from-rest"
     steady_cycles = 12             # cycles averaged (at least)
     cycles = 24                    # from-rest only: the length of the run
+    substeps = 16                  # optional: body integration substeps per tip sample
 
 Actuators that differ from the drive's model may each be given, one ``[[actuator]]`` table per
 actuator (in order, as many as ``n_actuators``), either as a model file or with a model file's
@@ -181,6 +182,17 @@ def device_from_dict(
         raise StickslipError(f"{source}: {exc}") from None
 
 
+def _substeps(value: Any, source: str) -> int | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise StickslipError(
+            f"{source}: [drive]: substeps must be a whole number >= 1, got {value!r}; "
+            "or leave it out for the scheme's default"
+        )
+    return value
+
+
 def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | None:
     t = _table(data, "drive", source, required=False)
     if not t:
@@ -198,6 +210,7 @@ def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | 
         "steady_cycles",
         "direction",
         "steady_state",
+        "substeps",
     }
     _check_keys(t, allowed, source, "drive")
     wname = t.get("waveform", "sawtooth")
@@ -222,6 +235,7 @@ def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | 
             steady_cycles=int(t.get("steady_cycles", 12)),
             direction=str(t.get("direction", "forward")),
             steady_state=str(t.get("steady_state", "periodic")),
+            substeps=_substeps(t.get("substeps"), source),
         )
     except (TypeError, ValueError) as exc:
         raise StickslipError(f"{source}: [drive]: {exc}") from None
@@ -281,6 +295,8 @@ def drive_to_dict(drive: Drive) -> dict[str, Any]:
         direction=drive.direction,
         steady_state=drive.steady_state,
     )
+    if drive.substeps is not None:
+        out["substeps"] = int(drive.substeps)
     return out
 
 

@@ -46,7 +46,11 @@ class Drive:
     ``amplitude`` is in the model's output unit (um). ``steady_state``: ``"periodic"``
     (default) puts the body on its periodic steady state and averages at least
     ``steady_cycles`` cycles of it; ``"from-rest"`` simulates ``cycles`` cycles from rest and
-    averages the last ``steady_cycles`` (``cycles`` is used only then).
+    averages the last ``steady_cycles`` (``cycles`` is used only then). ``substeps``: the body
+    simulation's integration substeps per tip sample (see
+    :func:`~stickslip._device.simulate_device`); None (default) keeps the scheme's own default.
+    It matters for time-stepped schemes: Coulomb friction with differing tips (first order) and
+    LuGre; identical tips with Coulomb friction are solved exactly.
     """
 
     waveform: Waveform = field(default_factory=lambda: Sawtooth(0.8))
@@ -57,8 +61,18 @@ class Drive:
     steady_cycles: int = 12
     direction: str = "forward"
     steady_state: str = "periodic"
+    substeps: int | None = None
 
     def __post_init__(self) -> None:
+        if self.substeps is not None and not (
+            isinstance(self.substeps, int)
+            and not isinstance(self.substeps, bool)
+            and self.substeps >= 1
+        ):
+            raise StickslipError(
+                f"substeps must be a whole number >= 1 or None (the scheme's default), "
+                f"got {self.substeps!r}"
+            )
         if self.steady_state not in STEADY_STATES:
             raise StickslipError(
                 f"steady_state must be one of {', '.join(STEADY_STATES)}, got {self.steady_state!r}"
@@ -279,6 +293,7 @@ def simulate_motor(
             block_samples=n_block,
             measured_blocks=blocks,
             friction=device.friction,
+            substeps=drive.substeps,
         )
         res, k, speed = orbit.record, orbit.measured_cycles, orbit.speed
         drift, settled = orbit.drift, orbit.settled and repeats
@@ -290,6 +305,7 @@ def simulate_motor(
             drive.sample_rate_hz,
             friction=device.friction,
             period_s=1.0 / frequency_hz,
+            substeps=drive.substeps,
         )
         k = min(drive.steady_cycles, res.n_cycles)
         speed = res.mean_speed(k)
