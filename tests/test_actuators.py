@@ -70,10 +70,23 @@ def test_differing_actuators_settle_with_the_default_substeps(paper, f):
     assert point.speed != fine.speed  # the drive's substeps reach the simulation
 
 
+def test_substeps_reach_a_run_from_rest(paper):
+    dev = Device(RotaryDisk.paper_like(), Coulomb(), actuator_gains=(1.0, 1.05, 0.95))
+    coarse = motor_speed(dev, paper, 170.0, "dc-gain", Drive(**{**vars(RUN), "substeps": 2}))
+    fine = motor_speed(dev, paper, 170.0, "dc-gain", Drive(**{**vars(RUN), "substeps": 64}))
+    assert coarse.speed != fine.speed
+    assert abs(coarse.speed - fine.speed) < 0.05 * max(abs(fine.speed), 0.1)
+
+
 @pytest.mark.parametrize("bad", [0, -2, 2.5, True, "8"])
 def test_bad_substeps(bad):
     with pytest.raises(StickslipError, match="substeps must be a whole number"):
         Drive(substeps=bad)
+
+
+def test_numpy_integer_substeps():
+    d = Drive(substeps=np.int64(8))
+    assert d.substeps == 8 and type(d.substeps) is int
 
 
 def test_actuator_models_and_a_true_actuator_are_exclusive(paper):

@@ -176,8 +176,9 @@ def test_lugre_bristles_can_carry_the_body_beyond_the_tip_velocities():
 
 
 def test_a_neutral_orbit_is_not_called_settled(paper):
-    # differing tips, first-order stick decisions (timestep scheme, 4 substeps): the block map is
-    # exactly flat over a stretch of velocities, so the speed depends on the history; flagged
+    # differing tips, first-order stick decisions at a coarse 4 substeps (the artefact that the
+    # default of 16 avoids): the block map is exactly flat over a stretch of velocities, so the
+    # speed depends on the history; flagged
     body = RotaryDisk(3.4633719015325915e-05, 0.010699916439241328, 0.034)
     gains = (1.0091351608313794, 1.1097461514417801, 0.9747610603939545)
     dev = Device(body, Coulomb(0.7307137201449148, 0.14805073001456356), gains)

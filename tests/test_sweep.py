@@ -379,6 +379,81 @@ def test_process_pool_from_an_unguarded_script_is_refused_with_the_fix(tmp_path)
     assert "Traceback" not in proc.stderr  # refused before any worker started
 
 
+GUARDED_BODY = """
+import sys
+sys.path.insert(0, {tests!r})
+from _sweep_tasks import sleep_task
+from stickslip._sweep import grid, run_tasks
+"""
+
+
+@pytest.mark.parametrize("layout", ["compound-guard", "python-m-package"])
+def test_guarded_entry_points_are_not_refused(tmp_path, layout):
+    body = textwrap.dedent(GUARDED_BODY.format(tests=str(TESTS_DIR)))
+    call = "print(len(run_tasks(sleep_task, grid(index=[0, 1], delay=[0.0]), workers=2, "
+    call += "progress=False).results))\n"
+    if layout == "compound-guard":  # a guard the check must see through
+        script = tmp_path / "s.py"
+        script.write_text(body + 'if __name__ == "__main__" and len(sys.argv) > 0:\n    ' + call)
+        cmd = [sys.executable, str(script)]
+    else:  # workers do not run a package's __main__.py again: no guard needed there
+        pkg = tmp_path / "pkg"
+        pkg.mkdir()
+        (pkg / "__init__.py").write_text("")
+        (pkg / "__main__.py").write_text(body + call)
+        cmd = [sys.executable, "-m", "pkg"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "2"
+
+
+def test_sigint_held_blocks_in_any_thread_and_always_restores():
+    import threading
+
+    from stickslip._sweep import _sigint_held
+
+    if not hasattr(signal, "pthread_sigmask"):
+        pytest.skip("no signal masks on this platform")
+    seen: list[bool] = []
+
+    def check() -> None:
+        def blocked() -> bool:
+            return signal.SIGINT in signal.pthread_sigmask(signal.SIG_BLOCK, ())
+
+        with _sigint_held():
+            seen.append(blocked())
+        seen.append(blocked())
+        try:
+            with _sigint_held():
+                raise RuntimeError("inside")
+        except RuntimeError:
+            pass
+        seen.append(blocked())
+
+    check()  # the main thread
+    t = threading.Thread(target=check)
+    t.start()
+    t.join()
+    assert seen == [True, False, False] * 2
+
+
+def test_resume_refuses_results_of_an_older_simulator(tmp_path, monkeypatch):
+    import stickslip as ss
+    import stickslip._sweep as sweep_mod
+    from stickslip._device import RotaryDisk
+    from stickslip._speed import Device, Drive
+    from stickslip._speedsweep import speed_sweep
+
+    kw = dict(frequencies_hz=[60.0], methods=("inverse",), executor="serial", progress=False)
+    dev, drive = Device(RotaryDisk.paper_like()), Drive(cycles=6, steady_cycles=2)
+    monkeypatch.setattr(sweep_mod, "SIMULATOR_VERSION", sweep_mod.SIMULATOR_VERSION - 1)
+    speed_sweep(dev, ss.paper_model(), drive, out_dir=tmp_path, **kw)
+    monkeypatch.undo()
+    # refused, naming what differs, rather than mixed into the sweep
+    with pytest.raises(StickslipError, match=r"differs in context\.simulator\); resume with the"):
+        speed_sweep(dev, ss.paper_model(), drive, out_dir=tmp_path, resume=True, **kw)
+
+
 STARTUP_SCRIPT = """
 import json, pathlib, sys, time
 sys.path.insert(0, {tests!r})

@@ -1541,9 +1541,10 @@ def simulate_device(
             :class:`~stickslip._friction.LuGre`, same law at every contact.
         substeps: integration substeps per sample interval. Ignored by the exact ``"event"``
             scheme; default 16 for ``"timestep"`` (first order: on the paper device with one
-            actuator 5 % off resonance, 60-200 Hz, the settled speed is within 0.3 % of a
-            256-substep run, against 0.9 % with 4 substeps, whose coarser stick decisions also
-            left the periodic-orbit map with steps that flagged two points unsettled) and 2 for
+            actuator 5 % off resonance, 60-200 Hz in 10 Hz steps, the settled speed is within
+            about 0.3 % of a 256-substep run, against about 1 % with 4 substeps, whose coarser
+            stick decisions also left the periodic-orbit map with steps that flagged two points
+            unsettled) and 2 for
             ``"sdirk2"`` (second order; at 100 kHz tip samples this resolves the bristle
             dynamics of the defaults).
             For ``"expmid"`` (second order) the default resolves the contact resonance and

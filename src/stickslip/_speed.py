@@ -13,6 +13,7 @@ settled). Speeds in rad/s for a disk, m/s for a slider.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
@@ -64,15 +65,17 @@ class Drive:
     substeps: int | None = None
 
     def __post_init__(self) -> None:
-        if self.substeps is not None and not (
-            isinstance(self.substeps, int)
-            and not isinstance(self.substeps, bool)
-            and self.substeps >= 1
-        ):
-            raise StickslipError(
-                f"substeps must be a whole number >= 1 or None (the scheme's default), "
-                f"got {self.substeps!r}"
-            )
+        if self.substeps is not None:
+            if not (
+                isinstance(self.substeps, numbers.Integral)
+                and not isinstance(self.substeps, bool)
+                and self.substeps >= 1
+            ):
+                raise StickslipError(
+                    f"substeps must be a whole number >= 1 or None (the scheme's default), "
+                    f"got {self.substeps!r}"
+                )
+            object.__setattr__(self, "substeps", int(self.substeps))
         if self.steady_state not in STEADY_STATES:
             raise StickslipError(
                 f"steady_state must be one of {', '.join(STEADY_STATES)}, got {self.steady_state!r}"

@@ -26,8 +26,8 @@ import os
 import pickle
 import signal
 import sys
-import threading
 import time
+import tokenize
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
@@ -402,20 +402,22 @@ def _init_worker() -> None:
 
 @contextmanager
 def _sigint_held() -> Iterator[None]:
-    """Hold back Ctrl-C in this thread while worker processes are started.
+    """Block SIGINT in the calling thread while it starts worker processes.
 
     Ctrl-C reaches the whole process group. A spawned worker only ignores it once its initializer
     has run; before that (while it imports numpy, scipy and the task's module) a SIGINT would end it
-    with a KeyboardInterrupt traceback. Workers inherit the blocked signal mask, and here a Ctrl-C
-    that arrives meanwhile stays pending and is raised as soon as the mask is restored.
+    with a KeyboardInterrupt traceback. Workers inherit the signal mask of the thread that starts
+    them (any thread: the mask is per thread). The parent still gets a Ctrl-C of that moment:
+    through another of its threads, or pending until the mask is restored. The mask is read
+    before it is changed, so that a KeyboardInterrupt raised by the blocking call itself (a signal
+    handled just as it returns) cannot leave SIGINT blocked.
     """
-    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not (
-        threading.main_thread()
-    ):
+    if not hasattr(signal, "pthread_sigmask"):  # Windows: no signal masks (and no process group)
         yield
         return
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, ())
     try:
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
         yield
     finally:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
@@ -481,6 +483,9 @@ def run_tasks(
     t0 = time.perf_counter()
     all_tasks = _prepare(tasks)
     kind = _check_args(executor, scheduler, workers, chunksize, resume, out_dir)
+    if kind == "processes":  # refused before the journal folder is created
+        _check_importable(fn)
+        _check_main_guard()
     mode = _progress_mode(progress)
     journal = None if out_dir is None else _Journal(Path(out_dir), resume=resume)
     results: dict[str, dict[str, Any]] = {}
@@ -552,12 +557,29 @@ def _resumed(journal: _Journal, tasks: list[Task]) -> dict[str, dict[str, Any]]:
         entry = journal.done.get(tid)
         if entry is None:
             continue
-        if entry.task_json != _canonical({k: v for k, v in task.items() if k != _ID_KEY}):
+        body = {k: v for k, v in task.items() if k != _ID_KEY}
+        if entry.task_json != _canonical(body):
+            where = ", ".join(_differences(json.loads(entry.task_json), body)) or "its content"
             raise StickslipError(
                 f"{journal.path} holds a different task under task_id {tid} than "
-                f"{_describe(task)}; choose another folder"
+                f"{_describe(task)} (it differs in {where}); resume with the settings the journal "
+                "was written with, or choose another folder"
             )
         out[tid] = entry.result
+    return out
+
+
+def _differences(old: Any, new: Any, prefix: str = "", depth: int = 2) -> list[str]:
+    """The keys (dotted, at most ``depth`` levels deep) in which two JSON objects differ."""
+    if not (isinstance(old, dict) and isinstance(new, dict)) or depth == 0:
+        return [prefix] if prefix and _canonical(old) != _canonical(new) else []
+    out: list[str] = []
+    for k in sorted(set(old) | set(new), key=str):
+        name = f"{prefix}.{k}" if prefix else str(k)
+        if k not in old or k not in new:
+            out.append(name)
+        elif _canonical(old[k]) != _canonical(new[k]):
+            out.extend(_differences(old[k], new[k], name, depth - 1) or [name])
     return out
 
 
@@ -634,8 +656,6 @@ def _run_pool(
     n_workers: int,
     chunksize: int,
 ) -> None:
-    _check_importable(fn)
-    _check_main_guard()
     # "spawn": fresh interpreters, safe with numba, threads and any platform (fork after threads
     # are running can deadlock).
     ctx = multiprocessing.get_context("spawn")
@@ -671,13 +691,10 @@ def _run_pool(
 
 
 def _is_main_test(test: ast.expr) -> bool:
-    """``__name__ == "__main__"`` (either way round)."""
-    if not (isinstance(test, ast.Compare) and len(test.ops) == 1 and len(test.comparators) == 1):
-        return False
-    sides = (test.left, test.comparators[0])
-    names = [x for x in sides if isinstance(x, ast.Name) and x.id == "__name__"]
-    mains = [x for x in sides if isinstance(x, ast.Constant) and x.value == "__main__"]
-    return isinstance(test.ops[0], ast.Eq) and len(names) == 1 and len(mains) == 1
+    """Any test that looks at ``__name__`` counts as a guard (``__name__ == "__main__"``, also
+    inside ``and``/``or``): refusing a guarded script would block real work, while a missed
+    unguarded one only breaks the pool as it would without this check."""
+    return any(isinstance(x, ast.Name) and x.id == "__name__" for x in ast.walk(test))
 
 
 def _check_main_guard() -> None:
@@ -692,6 +709,9 @@ def _check_main_guard() -> None:
     path = getattr(main, "__file__", None)
     if not path:
         return
+    spec_name = getattr(getattr(main, "__spec__", None), "name", None) or ""
+    if spec_name == "__main__" or spec_name.endswith(".__main__"):
+        return  # `python -m pkg`: workers do not run pkg/__main__.py again (multiprocessing.spawn)
     frame: FrameType | None = sys._getframe(1)
     while frame is not None:
         g = frame.f_globals
@@ -702,7 +722,8 @@ def _check_main_guard() -> None:
         return
     line = frame.f_lineno
     try:
-        tree = ast.parse(Path(path).read_text(encoding="utf-8"))
+        with tokenize.open(path) as fh:  # the script's own coding declaration
+            tree = ast.parse(fh.read())
     except (OSError, SyntaxError, ValueError, UnicodeDecodeError):
         return
     for node in ast.walk(tree):
@@ -887,6 +908,12 @@ MOTOR_AXES = (
 )
 
 
+SIMULATOR_VERSION = 2
+"""Part of every motor task: raised when a default of the simulation changes its results, so that
+``--resume`` does not mix results of an older version into a sweep (2: the ``"timestep"``
+scheme's default substeps went from 4 to 16)."""
+
+
 def motor_context(
     device: Any, model: Any, drive: Any, *, threshold: float | None = None, limits: Any = None
 ) -> dict[str, Any]:
@@ -899,6 +926,7 @@ def motor_context(
     if limits is not None:
         lim = {"low": limits.low, "high": limits.high, "slew_per_s": limits.slew_per_s}
     return {
+        "simulator": SIMULATOR_VERSION,
         "device": device_to_dict(device),
         "drive": drive_to_dict(drive),
         "model": model_to_toml(model),
