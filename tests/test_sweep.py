@@ -8,6 +8,7 @@ import subprocess
 import sys
 import textwrap
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -304,12 +305,15 @@ if __name__ == "__main__":
 """
 
 
-@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
-def test_ctrl_c_on_process_pool_stops_promptly_and_keeps_journal(tmp_path):
-    script = tmp_path / "sweep.py"
-    out = tmp_path / "out"
-    script.write_text(textwrap.dedent(SIGINT_SCRIPT.format(tests=str(TESTS_DIR), out=str(out))))
-    # its own process group, so that the SIGINT reaches the workers too, as Ctrl-C does
+def _ctrl_c(
+    script: Path, ready: Callable[[], bool], what: str, settle_s: float
+) -> tuple[int, str, str, float]:
+    """Run ``script``, wait until ``ready()``, then ``settle_s`` more, and press Ctrl-C.
+
+    The script runs in its own process group, so that the SIGINT reaches the workers too, as a
+    terminal's Ctrl-C does. Returns the exit code, stdout, stderr and the seconds from the
+    SIGINT to the exit.
+    """
     proc = subprocess.Popen(
         [sys.executable, str(script)],
         stdout=subprocess.PIPE,
@@ -319,14 +323,11 @@ def test_ctrl_c_on_process_pool_stops_promptly_and_keeps_journal(tmp_path):
     )
     try:
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline:
-            path = out / JOURNAL_NAME
-            if path.exists() and path.read_text().count("\n") >= 4:
-                break
-            time.sleep(0.05)
-        else:
-            pytest.fail("the first four tasks did not finish within 30 s")
-        time.sleep(0.3)  # the 60-s tasks are now running
+        while not ready():
+            if time.monotonic() > deadline:
+                pytest.fail(f"{what} did not come within 30 s")
+            time.sleep(0.02)
+        time.sleep(settle_s)
         t_sig = time.monotonic()
         os.killpg(proc.pid, signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=20)
@@ -335,7 +336,22 @@ def test_ctrl_c_on_process_pool_stops_promptly_and_keeps_journal(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.communicate()
-    assert proc.returncode == 3, stderr
+    return proc.returncode, stdout, stderr, stopped_s
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_ctrl_c_on_process_pool_stops_promptly_and_keeps_journal(tmp_path):
+    script = tmp_path / "sweep.py"
+    out = tmp_path / "out"
+    script.write_text(textwrap.dedent(SIGINT_SCRIPT.format(tests=str(TESTS_DIR), out=str(out))))
+
+    def four_done() -> bool:
+        path = out / JOURNAL_NAME
+        return path.exists() and path.read_text().count("\n") >= 4
+
+    # after the first four tasks, the 60-s tasks are running 0.3 s later
+    code, stdout, stderr, stopped_s = _ctrl_c(script, four_done, "the first four tasks", 0.3)
+    assert code == 3, stderr
     assert stopped_s < 10, stopped_s  # did not wait for the 60-s tasks
     print(f"stopped {stopped_s:.2f} s after SIGINT")
     report = json.loads(stdout)
@@ -458,7 +474,21 @@ STARTUP_SCRIPT = """
 import json, pathlib, sys, time
 sys.path.insert(0, {tests!r})
 if __name__ == "__mp_main__":
-    time.sleep(4.0)  # a spawned worker re-imports this script: it is still starting up
+    # A spawned worker re-imports this script: it is still starting up. A SIGINT delivered now
+    # is recorded (then raised as usual). The parent's shutdown terminates its workers, and a
+    # SIGTERM pending with the SIGINT would end the worker before any Python code ran: ignored
+    # here, so that a delivered SIGINT always shows.
+    import os, signal
+    fd = os.open({hit!r}, os.O_WRONLY | os.O_CREAT | os.O_APPEND)
+
+    def record(signum, frame):
+        os.write(fd, b"x")
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGINT, record)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    time.sleep(4.0)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 from _sweep_tasks import sleep_task
 from stickslip._sweep import SweepInterrupted, grid, run_tasks
 
@@ -479,33 +509,16 @@ def test_ctrl_c_while_workers_start_up_is_quiet(tmp_path):
     # it once its initializer has run: before that (importing numpy, scipy, the task's module) the
     # SIGINT used to end it with a KeyboardInterrupt traceback on stderr.
     script, out, marker = tmp_path / "sweep.py", tmp_path / "out", tmp_path / "marker"
-    script.write_text(
-        textwrap.dedent(
-            STARTUP_SCRIPT.format(tests=str(TESTS_DIR), out=str(out), marker=str(marker))
-        )
+    hit = tmp_path / "hit"
+    text = STARTUP_SCRIPT.format(
+        tests=str(TESTS_DIR), out=str(out), marker=str(marker), hit=str(hit)
     )
-    proc = subprocess.Popen(
-        [sys.executable, str(script)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        start_new_session=True,
-    )
-    try:
-        deadline = time.monotonic() + 30
-        while not marker.exists():
-            if time.monotonic() > deadline:
-                pytest.fail("the sweep script did not start within 30 s")
-            time.sleep(0.02)
-        time.sleep(1.5)  # the workers are sleeping inside their start-up import
-        os.killpg(proc.pid, signal.SIGINT)
-        stdout, stderr = proc.communicate(timeout=20)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.communicate()
-    assert proc.returncode == 3, stderr
+    script.write_text(textwrap.dedent(text))
+    # 1.5 s after the script starts the pool, the workers are sleeping inside their start-up import
+    code, stdout, stderr, _ = _ctrl_c(script, marker.exists, "the sweep script's start", 1.5)
+    assert code == 3, stderr
     assert json.loads(stdout)["done"] == 0
+    assert hit.exists() and hit.read_bytes() == b""  # the workers started; none saw the SIGINT
     assert "Traceback" not in stderr, stderr
     assert "KeyboardInterrupt" not in stderr, stderr
 
