@@ -191,3 +191,25 @@ def test_reproduce_end_to_end(tmp_path, capsys):
     code, _, _ = run(["reproduce", "--out", str(out), "--force"], capsys)
     assert code == 0 and (out / "report.html").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["rep"]  # no staging folders left
+
+
+def test_python_dash_m_runs_the_command_line(tmp_path):
+    # `python -m stickslip` is the `stickslip` script; a sweep on worker processes works from it
+    # (spawned workers do not run a package's __main__ again)
+    out = tmp_path / "sw"
+    args = ["sweep", "--out", str(out), "--frequencies-hz", "100,200", "--workers", "2"]
+    proc = subprocess.run(
+        [sys.executable, "-m", "stickslip", *args, "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert (out / "speed.csv").read_text().count("\n") == 5  # header + 2 x 2 points
+    bad = subprocess.run(
+        [sys.executable, "-m", "stickslip", "sweep", "--out", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert bad.returncode == 2 and len(bad.stderr.strip().splitlines()) == 1  # exists, no --force

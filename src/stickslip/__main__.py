@@ -1,0 +1,5 @@
+"""``python -m stickslip``: the command line, as the ``stickslip`` script runs it."""
+
+from ._cli import main
+
+raise SystemExit(main())
