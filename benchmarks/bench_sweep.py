@@ -27,6 +27,12 @@ Same accuracy: everything is compared with a tight reference (sdirk2 at 64 subst
 checked against LSODA at ``rtol=1e-10``); for each of our schemes the LSODA tolerances are the
 cheapest of a small grid whose worst speed error on four points is no larger than that scheme's
 there, and the errors of both over the whole sweep are printed. Nothing asserts a time.
+
+Work against precision: the same comparison with the drive sampled at 50 and 25 kHz
+(``Drive(sample_rate_hz=...)``, ours at one substep per sample, ``Drive.substeps``), scored
+against the same 100 kHz reference, LSODA again at the cheapest setting as accurate as ours.
+LSODA's cost hardly depends on its tolerance, ours falls with the sample count, so the ratio
+grows as the accuracy asked for is relaxed; the headline is the default 100 kHz drive.
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from typing import NamedTuple
 
 import numba
@@ -399,6 +406,150 @@ def _lsoda_points(
     return time.perf_counter() - t0, speeds, nfev
 
 
+def sweep_cases(model: ActuatorModel, drive: Drive, points: Sequence[Point]) -> dict[Point, Case]:
+    """Every point's tip motion (m, m/s) under ``drive`` and its mean-speed window."""
+    h = 1.0 / drive.sample_rate_hz
+    cases: dict[Point, Case] = {}
+    for f, meth in points:
+        y, dy, _, _ = tip_motion(model, f, METHODS[meth], drive)
+        t_end, t_a, t_b = _window(y.size, h, 1.0 / f, drive.steady_cycles)
+        x = np.ascontiguousarray(y * UM)
+        v = np.ascontiguousarray(dy * UM)
+        cases[(f, meth)] = Case((f, meth), x, v, t_end, t_a, t_b)
+    return cases
+
+
+COARSE_RATES_HZ = (50_000.0, 25_000.0)  # the drive sampled coarser: ours at 1 substep per sample
+
+
+def coarse_comparison(
+    model: ActuatorModel,
+    disk: RotaryDisk,
+    fr: LuGre,
+    contact: Contact,
+    drive: Drive,
+    rate: float,
+    ref: dict[Point, float],
+) -> str:
+    """Work against precision: the same sweep with the drive sampled at ``rate``.
+
+    ``Drive(sample_rate_hz=rate)`` (a device file's ``[drive] sample_rate_hz``) gives coarser
+    tip samples; ours runs "expmid" at one substep per sample (``Drive.substeps``). Both sides
+    integrate that same tip motion, and both are scored against the same reference as the main
+    comparison (100 kHz tips), so the coarser sampling counts as error; LSODA gets the cheapest
+    setting of the grid that is as accurate as ours on the accuracy points.
+    """
+    coarse = replace(drive, sample_rate_hz=rate)
+    cases = sweep_cases(model, coarse, list(ref))
+    intervals = sum(cs.intervals for cs in cases.values())
+    best = math.inf
+    mine: dict[Point, float] = {}
+    for _ in range(3):
+        t0 = time.perf_counter()
+        mine = {p: ours_speed(cs, disk, fr, rate, 1, "expmid") for p, cs in cases.items()}
+        best = min(best, time.perf_counter() - t0)
+    err_acc = max(abs(mine[p] - ref[p]) for p in ACCURACY_POINTS)
+    e_ours = max(abs(mine[p] - ref[p]) for p in mine)
+    print(
+        f"  --- the drive sampled at {rate / 1e3:.0f} kHz ({intervals} tip intervals): ours "
+        f"(expmid, 1 substep) {best:.3f} s (best of 3), max |error| {e_ours:.1e} rad/s over "
+        f"{len(mine)} points"
+    )
+    lsoda = LsodaSweep(cases, contact, 1.0 / rate)
+    rtol, max_step, _, _ = lsoda.cheapest(ref, err_acc, "ours")
+    t_py, sp_py, _, note_py = lsoda.sweep(rtol, max_step, python_rhs)
+    t_jit, _, _, note_jit = lsoda.sweep(rtol, max_step, jit_rhs)
+    e_ls = max(abs(sp_py[p] - ref[p]) for p in sp_py)
+    print(
+        f"  LSODA rtol {rtol:.0e}, max_step {max_step * 1e6:.0f} us: Python RHS {t_py:.2f} s "
+        f"({note_py}), numba RHS {t_jit:.2f} s ({note_jit}); max |error| {e_ls:.1e} rad/s"
+    )
+    extrapolated = " (extrapolated)" if "EXTRA" in note_py + note_jit else ""
+    line = (
+        f"drive sampled at {rate / 1e3:.0f} kHz (ours max |error| {e_ours:.1e}, LSODA "
+        f"{e_ls:.1e} rad/s): ratio LSODA / ours: Python RHS {t_py / best:.1f}x, numba RHS "
+        f"{t_jit / best:.1f}x{extrapolated}"
+    )
+    print(f"  {line}")
+    return line
+
+
+class LsodaSweep:
+    """LSODA on the sweep's cases: the tolerance scan and the timed sweep (both cached)."""
+
+    def __init__(self, cases: dict[Point, Case], contact: Contact, h: float) -> None:
+        self.cases, self.contact, self.h = cases, contact, h
+        self.sim_seconds = sum(cs.t_end for cs in cases.values())
+        self._scan: dict[tuple[int, float], tuple[float, dict[Point, float]]] = {}
+        self._sweep: dict[tuple[float, float, str], tuple[float, dict[Point, float], int, str]] = {}
+
+    def scan_point(self, n_ms: int, rtol: float) -> tuple[float, dict[Point, float]]:
+        """Time and speeds of the accuracy points at ``rtol``, ``max_step`` = ``n_ms`` samples."""
+        if (n_ms, rtol) not in self._scan:
+            acc = [self.cases[p] for p in ACCURACY_POINTS]
+            dt, sp_acc, _ = _lsoda_points(acc, self.contact, self.h, rtol, n_ms * self.h)
+            self._scan[(n_ms, rtol)] = (dt, sp_acc)
+        return self._scan[(n_ms, rtol)]
+
+    def cheapest(
+        self, ref: dict[Point, float], err_acc: float, whose: str
+    ) -> tuple[float, float, float, dict[Point, float]]:
+        """The cheapest (rtol, max_step) of the grid whose worst error on the accuracy points is
+        at most ``err_acc`` (for each max_step the loosest passing rtol); printed as it goes."""
+        print(
+            f"  LSODA tolerance scan on {len(ACCURACY_POINTS)} points (Python RHS; atol = rtol * "
+            f"[1 mrad * R, v_s, F_C / sigma0]); need max |error| <= {whose} = {err_acc:.1e} rad/s"
+        )
+        chosen: tuple[float, float, float, dict[Point, float]] | None = None
+        for n_ms in MAX_STEPS_IN_SAMPLES:
+            for rtol in RTOLS:
+                dt, sp_acc = self.scan_point(n_ms, rtol)
+                err = max(abs(sp_acc[p] - ref[p]) for p in ACCURACY_POINTS)
+                ok = err <= err_acc
+                print(
+                    f"    max_step {n_ms:2d} samples, rtol {rtol:.0e}: max |error| {err:.1e} "
+                    f"rad/s, {dt:6.2f} s{'  <- passes' if ok else ''}"
+                )
+                if ok:
+                    if chosen is None or dt < chosen[2]:
+                        chosen = (rtol, n_ms * self.h, dt, sp_acc)
+                    break
+        if chosen is None:
+            print("  no LSODA setting of the grid reaches this accuracy; timing the tightest one")
+            chosen = (RTOLS[-1], self.h, math.inf, {})
+        return chosen
+
+    def sweep(
+        self,
+        rtol: float,
+        max_step: float,
+        make_rhs: Callable[[Case, Contact, float], Callable[..., object]],
+    ) -> tuple[float, dict[Point, float], int, str]:
+        """LSODA on the whole sweep if affordable, else on a subset, extrapolated per simulated
+        second: (time, speeds, RHS evaluations, how it was measured)."""
+        key = (rtol, max_step, make_rhs.__name__)
+        if key in self._sweep:
+            return self._sweep[key]
+        c, h, cases = self.contact, self.h, self.cases
+        sub = [cases[p] for p in EXTRAPOLATION_POINTS]
+        dt_sub, sp_sub, nf_sub = _lsoda_points(sub, c, h, rtol, max_step, make_rhs)
+        sub_seconds = sum(cs.t_end for cs in sub)
+        projected = dt_sub / sub_seconds * self.sim_seconds
+        if projected > FULL_SWEEP_BUDGET_S:
+            note = (
+                f"EXTRAPOLATED per simulated second from {len(sub)} points "
+                f"({sub_seconds:.2f} s simulated, measured {dt_sub:.1f} s)"
+            )
+            out = (projected, sp_sub, round(nf_sub / sub_seconds * self.sim_seconds), note)
+        else:
+            rest = [cases[p] for p in cases if p not in sp_sub]
+            dt_rest, sp_rest, nf_rest = _lsoda_points(rest, c, h, rtol, max_step, make_rhs)
+            note = f"measured, all {len(cases)} points"
+            out = (dt_sub + dt_rest, {**sp_sub, **sp_rest}, nf_sub + nf_rest, note)
+        self._sweep[key] = out
+        return out
+
+
 def main() -> None:
     drive = Drive(steady_state="from-rest")
     model = stickslip.paper_model()
@@ -411,13 +562,7 @@ def main() -> None:
 
     # 1. tip motions, once, for both sides
     t0 = time.perf_counter()
-    cases: dict[Point, Case] = {}
-    for f, meth in points:
-        y, dy, _, _ = tip_motion(model, f, METHODS[meth], drive)
-        t_end, t_a, t_b = _window(y.size, h, 1.0 / f, drive.steady_cycles)
-        x = np.ascontiguousarray(y * UM)
-        v = np.ascontiguousarray(dy * UM)
-        cases[(f, meth)] = Case((f, meth), x, v, t_end, t_a, t_b)
+    cases = sweep_cases(model, drive, points)
     t_tips = time.perf_counter() - t0
     intervals = sum(cs.intervals for cs in cases.values())
     sim_seconds = sum(cs.t_end for cs in cases.values())
@@ -482,77 +627,19 @@ def main() -> None:
         "the tip's ~500 Hz ringing)"
     )
 
-    scan_cache: dict[tuple[int, float], tuple[float, dict[Point, float]]] = {}
-    sweep_cache: dict[tuple[float, float, str], tuple[float, dict[Point, float], int, str]] = {}
-
-    def scan_point(n_ms: int, rtol: float) -> tuple[float, dict[Point, float]]:
-        if (n_ms, rtol) not in scan_cache:
-            dt, sp_acc, _ = _lsoda_points(acc_cases, contact, h, rtol, n_ms * h)
-            scan_cache[(n_ms, rtol)] = (dt, sp_acc)
-        return scan_cache[(n_ms, rtol)]
-
-    # 3c. LSODA on the whole sweep if affordable, else on a subset, extrapolated per simulated s
-    def run_lsoda(
-        rtol: float,
-        max_step: float,
-        make_rhs: Callable[[Case, Contact, float], Callable[..., object]],
-    ) -> tuple[float, dict[Point, float], int, str]:
-        key = (rtol, max_step, make_rhs.__name__)
-        if key in sweep_cache:
-            return sweep_cache[key]
-        sub = [cases[p] for p in EXTRAPOLATION_POINTS]
-        dt_sub, sp_sub, nf_sub = _lsoda_points(sub, contact, h, rtol, max_step, make_rhs)
-        sub_seconds = sum(cs.t_end for cs in sub)
-        projected = dt_sub / sub_seconds * sim_seconds
-        if projected > FULL_SWEEP_BUDGET_S:
-            note = (
-                f"EXTRAPOLATED per simulated second from {len(sub)} points "
-                f"({sub_seconds:.2f} s simulated, measured {dt_sub:.1f} s)"
-            )
-            out = (projected, sp_sub, round(nf_sub / sub_seconds * sim_seconds), note)
-        else:
-            rest = [cases[p] for p in points if p not in sp_sub]
-            dt_rest, sp_rest, nf_rest = _lsoda_points(rest, contact, h, rtol, max_step, make_rhs)
-            note = f"measured, all {len(points)} points"
-            out = (dt_sub + dt_rest, {**sp_sub, **sp_rest}, nf_sub + nf_rest, note)
-        sweep_cache[key] = out
-        return out
-
+    lsoda = LsodaSweep(cases, contact, h)
     summary: list[str] = []
     lsoda_settings: dict[str, tuple[float, float]] = {}
     for scheme, _sub in SCHEMES:
         mine = ours[scheme]
         err_acc = max(abs(mine[p] - ref[p]) for p in ACCURACY_POINTS)
         print(f"  --- {scheme}: LSODA at the same accuracy")
-        # 3b. LSODA tolerances: cheapest (rtol, max_step) whose worst error on the accuracy
-        # points is at most this scheme's there; for each max_step the loosest passing rtol
-        print(
-            f"  LSODA tolerance scan on {len(ACCURACY_POINTS)} points (Python RHS; atol = rtol * "
-            f"[1 mrad * R, v_s, F_C / sigma0]); need max |error| <= {scheme}'s = "
-            f"{err_acc:.1e} rad/s"
-        )
-        chosen: tuple[float, float, float, dict[Point, float]] | None = None
-        for n_ms in MAX_STEPS_IN_SAMPLES:
-            for rtol in RTOLS:
-                dt, sp_acc = scan_point(n_ms, rtol)
-                err = max(abs(sp_acc[p] - ref[p]) for p in ACCURACY_POINTS)
-                ok = err <= err_acc
-                print(
-                    f"    max_step {n_ms:2d} samples, rtol {rtol:.0e}: max |error| {err:.1e} "
-                    f"rad/s, {dt:6.2f} s{'  <- passes' if ok else ''}"
-                )
-                if ok:
-                    if chosen is None or dt < chosen[2]:
-                        chosen = (rtol, n_ms * h, dt, sp_acc)
-                    break
-        if chosen is None:
-            print("  no LSODA setting of the grid reaches this accuracy; timing the tightest one")
-            chosen = (RTOLS[-1], h, math.inf, {})
+        chosen = lsoda.cheapest(ref, err_acc, f"{scheme}'s")
         rtol, max_step, _, lsoda_acc = chosen
         lsoda_settings[scheme] = (rtol, max_step)
 
-        t_py, sp_py, nf_py, note_py = run_lsoda(rtol, max_step, python_rhs)
-        t_jit, sp_jit, _, note_jit = run_lsoda(rtol, max_step, jit_rhs)
+        t_py, sp_py, nf_py, note_py = lsoda.sweep(rtol, max_step, python_rhs)
+        t_jit, sp_jit, _, note_jit = lsoda.sweep(rtol, max_step, jit_rhs)
         setting = f"LSODA rtol {rtol:.0e}, max_step {max_step * 1e6:.0f} us"
         for label, t_ls, note in (("Python RHS", t_py, note_py), ("numba RHS ", t_jit, note_jit)):
             print(
@@ -586,6 +673,9 @@ def main() -> None:
         )
         verdict = "at least as accurate as" if e_ls <= e_ours else "LESS accurate than"
         print(f"    LSODA at this setting is {verdict} {scheme} over those points")
+    # 3d. work against precision: the drive sampled coarser, both sides as accurate as each other
+    for coarse_rate in COARSE_RATES_HZ:
+        summary.append(coarse_comparison(model, disk, fr, contact, drive, coarse_rate, ref))
     # 4. settled speeds: what the sweep reports, both ways, at the same accuracy
     rtol, max_step = lsoda_settings[SCHEMES[0][0]]
     summary.append(settled_comparison(model, disk, fr, contact, h, rtol, max_step))
