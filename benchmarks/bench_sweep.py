@@ -38,9 +38,12 @@ grows as the accuracy asked for is relaxed; the headline is the default 100 kHz 
 from __future__ import annotations
 
 import math
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
+from functools import partial
+from pathlib import Path
 from typing import NamedTuple
 
 import numba
@@ -54,6 +57,9 @@ from stickslip._feedforward import METHODS
 from stickslip._friction import LuGre
 from stickslip._model import ActuatorModel
 from stickslip._speed import UM, Device, Drive, motor_speed, tip_motion
+
+sys.path.insert(0, str(Path(__file__).parent))
+from _timing import best_of
 
 FREQS_HZ = tuple(range(30, 201, 10))
 METHOD_NAMES = ("dc-gain", "inverse")
@@ -315,20 +321,19 @@ def settled_comparison(
         cyc, n, blocks, rec = periodic_record(Drive(), f)
         y, dy, _, _ = tip_motions(model, f, METHODS[meth], rec)
         p, v = np.ascontiguousarray(y[0] * UM), np.ascontiguousarray(dy[0] * UM)
-        best = math.inf
-        for _ in range(3):
-            t0 = time.perf_counter()
-            orb = periodic_orbit(
-                disk,
-                p,
-                v,
-                1.0 / h,
-                period_s=1.0 / f,
-                block_samples=n,
-                measured_blocks=blocks,
-                friction=fr,
-            )
-            best = min(best, time.perf_counter() - t0)
+        solve = partial(
+            periodic_orbit,
+            disk,
+            p,
+            v,
+            1.0 / h,
+            period_s=1.0 / f,
+            block_samples=n,
+            measured_blocks=blocks,
+            friction=fr,
+        )
+        best = best_of(solve, repeats=3)
+        orb = solve()
         t_ours += best
         settled = orb.speed
         # LSODA from rest: block speeds over SETTLE_MAX_S
@@ -442,12 +447,12 @@ def coarse_comparison(
     coarse = replace(drive, sample_rate_hz=rate)
     cases = sweep_cases(model, coarse, list(ref))
     intervals = sum(cs.intervals for cs in cases.values())
-    best = math.inf
     mine: dict[Point, float] = {}
-    for _ in range(3):
-        t0 = time.perf_counter()
-        mine = {p: ours_speed(cs, disk, fr, rate, 1, "expmid") for p, cs in cases.items()}
-        best = min(best, time.perf_counter() - t0)
+
+    def run() -> None:
+        mine.update({p: ours_speed(cs, disk, fr, rate, 1, "expmid") for p, cs in cases.items()})
+
+    best = best_of(run, repeats=3)
     err_acc = max(abs(mine[p] - ref[p]) for p in ACCURACY_POINTS)
     e_ours = max(abs(mine[p] - ref[p]) for p in mine)
     print(
@@ -581,12 +586,12 @@ def main() -> None:
     for scheme, sub in SCHEMES:
         simulate_device(disk, first.x[:100], first.v[:100], rate, friction=fr, scheme=scheme)
         speeds: dict[Point, float] = {}
-        best = math.inf
-        for _ in range(3):
-            t0 = time.perf_counter()
+
+        def run(sub: int | None = sub, scheme: str = scheme, speeds: dict = speeds) -> None:
             speeds.update({p: ours_speed(cases[p], disk, fr, rate, sub, scheme) for p in points})
-            best = min(best, time.perf_counter() - t0)
-        ours[scheme], t_ours[scheme] = speeds, best
+
+        ours[scheme], t_ours[scheme] = speeds, best_of(run, repeats=3)
+        best = t_ours[scheme]
         sub_txt = "default substeps" if sub is None else f"{sub} substeps"
         print(
             f"  ours: simulate_device {scheme}, {sub_txt:16s} {best:8.3f} s (best of 3)  "

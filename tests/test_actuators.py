@@ -1,6 +1,7 @@
 """Devices whose actuators differ: each actuator its own model, the same input for all."""
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -64,7 +65,7 @@ def test_differing_actuators_settle_with_the_default_substeps(paper, f):
         dev.body, dev.friction, actuators=(paper, paper.perturbed(frequency_scale=1.05), paper)
     )
     point = motor_speed(dev, paper, f, "dc-gain", drive)
-    fine = motor_speed(dev, paper, f, "dc-gain", Drive(**{**vars(drive), "substeps": 128}))
+    fine = motor_speed(dev, paper, f, "dc-gain", replace(drive, substeps=128))
     assert point.settled and fine.settled
     assert abs(point.speed - fine.speed) <= 5e-3 * max(abs(fine.speed), 0.1)
     assert point.speed != fine.speed  # the drive's substeps reach the simulation
@@ -72,8 +73,8 @@ def test_differing_actuators_settle_with_the_default_substeps(paper, f):
 
 def test_substeps_reach_a_run_from_rest(paper):
     dev = Device(RotaryDisk.paper_like(), Coulomb(), actuator_gains=(1.0, 1.05, 0.95))
-    coarse = motor_speed(dev, paper, 170.0, "dc-gain", Drive(**{**vars(RUN), "substeps": 2}))
-    fine = motor_speed(dev, paper, 170.0, "dc-gain", Drive(**{**vars(RUN), "substeps": 64}))
+    coarse = motor_speed(dev, paper, 170.0, "dc-gain", replace(RUN, substeps=2))
+    fine = motor_speed(dev, paper, 170.0, "dc-gain", replace(RUN, substeps=64))
     assert coarse.speed != fine.speed
     assert abs(coarse.speed - fine.speed) < 0.05 * max(abs(fine.speed), 0.1)
 

@@ -182,17 +182,6 @@ def device_from_dict(
         raise StickslipError(f"{source}: {exc}") from None
 
 
-def _substeps(value: Any, source: str) -> int | None:
-    if value is None:
-        return None
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise StickslipError(
-            f"{source}: [drive]: substeps must be a whole number >= 1, got {value!r}; "
-            "or leave it out for the scheme's default"
-        )
-    return value
-
-
 def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | None:
     t = _table(data, "drive", source, required=False)
     if not t:
@@ -235,9 +224,9 @@ def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | 
             steady_cycles=int(t.get("steady_cycles", 12)),
             direction=str(t.get("direction", "forward")),
             steady_state=str(t.get("steady_state", "periodic")),
-            substeps=_substeps(t.get("substeps"), source),
+            substeps=t.get("substeps"),
         )
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, StickslipError) as exc:
         raise StickslipError(f"{source}: [drive]: {exc}") from None
 
 

@@ -72,8 +72,8 @@ class Drive:
                 and self.substeps >= 1
             ):
                 raise StickslipError(
-                    f"substeps must be a whole number >= 1 or None (the scheme's default), "
-                    f"got {self.substeps!r}"
+                    f"substeps must be a whole number >= 1, got {self.substeps!r}; or None (left "
+                    "out of a device file) for the scheme's default"
                 )
             object.__setattr__(self, "substeps", int(self.substeps))
         if self.steady_state not in STEADY_STATES:
