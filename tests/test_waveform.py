@@ -146,6 +146,49 @@ def test_sample_rate_too_low_says_what_is_needed():
     )
 
 
+def _required_rate_brute_force(waveform, frequency_hz, smoothing, tolerance=1e-6):
+    """The search over all 200000 harmonics at once (the rule of required_sample_rate_hz)."""
+    tau = np.linspace(0.0, 1.0, 4097)
+    variation = float(np.sum(np.abs(np.diff(cycle_values(waveform, tau))))) + 2.0
+    k = np.arange(1, 200_001)
+    bound = variation / (2 * np.pi * k) * smoothing.magnitude(k * frequency_hz)
+    below = np.nonzero(bound < tolerance)[0]
+    if below.size:
+        k = k[: below[0] + 1]
+    mag = np.abs(cycle_transform(waveform, k.astype(float))) * smoothing.magnitude(k * frequency_hz)
+    above = np.nonzero(mag > tolerance)[0]
+    if above.size and above[-1] == 199_999:
+        return None
+    f_top = (k[above[-1]] + 1) * frequency_hz if above.size else frequency_hz
+    floor = 20 * frequency_hz
+    if smoothing.kind != "none":
+        floor = max(floor, 2.5 * smoothing.cutoff_hz)
+    return float(max(2 * f_top, floor))
+
+
+@pytest.mark.parametrize(
+    "smoothing",
+    [
+        ss.Smoothing(),
+        ss.Smoothing(200.0, "butterworth", 2),
+        ss.Smoothing(2000.0, "bessel", 6),
+        ss.Smoothing(300.0, "gaussian"),
+        ss.Smoothing(kind="none"),
+    ],
+    ids=lambda s: f"{s.kind}{s.order}",
+)
+@pytest.mark.parametrize("waveform", [ss.Sawtooth(0.8), ss.Sawtooth(0.97), ss.Cycloidal()])
+def test_required_sample_rate_matches_the_search_over_every_harmonic(waveform, smoothing):
+    """The search in growing chunks stops at the same harmonic as one over all 200000."""
+    for f in (0.5, 3.0, 30.0, 170.0, 1234.5):
+        want = _required_rate_brute_force(waveform, f, smoothing)
+        if want is None:
+            with pytest.raises(ss.WaveformError, match="not smooth enough"):
+                ss.required_sample_rate_hz(waveform, f, smoothing)
+        else:
+            assert ss.required_sample_rate_hz(waveform, f, smoothing) == want
+
+
 def test_unbounded_derivative_refused():
     # an ideal retrace (jump) smoothed by an order-2 filter has an unbounded 3rd derivative
     with pytest.raises(ss.WaveformError, match="unbounded"):

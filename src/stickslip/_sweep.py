@@ -17,6 +17,7 @@ computed one are the same objects.
 from __future__ import annotations
 
 import ast
+import functools
 import hashlib
 import itertools
 import json
@@ -935,19 +936,27 @@ def motor_context(
     }
 
 
+@functools.lru_cache(maxsize=8)
+def _model_from_toml(text: str) -> Any:
+    """The context's model, built once per process (every task of a sweep shares it; the
+    model is immutable)."""
+    import tomllib
+
+    from ._modelfile import model_from_dict
+
+    return model_from_dict(tomllib.loads(text))
+
+
 def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
     """One point of a motor sweep: task keys ``frequency_hz``, ``method``, ``context`` (from
     :func:`motor_context`) and any of :data:`MOTOR_AXES`. The drive is computed from the
     context's model; ``frequency_scale``/``damping_scale``/``gain_scale`` perturb the actuator
     it drives (model error). An input beyond the limits gives ``feasible = False``.
     """
-    import tomllib
-
     from ._calibrate import apply_threshold, set_parameters
     from ._devicefile import device_from_dict, drive_from_dict
     from ._errors import InputLimitError
     from ._feedforward import InputLimits
-    from ._modelfile import model_from_dict
     from ._speed import motor_speed
 
     ctx = task["context"]
@@ -960,7 +969,7 @@ def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
     drive = drive_from_dict({"drive": ctx["drive"]})
     if drive is None:
         raise StickslipError("the sweep context has no drive")
-    model = model_from_dict(tomllib.loads(ctx["model"]))
+    model = _model_from_toml(ctx["model"])
     values = {k: float(task[k]) for k in MOTOR_AXES[:7] if k in task}
     device, drive = set_parameters(device, drive, values)
     actuator = None

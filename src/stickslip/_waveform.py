@@ -443,6 +443,9 @@ def _check_smoothness(waveform: Waveform, smoothing: Smoothing, derivatives: int
         )
 
 
+_MAX_HARMONICS = 200_000  # harmonics searched by required_sample_rate_hz
+
+
 def required_sample_rate_hz(
     waveform: Waveform, frequency_hz: float, smoothing: Smoothing, tolerance: float = 1e-6
 ) -> float:
@@ -450,21 +453,28 @@ def required_sample_rate_hz(
 
     Also at least 2.5 times the smoothing cutoff and 20 samples per period.
     """
-    # Cap the search with the bound |c_k| <= V / (2 pi k), V the total variation of the cycle.
+    # Cap the search with the bound |c_k| <= V / (2 pi k), V the total variation of the cycle:
+    # harmonics 1..k up to the first k where that bound falls below the tolerance (of at most
+    # _MAX_HARMONICS), found in chunks that grow geometrically, so that the cost follows k
     tau = np.linspace(0.0, 1.0, 4097)
     variation = float(np.sum(np.abs(np.diff(cycle_values(waveform, tau))))) + 2.0
-    k = np.arange(1, 200_001)
-    bound = variation / (2 * np.pi * k) * smoothing.magnitude(k * frequency_hz)
-    below = np.nonzero(bound < tolerance)[0]
-    if below.size:
-        k = k[: below[0] + 1]
+    start, size = 1, 256
+    k = np.arange(1, _MAX_HARMONICS + 1)
+    while start <= _MAX_HARMONICS:
+        chunk = np.arange(start, min(start + size, _MAX_HARMONICS + 1))
+        bound = variation / (2 * np.pi * chunk) * smoothing.magnitude(chunk * frequency_hz)
+        below = np.nonzero(bound < tolerance)[0]
+        if below.size:
+            k = np.arange(1, int(chunk[below[0]]) + 1)
+            break
+        start, size = start + size, 4 * size
     mag = np.abs(cycle_transform(waveform, k.astype(float))) * smoothing.magnitude(k * frequency_hz)
     above = np.nonzero(mag > tolerance)[0]
     f_top = (k[above[-1]] + 1) * frequency_hz if above.size else frequency_hz
     floor = 20 * frequency_hz
     if smoothing.kind != "none":
         floor = max(floor, 2.5 * smoothing.cutoff_hz)
-    if above.size and above[-1] == 199_999:
+    if above.size and above[-1] == _MAX_HARMONICS - 1:
         raise WaveformError(
             f"the {waveform.name} is not smooth enough to sample: it has content beyond "
             f"{k[-1] * frequency_hz:.3g} Hz; choose a smoothing filter (e.g. butterworth 500 Hz)"
