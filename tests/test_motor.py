@@ -12,7 +12,7 @@ from stickslip._calibrate import SpeedData, calibrate, read_speeds
 from stickslip._device import RotaryDisk
 from stickslip._devicefile import load_device, paper_device_path, paper_speeds_path
 from stickslip._friction import Coulomb
-from stickslip._speed import Device, Drive, motor_speed, simulate_motor
+from stickslip._speed import Device, Drive, motor_speed, motor_tips, simulate_motor
 from stickslip._speedsweep import curve_of, fig8_findings, parse_range, speed_sweep
 
 FAST = Drive(ss.Sawtooth(0.8), cycles=8, steady_cycles=4)
@@ -111,6 +111,90 @@ def test_calibration_recovers_a_known_device():
     )
     assert res.fitted["contact_radius_m"] == pytest.approx(0.025, rel=0.02)
     assert res.rms_residual < 0.05 * max(meas)
+
+
+@pytest.mark.parametrize("steady_state", ["periodic", "from-rest"])
+def test_motor_tips_given_gives_the_same_point(paper, steady_state):
+    """A motor point on tips computed beforehand (what a fit of the body reuses) is the point
+    simulate_motor computes itself; tips of a run from rest are refused for a periodic one."""
+    dev = Device(RotaryDisk.paper_like(), Coulomb())
+    drive = Drive(ss.Sawtooth(0.8), cycles=8, steady_cycles=4, steady_state=steady_state)
+    tips = motor_tips(dev, paper, 140.0, "dc-gain", drive)
+    heavier = Device(RotaryDisk(2 * dev.body.inertia_kg_m2, 0.02, 0.034), Coulomb(0.4, 0.2))
+    for d in (dev, heavier):  # the tips do not depend on the body or the friction
+        assert motor_speed(d, paper, 140.0, "dc-gain", drive, tips=tips) == motor_speed(
+            d, paper, 140.0, "dc-gain", drive
+        )
+    if steady_state == "from-rest":
+        with pytest.raises(ss.StickslipError, match="run from rest"):
+            motor_speed(dev, paper, 140.0, "dc-gain", Drive(), tips=tips)
+
+
+@pytest.mark.parametrize(
+    ("free", "once"), [(("contact_radius_m", "mu_static"), True), (("duty",), False)]
+)
+def test_calibration_computes_each_tip_motion_once(monkeypatch, free, once):
+    """A fit of device parameters computes the tip motion of each point once; a freed drive
+    parameter gets a new one for every drive it tries."""
+    import stickslip._calibrate as cal
+
+    calls = []
+
+    def counting(*args, **kwargs):
+        calls.append(args[2:4])
+        return motor_tips(*args, **kwargs)
+
+    monkeypatch.setattr(cal, "motor_tips", counting)
+    freqs = [60.0, 180.0]
+    data = SpeedData(np.array(freqs), ("inverse",) * 2, np.array([0.1, 0.3]), np.ones(2))
+    res = calibrate(
+        data,
+        ss.paper_model(),
+        Device(RotaryDisk.paper_like(), Coulomb()),
+        FAST,
+        free=free,
+        max_evaluations=6,
+        n_global=4,
+        n_local=1,
+    )
+    assert res.evaluations >= 6
+    if once:
+        assert sorted(calls) == [(60.0, "inverse"), (180.0, "inverse")]
+    else:
+        assert len(calls) >= 2 * 5
+
+
+def test_grid_over_friction_reuses_the_tip_motions(monkeypatch):
+    """A sweep over friction values computes each frequency's tip motion once per process, and
+    its speeds are those of a sweep that computes every tip motion anew."""
+    import stickslip._speed as speed_mod
+    import stickslip._sweep as sweep_mod
+
+    calls = []
+
+    def counting(*args, **kwargs):
+        calls.append(args[2:4])
+        return motor_tips(*args, **kwargs)
+
+    monkeypatch.setattr(speed_mod, "motor_tips", counting)
+    kw = dict(
+        frequencies_hz=[60.0, 150.0],
+        methods=("inverse",),
+        axes={"mu_static": [0.5, 0.6, 0.7]},
+        executor="serial",
+        progress=False,
+    )
+    dev = Device(RotaryDisk.paper_like(), Coulomb())
+    monkeypatch.setattr(sweep_mod, "_TIPS_MEMO", {})
+    reused = speed_sweep(dev, ss.paper_model(), FAST, **kw)
+    assert sorted(calls) == [(60.0, "inverse"), (150.0, "inverse")]
+    monkeypatch.setattr(sweep_mod, "_TIPS_MEMO", {})
+    monkeypatch.setattr(sweep_mod, "_TIPS_MEMO_SIZE", 0)
+    calls.clear()
+    anew = speed_sweep(dev, ss.paper_model(), FAST, **kw)
+    assert len(calls) == 6
+    assert reused.results == anew.results
+    assert len({r["speed"] for r in reused.results}) == 6  # the friction does change the speed
 
 
 def test_parse_range():

@@ -34,7 +34,7 @@ Friction and device (``_friction``, ``_device``, ``_devicefile``)
 
 Motor, sweeps, calibration, design (``_speed``, ``_steady``, ``_sweep``, ``_speedsweep``,
 ``_calibrate``, ``_design``)
-    Drive, motor_speed, simulate_motor -> SpeedPoint
+    Drive, motor_speed, simulate_motor -> SpeedPoint; motor_tips -> MotorTips (reusable)
     periodic_orbit -> PeriodicOrbit, block_cycles   the body's periodic steady state
     speed_sweep, fig8_findings; run_tasks, grid, SweepResult, SweepInterrupted
     read_speeds, calibrate -> CalibrationResult; design -> DesignResult
@@ -105,7 +105,7 @@ from ._paper import paper_lower_order_model, paper_model, paper_state_space_mode
 from ._reproduce import ReproduceSettings, reproduce
 from ._shaping import InputShaping, ei, zv, zvd
 from ._spectral import Spectrum
-from ._speed import Device, Drive, SpeedPoint, motor_speed, simulate_motor
+from ._speed import Device, Drive, MotorTips, SpeedPoint, motor_speed, motor_tips, simulate_motor
 from ._speedsweep import SpeedCurve, fig8_findings, speed_sweep
 from ._stable_inverse import (
     BandLimitedInverse,
@@ -164,6 +164,7 @@ __all__ = [
     "ModelError",
     "ModelUncertainty",
     "MonteCarloResult",
+    "MotorTips",
     "NoncausalInverse",
     "NormalForm",
     "OptimalInverse",
@@ -214,6 +215,7 @@ __all__ = [
     "model_uncertainty",
     "monte_carlo",
     "motor_speed",
+    "motor_tips",
     "multisine",
     "order_scan",
     "paper_device_path",

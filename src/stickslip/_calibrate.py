@@ -33,7 +33,7 @@ from ._feedforward import METHODS
 from ._friction import Coulomb, LuGre
 from ._io import atomic_write_text
 from ._model import ActuatorModel
-from ._speed import Device, Drive, motor_speed
+from ._speed import Device, Drive, MotorTips, motor_speed, motor_tips
 from ._waveform import Smoothing
 
 METHOD_NAMES = tuple(METHODS)
@@ -225,6 +225,9 @@ def _residual(measured: float, sim: float, threshold: float | None, relation: st
     return apply_threshold(sim, threshold) - measured
 
 
+_TIPS_MEMO_SIZE = 256  # tip motions kept by a calibration (about 1 MB each)
+
+
 def calibrate(
     data: SpeedData,
     model: ActuatorModel,
@@ -297,12 +300,21 @@ def calibrate(
     count = 0
     t0 = time.perf_counter()
 
+    # the tip motion depends on the drive only (not on the friction or the body): computed once
+    # per point and drive, so a fit of device parameters only simulates the body
+    tips_memo: dict[tuple[float, str, Drive], MotorTips] = {}
+
     def simulate_all(vals: dict[str, float]) -> list[float]:
         dev, drv = set_parameters(start, drive, vals)
-        return [
-            motor_speed(dev, model, float(f), m, drv).speed
-            for f, m in zip(data.frequency_hz, data.method, strict=True)
-        ]
+        speeds = []
+        for f, m in zip(data.frequency_hz, data.method, strict=True):
+            key = (float(f), str(m), drv)
+            if key not in tips_memo:
+                if len(tips_memo) >= _TIPS_MEMO_SIZE:
+                    tips_memo.clear()  # a freed drive parameter: every evaluation is new
+                tips_memo[key] = motor_tips(dev, model, float(f), m, drv)
+            speeds.append(motor_speed(dev, model, float(f), m, drv, tips=tips_memo[key]).speed)
+        return speeds
 
     def cost(theta: NDArray[np.float64]) -> float:
         nonlocal count

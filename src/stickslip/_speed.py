@@ -229,7 +229,25 @@ def tip_motions(
     return np.array(ys), np.array(dys), float(np.max(np.abs(ff.input))), err
 
 
-def simulate_motor(
+@dataclass(frozen=True)
+class MotorTips:
+    """The actuator-tip motion a motor point runs on, before the body: what
+    :func:`simulate_motor` computes from the model and the drive alone (it does not depend on
+    the body or the friction, so a fit of those reuses it). Positions in m, velocities in m/s,
+    one row per actuator (one row for identical actuators); for a periodic steady state also
+    the block layout and whether the tip motion repeats. The arrays are shared by every run
+    given these tips: treat them as read-only."""
+
+    pos_m: NDArray[np.float64]
+    vel_m_per_s: NDArray[np.float64]
+    peak_input: float
+    max_tracking_error: float
+    block_samples: int = 0
+    measured_blocks: int = 0
+    repeats: bool = True
+
+
+def motor_tips(
     device: Device,
     model: ActuatorModel,
     frequency_hz: float,
@@ -238,13 +256,8 @@ def simulate_motor(
     *,
     limits: InputLimits | None = None,
     actuator: ActuatorModel | None = None,
-) -> tuple[DeviceResult, SpeedPoint]:
-    """Run the device at one frequency and method; returns the body's record and the summary.
-
-    ``actuator`` is the true actuator when it differs from the ``model`` the drive is computed
-    from (all actuators of the device alike); ``device.actuators`` gives each its own model
-    instead, and ``device.actuator_gains`` scale them.
-    """
+) -> MotorTips:
+    """The tip motion of :func:`simulate_motor` (uses the device's actuators and gains only)."""
     drive = Drive() if drive is None else drive
     meth = METHODS[method] if isinstance(method, str) else method
     if model.output_unit != "um":
@@ -258,9 +271,9 @@ def simulate_motor(
     plants: tuple[ActuatorModel | None, ...] = (
         device.actuators if device.actuators is not None else (actuator,)
     )
-    periodic = drive.steady_state == "periodic"
+    n_block = blocks = 0
     repeats = True
-    if periodic:
+    if drive.steady_state == "periodic":
         c, n_block, blocks, record = periodic_record(drive, frequency_hz)
         y, dy, peak, err = tip_motions(
             model, frequency_hz, meth, record, limits=limits, actuators=plants
@@ -286,20 +299,54 @@ def simulate_motor(
         pos, vel = g * pos, g * vel
     if pos.shape[0] == 1:
         pos, vel = pos[0], vel[0]
-    if periodic:
+    return MotorTips(pos, vel, peak, err, n_block, blocks, repeats)
+
+
+def simulate_motor(
+    device: Device,
+    model: ActuatorModel,
+    frequency_hz: float,
+    method: Method | str,
+    drive: Drive | None = None,
+    *,
+    limits: InputLimits | None = None,
+    actuator: ActuatorModel | None = None,
+    tips: MotorTips | None = None,
+) -> tuple[DeviceResult, SpeedPoint]:
+    """Run the device at one frequency and method; returns the body's record and the summary.
+
+    ``actuator`` is the true actuator when it differs from the ``model`` the drive is computed
+    from (all actuators of the device alike); ``device.actuators`` gives each its own model
+    instead, and ``device.actuator_gains`` scale them. ``tips``: the tip motion from
+    :func:`motor_tips` for the same model, frequency, method, drive, limits and actuators
+    (computed here when None); a fit of the body or the friction computes it once.
+    """
+    drive = Drive() if drive is None else drive
+    meth = METHODS[method] if isinstance(method, str) else method
+    if tips is None:
+        tips = motor_tips(
+            device, model, frequency_hz, meth, drive, limits=limits, actuator=actuator
+        )
+    pos, vel = tips.pos_m, tips.vel_m_per_s
+    if drive.steady_state == "periodic":
+        if tips.block_samples < 2:
+            raise StickslipError(
+                "these tips were computed for a run from rest; compute them with the same drive "
+                "(motor_tips) for the periodic steady state"
+            )
         orbit = periodic_orbit(
             device.body,
             pos,
             vel,
             drive.sample_rate_hz,
             period_s=1.0 / frequency_hz,
-            block_samples=n_block,
-            measured_blocks=blocks,
+            block_samples=tips.block_samples,
+            measured_blocks=tips.measured_blocks,
             friction=device.friction,
             substeps=drive.substeps,
         )
         res, k, speed = orbit.record, orbit.measured_cycles, orbit.speed
-        drift, settled = orbit.drift, orbit.settled and repeats
+        drift, settled = orbit.drift, orbit.settled and tips.repeats
     else:
         res = simulate_device(
             device.body,
@@ -323,8 +370,8 @@ def simulate_motor(
         step_per_cycle=float(np.mean(res.cycle_step[-k:])),
         back_slip_per_cycle=float(np.mean(res.cycle_back_slip[-k:])),
         stick_fraction=res.stick_fraction,
-        peak_input=peak,
-        max_tracking_error=err,
+        peak_input=tips.peak_input,
+        max_tracking_error=tips.max_tracking_error,
         unit=device.speed_unit,
         velocity_drift=drift,
         settled=settled,
@@ -361,18 +408,21 @@ def motor_speed(
     *,
     limits: InputLimits | None = None,
     actuator: ActuatorModel | None = None,
+    tips: MotorTips | None = None,
 ) -> SpeedPoint:
     """Mean speed of the device at one driving frequency and method (see :func:`simulate_motor`)."""
     return simulate_motor(
-        device, model, frequency_hz, method, drive, limits=limits, actuator=actuator
+        device, model, frequency_hz, method, drive, limits=limits, actuator=actuator, tips=tips
     )[1]
 
 
 __all__ = [
     "Device",
     "Drive",
+    "MotorTips",
     "SpeedPoint",
     "motor_speed",
+    "motor_tips",
     "simulate_motor",
     "tip_motion",
     "tip_motions",

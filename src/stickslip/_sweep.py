@@ -936,6 +936,10 @@ def motor_context(
     }
 
 
+_TIPS_MEMO: dict[tuple[Any, ...], Any] = {}  # this process's recent motor tips, oldest first
+_TIPS_MEMO_SIZE = 32  # about 1 MB each
+
+
 @functools.lru_cache(maxsize=8)
 def _model_from_toml(text: str) -> Any:
     """The context's model, built once per process (every task of a sweep shares it; the
@@ -957,7 +961,7 @@ def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
     from ._devicefile import device_from_dict, drive_from_dict
     from ._errors import InputLimitError
     from ._feedforward import InputLimits
-    from ._speed import motor_speed
+    from ._speed import motor_speed, motor_tips
 
     ctx = task["context"]
     unknown = sorted(
@@ -987,16 +991,18 @@ def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
             actuator = perturb(model)
     lim = ctx.get("limits")
     limits = None if lim is None else InputLimits(lim["low"], lim["high"], lim["slew_per_s"])
+    f, method = float(task["frequency_hz"]), task["method"]
+    # the tip motion does not depend on the body or the friction: a grid over those reuses it
+    device_key, lim_key = json.dumps(ctx["device"], sort_keys=True), json.dumps(lim)
+    key = (ctx["model"], device_key, drive, f, method, lim_key, tuple(scales))
     try:
-        p = motor_speed(
-            device,
-            model,
-            float(task["frequency_hz"]),
-            task["method"],
-            drive,
-            limits=limits,
-            actuator=actuator,
-        )
+        tips = _TIPS_MEMO.pop(key, None)
+        if tips is None:
+            tips = motor_tips(device, model, f, method, drive, limits=limits, actuator=actuator)
+        _TIPS_MEMO[key] = tips  # the most recent last
+        while len(_TIPS_MEMO) > _TIPS_MEMO_SIZE:
+            del _TIPS_MEMO[next(iter(_TIPS_MEMO))]
+        p = motor_speed(device, model, f, method, drive, limits=limits, tips=tips)
     except InputLimitError as exc:
         return {"speed": None, "feasible": False, "reason": str(exc)}
     return {
