@@ -13,6 +13,7 @@ import functools
 import itertools
 import math
 
+import numba
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -569,6 +570,42 @@ def test_lugre_expmid_single_contact_kernel_matches_general_kernel(freq):
     assert np.array_equal(ours.transition_to_stick, ev_stick[:nrec])
 
 
+@numba.njit
+def _exp_neg_all(x, out):
+    for i in range(x.size):
+        out[i] = _device._exp_neg(x[i])
+
+
+def test_inline_exponential_is_within_two_ulp_of_libm():
+    """The kernels' inline exp(-x) agrees with the C library's to 2 units in the last place,
+    over the range of the Stribeck factor (x < 40), of the bristle decay, and out to the
+    underflow (0 beyond 708)."""
+    x = np.concatenate(
+        [
+            np.linspace(0.0, 1.0, 20_001),
+            np.linspace(1.0, 40.0, 20_001),
+            np.geomspace(1e-300, 708.0, 4_001),
+            [0.5 * math.log(2.0), math.log(2.0), 700.0, 708.0],
+        ]
+    )
+    got = np.empty_like(x)
+    _exp_neg_all(x, got)
+    want = np.exp(-x)
+    assert np.max(np.abs(got - want) / np.spacing(want)) <= 2.0
+    beyond = np.array([708.5, 745.0, 1e4, np.inf])
+    out = np.empty_like(beyond)
+    _exp_neg_all(beyond, out)
+    assert np.all(out == 0.0)
+
+
+def test_huge_finite_tip_samples_are_not_taken_for_nan():
+    """The finite check sums the samples first; a sum that overflows is checked element-wise."""
+    huge = np.full((1, 4), 1e308)
+    assert _device._as_tips(huge, "tip_position_m", 1) is not None
+    with pytest.raises(ValueError, match="NaN or inf"):
+        _device._as_tips(np.r_[huge[0], -np.inf], "tip_position_m", 1)
+
+
 @pytest.mark.parametrize(
     ("make", "match"),
     [
@@ -579,6 +616,8 @@ def test_lugre_expmid_single_contact_kernel_matches_general_kernel(freq):
         (lambda: Coulomb(mu_static=0.2, mu_kinetic=0.3), "mu_static"),
         (lambda: LuGre(stribeck_velocity_m_per_s=0.0), "stribeck"),
         (lambda: simulate_device(DISK, np.zeros(10), np.zeros(9), 1e5), "shape"),
+        (lambda: simulate_device(DISK, np.r_[np.zeros(9), np.nan], np.zeros(10), 1e5), "NaN"),
+        (lambda: simulate_device(DISK, np.zeros(10), np.r_[np.inf, np.zeros(9)], 1e5), "NaN"),
         (lambda: simulate_device(DISK, np.zeros((2, 10)), np.zeros((2, 10)), 1e5), "n_actuators"),
         (lambda: simulate_device(DISK, np.zeros(10), np.zeros(10), 1e5, substeps=0), "substeps"),
         (
