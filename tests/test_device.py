@@ -598,12 +598,17 @@ def test_inline_exponential_is_within_two_ulp_of_libm():
     assert np.all(out == 0.0)
 
 
-def test_huge_finite_tip_samples_are_not_taken_for_nan():
-    """The finite check sums the samples first; a sum that overflows is checked element-wise."""
-    huge = np.full((1, 4), 1e308)
-    assert _device._as_tips(huge, "tip_position_m", 1) is not None
-    with pytest.raises(ValueError, match="NaN or inf"):
-        _device._as_tips(np.r_[huge[0], -np.inf], "tip_position_m", 1)
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_finite_check_of_the_tips(bad):
+    """Every sample is checked (the largest finite ones pass), at any place in the record."""
+    top = np.finfo(float).max
+    ok = np.array([[top, -top, 0.0, 5e-324, -1e308]])
+    assert _device._as_tips(ok, "tip_position_m", 1).shape == (1, 5)
+    for i in range(5):
+        x = ok.copy()
+        x[0, i] = bad
+        with pytest.raises(ValueError, match="NaN or inf"):
+            _device._as_tips(x, "tip_position_m", 1)
 
 
 @pytest.mark.parametrize(

@@ -1653,11 +1653,7 @@ def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
         )
     if arr.shape[1] < 2:
         raise StickslipError(f"{name} has {arr.shape[1]} samples; give at least 2")
-    # a finite sum has no NaN or inf summand (one pass, no temporary); the element-wise test
-    # only when it is not (an overflowing sum of huge finite samples passes it)
-    with np.errstate(over="ignore", invalid="ignore"):
-        total = float(np.sum(arr))
-    if not math.isfinite(total) and not np.isfinite(arr).all():
+    if not np.isfinite(arr).all():
         raise StickslipError(f"{name} contains NaN or inf; pass finite tip samples")
     return np.ascontiguousarray(arr)
 
