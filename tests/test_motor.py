@@ -116,7 +116,7 @@ def test_calibration_recovers_a_known_device():
 @pytest.mark.parametrize("steady_state", ["periodic", "from-rest"])
 def test_motor_tips_given_gives_the_same_point(paper, steady_state):
     """A motor point on tips computed beforehand (what a fit of the body reuses) is the point
-    simulate_motor computes itself; tips of a run from rest are refused for a periodic one."""
+    simulate_motor computes itself; tips of another frequency, method or drive are refused."""
     dev = Device(RotaryDisk.paper_like(), Coulomb())
     drive = Drive(ss.Sawtooth(0.8), cycles=8, steady_cycles=4, steady_state=steady_state)
     tips = motor_tips(dev, paper, 140.0, "dc-gain", drive)
@@ -125,9 +125,14 @@ def test_motor_tips_given_gives_the_same_point(paper, steady_state):
         assert motor_speed(d, paper, 140.0, "dc-gain", drive, tips=tips) == motor_speed(
             d, paper, 140.0, "dc-gain", drive
         )
-    if steady_state == "from-rest":
-        with pytest.raises(ss.StickslipError, match="run from rest"):
-            motor_speed(dev, paper, 140.0, "dc-gain", Drive(), tips=tips)
+    other = Drive(steady_state="from-rest" if steady_state == "periodic" else "periodic")
+    for args, what in (
+        ((150.0, "dc-gain", drive), "computed for 140 Hz;"),
+        ((140.0, "inverse", drive), "computed for method dc-gain;"),
+        ((140.0, "dc-gain", other), "computed for another drive;"),
+    ):
+        with pytest.raises(ss.StickslipError, match=what):
+            motor_speed(dev, paper, *args, tips=tips)
 
 
 @pytest.mark.parametrize(

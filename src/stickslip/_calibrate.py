@@ -225,9 +225,6 @@ def _residual(measured: float, sim: float, threshold: float | None, relation: st
     return apply_threshold(sim, threshold) - measured
 
 
-_TIPS_MEMO_SIZE = 256  # tip motions kept by a calibration (about 1 MB each)
-
-
 def calibrate(
     data: SpeedData,
     model: ActuatorModel,
@@ -300,18 +297,20 @@ def calibrate(
     count = 0
     t0 = time.perf_counter()
 
-    # the tip motion depends on the drive only (not on the friction or the body): computed once
-    # per point and drive, so a fit of device parameters only simulates the body
-    tips_memo: dict[tuple[float, str, Drive], MotorTips] = {}
+    # the tip motion depends on the drive only (not on the friction or the body): kept for the
+    # drive of the last evaluation, so a fit of device parameters computes it once per point
+    tips_memo: dict[tuple[float, str], MotorTips] = {}
+    memo_drive: list[Drive] = []
 
     def simulate_all(vals: dict[str, float]) -> list[float]:
         dev, drv = set_parameters(start, drive, vals)
+        if memo_drive != [drv]:  # a freed drive parameter moved: the old tips are of no use
+            tips_memo.clear()
+            memo_drive[:] = [drv]
         speeds = []
         for f, m in zip(data.frequency_hz, data.method, strict=True):
-            key = (float(f), str(m), drv)
+            key = (float(f), str(m))
             if key not in tips_memo:
-                if len(tips_memo) >= _TIPS_MEMO_SIZE:
-                    tips_memo.clear()  # a freed drive parameter: every evaluation is new
                 tips_memo[key] = motor_tips(dev, model, float(f), m, drv)
             speeds.append(motor_speed(dev, model, float(f), m, drv, tips=tips_memo[key]).speed)
         return speeds

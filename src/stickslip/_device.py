@@ -960,7 +960,7 @@ def _exp_neg(x: float) -> float:
 
     ``-x = (32 m + j) ln(2) / 32 + r`` with ``|r| <= ln(2) / 64``: ``exp(r) - 1`` by its Taylor
     polynomial of degree 6 (truncation below 4e-18), times ``2**(j / 32)`` from a table and
-    ``2**m`` built from its bits; within 2 ulp of ``math.exp(-x)`` (tested), and 0 beyond
+    ``2**m`` built from its bits; within 2 ulp of numpy's ``exp(-x)`` (tested), and 0 beyond
     ``x = 708`` (below 4e-308).
     """
     if x > 708.0:
@@ -1173,7 +1173,9 @@ def _expmid_kernel(
     Per substep of length ``hh`` the unknown is the midpoint velocity ``vm``: every bristle
     state is advanced exactly with ``w_i = vm - v_tip,i(t + hh/2)`` frozen, the body takes the
     exact impulse of that bristle motion and ``vm = (v + v_new) / 2`` closes the scalar equation,
-    solved by safeguarded Newton from the extrapolated ``vm``. ``stats`` gets the number of
+    solved by safeguarded Newton, first from the lagged prediction of an unrefined sample's
+    ``vm`` (``_LAG_*``), else, or when that guess does not do, from the ``vm`` extrapolated from
+    the last substep. ``stats`` gets the number of
     substeps and of bristle evaluations.
     """
     nc, n = p.shape
@@ -1250,7 +1252,7 @@ def _expmid_kernel(
             side = 0
             rtol = 1e-13 * (abs(v) + vs)
             imp = 0.0
-            for _ in range(61):
+            for _ in range(61 if lagged else 60):  # the lagged guess takes one more
                 r = vm - v
                 dr = 1.0
                 kink = 0.0

@@ -236,8 +236,12 @@ class MotorTips:
     the body or the friction, so a fit of those reuses it). Positions in m, velocities in m/s,
     one row per actuator (one row for identical actuators); for a periodic steady state also
     the block layout and whether the tip motion repeats. The arrays are shared by every run
-    given these tips: treat them as read-only."""
+    given these tips: treat them as read-only. ``frequency_hz``, ``method`` and ``drive`` say
+    which point they belong to (:func:`simulate_motor` refuses them for another)."""
 
+    frequency_hz: float
+    method: str
+    drive: Drive
     pos_m: NDArray[np.float64]
     vel_m_per_s: NDArray[np.float64]
     peak_input: float
@@ -299,7 +303,9 @@ def motor_tips(
         pos, vel = g * pos, g * vel
     if pos.shape[0] == 1:
         pos, vel = pos[0], vel[0]
-    return MotorTips(pos, vel, peak, err, n_block, blocks, repeats)
+    return MotorTips(
+        float(frequency_hz), meth.name, drive, pos, vel, peak, err, n_block, blocks, repeats
+    )
 
 
 def simulate_motor(
@@ -327,13 +333,22 @@ def simulate_motor(
         tips = motor_tips(
             device, model, frequency_hz, meth, drive, limits=limits, actuator=actuator
         )
+    other = [
+        what
+        for what, same in (
+            (f"{tips.frequency_hz:g} Hz", tips.frequency_hz == float(frequency_hz)),
+            (f"method {tips.method}", tips.method == meth.name),
+            ("another drive", tips.drive == drive),
+        )
+        if not same
+    ]
+    if other:
+        raise StickslipError(
+            f"these tips were computed for {', '.join(other)}; compute them with motor_tips "
+            "for this frequency, method and drive"
+        )
     pos, vel = tips.pos_m, tips.vel_m_per_s
     if drive.steady_state == "periodic":
-        if tips.block_samples < 2:
-            raise StickslipError(
-                "these tips were computed for a run from rest; compute them with the same drive "
-                "(motor_tips) for the periodic steady state"
-            )
         orbit = periodic_orbit(
             device.body,
             pos,
