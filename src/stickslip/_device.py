@@ -808,24 +808,7 @@ def _lugre_stage(
         for i in range(nc):
             if (v - bt[i]) * (vn - bt[i]) < 0.0:
                 vn = bt[i]
-        if not (lo < vn < hi):
-            if math.isfinite(lo) and math.isfinite(hi):
-                # Illinois false position
-                vn = (lo * rhi - hi * rlo) / (rhi - rlo)
-                if r > 0.0:
-                    if side == 1:
-                        rlo *= 0.5
-                    side = 1
-                else:
-                    if side == -1:
-                        rhi *= 0.5
-                    side = -1
-                if not (lo < vn < hi):
-                    vn = 0.5 * (lo + hi)
-            elif math.isfinite(lo):
-                vn = lo + 2.0 * abs(r / dr) + vtol
-            else:
-                vn = hi - 2.0 * abs(r / dr) - vtol
+        vn, rlo, rhi, side = _safeguard(vn, lo, hi, rlo, rhi, r, dr, side, vtol)
         if abs(vn - v) <= vtol or hi - lo <= vtol:
             v = vn
             break
