@@ -44,7 +44,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 from functools import partial
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numba
 import numpy as np
@@ -343,17 +343,20 @@ def settled_comparison(
         t_end = n_blocks * n * h
         case = Case((f, meth), x_l, v_l, t_end, 0.0, t_end)
         rhs = jit_rhs(case, c, h)
-        tb = np.arange(n_blocks + 1) * n * h
-        sol = solve_ivp(
-            rhs,
-            (0.0, t_end),
-            lugre_initial_state(case, c),
-            method="LSODA",
-            rtol=rtol,
-            atol=rtol * _atol_scale(c),
-            max_step=max_step,
-            t_eval=tb,
-        )
+
+        def lsoda(t_stop: float, t_eval: Sequence[float], rhs: Callable = rhs, case=case) -> Any:
+            return solve_ivp(
+                rhs,
+                (0.0, t_stop),
+                lugre_initial_state(case, c),
+                method="LSODA",
+                rtol=rtol,
+                atol=rtol * _atol_scale(c),
+                max_step=max_step,
+                t_eval=t_eval,
+            )
+
+        sol = lsoda(t_end, np.arange(n_blocks + 1) * n * h)
         sp = np.diff(sol.y[0]) / (n * h) / c.lever
         ok = np.abs(sp - settled) <= SETTLE_RTOL * max(abs(settled), 0.1)
         bad = np.nonzero(~ok)[0]
@@ -363,16 +366,7 @@ def settled_comparison(
             lower_bound = True
         t_need = need * n * h
         t0 = time.perf_counter()
-        solve_ivp(
-            rhs,
-            (0.0, t_need),
-            lugre_initial_state(case, c),
-            method="LSODA",
-            rtol=rtol,
-            atol=rtol * _atol_scale(c),
-            max_step=max_step,
-            t_eval=[t_need],
-        )
+        lsoda(t_need, [t_need])
         dt = time.perf_counter() - t0
         t_ls += dt
         print(
