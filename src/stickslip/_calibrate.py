@@ -300,13 +300,14 @@ def calibrate(
     # the tip motion depends on the drive only (not on the friction or the body): kept for the
     # drive of the last evaluation, so a fit of device parameters computes it once per point
     tips_memo: dict[tuple[float, str], MotorTips] = {}
-    memo_drive: list[Drive] = []
+    memo_drive: Drive | None = None
 
     def simulate_all(vals: dict[str, float]) -> list[float]:
+        nonlocal memo_drive
         dev, drv = set_parameters(start, drive, vals)
-        if memo_drive != [drv]:  # a freed drive parameter moved: the old tips are of no use
+        if drv != memo_drive:  # a freed drive parameter moved: the old tips are of no use
             tips_memo.clear()
-            memo_drive[:] = [drv]
+            memo_drive = drv
         speeds = []
         for f, m in zip(data.frequency_hz, data.method, strict=True):
             key = (float(f), str(m))

@@ -62,10 +62,9 @@ Numerical schemes (``scheme`` argument of :func:`simulate_device`):
   is the cubic extrapolation of the body velocity at the four samples before the step's start
   (known a step early, so the compiled kernel evaluates the flow there while it finishes the
   previous step; 93 % of the samples of the LuGre benchmark sweep take the first-order
-  correction there),
-  else, and in refined samples, the midpoint velocity extrapolated from the last substep.
-  The rule is symmetric, hence order 2; stiff bristles
-  (``x >> 1``, sliding) are exact in the relative sliding distance; on the linearised stuck
+  correction there), else, and in refined samples, the midpoint velocity extrapolated from the
+  last substep. The rule is symmetric, hence order 2; stiff bristles (``x >> 1``, sliding) are
+  exact in the relative sliding distance; on the linearised stuck
   contact it is the implicit midpoint rule, A-stable. Default substeps keep the contact
   resonance ``omega_c h = sqrt(sigma0 n / m_eff) h`` and the bristle damping
   ``(sigma1 + sigma2) n h / m_eff`` at most 0.1 (one substep per 10 µs sample for the
@@ -1397,6 +1396,7 @@ def _expmid_kernel_1(
     for k in range(n - 1):
         va = vt[k]
         vb = vt[k + 1]
+        vk = v
         # --- the next step's first guess, off this step's critical path
         n_ready = False
         n_vm = n_bt = na0 = na1 = nb0 = nb1 = nc0 = nc1 = nd0 = nd1 = 0.0
@@ -1445,9 +1445,6 @@ def _expmid_kernel_1(
                 vnew = v - imp * im
                 s += tm1 * (v + vnew)
                 acc = (vnew - v) * ih
-                vk3 = vk2
-                vk2 = vk1
-                vk1 = v
                 v = vnew
                 z = zn
                 now_stuck = not abs(v - vb) >= vtol
@@ -1458,9 +1455,6 @@ def _expmid_kernel_1(
                     nrec += 1
                     stuck = now_stuck
         if not done:
-            vk3 = vk2
-            vk2 = vk1
-            vk1 = v
             d = (p[k + 1] - p[k]) * ih
             c2 = 2.0 * (3.0 * d - 2.0 * va - vb) * ih  # v_tip = va + t (c2 + c3 t)
             c3 = 3.0 * (va + vb - 2.0 * d) * ih * ih
@@ -1523,6 +1517,9 @@ def _expmid_kernel_1(
                         ev_stick[nrec] = now_stuck
                     nrec += 1
                     stuck = now_stuck
+        vk3 = vk2
+        vk2 = vk1
+        vk1 = vk
         ready = n_ready
         g_vm, g_bt = n_vm, n_bt
         a0, a1, b0, b1, c0, c1, d0, d1 = na0, na1, nb0, nb1, nc0, nc1, nd0, nd1

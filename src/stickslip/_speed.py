@@ -333,20 +333,21 @@ def simulate_motor(
         tips = motor_tips(
             device, model, frequency_hz, meth, drive, limits=limits, actuator=actuator
         )
-    other = [
-        what
-        for what, same in (
-            (f"{tips.frequency_hz:g} Hz", tips.frequency_hz == float(frequency_hz)),
-            (f"method {tips.method}", tips.method == meth.name),
-            ("another drive", tips.drive == drive),
-        )
-        if not same
-    ]
-    if other:
-        raise StickslipError(
-            f"these tips were computed for {', '.join(other)}; compute them with motor_tips "
-            "for this frequency, method and drive"
-        )
+    else:
+        other = [
+            what
+            for what, same in (
+                (f"{tips.frequency_hz:g} Hz", tips.frequency_hz == float(frequency_hz)),
+                (f"method {tips.method}", tips.method == meth.name),
+                ("another drive", tips.drive == drive),
+            )
+            if not same
+        ]
+        if other:
+            raise StickslipError(
+                f"these tips were computed for {', '.join(other)}; compute them with "
+                "motor_tips for this frequency, method and drive"
+            )
     pos, vel = tips.pos_m, tips.vel_m_per_s
     if drive.steady_state == "periodic":
         orbit = periodic_orbit(

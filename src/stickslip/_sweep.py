@@ -937,7 +937,7 @@ def motor_context(
 
 
 _TIPS_MEMO: dict[tuple[Any, ...], Any] = {}  # this process's recent motor tips, oldest first
-_TIPS_MEMO_SIZE = 32  # about 1 MB each
+_TIPS_MEMO_SIZE = 32  # default drive, one actuator row: 2.7 MB at 10 Hz, 1.0 at 30, 0.14 at 200
 
 
 @functools.lru_cache(maxsize=8)
