@@ -16,6 +16,8 @@ import math
 import numba
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
@@ -611,6 +613,38 @@ def test_finite_check_of_the_tips(bad):
             _device._as_tips(x, "tip_position_m", 1)
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize(
+    ("scheme", "rows"),
+    [
+        ("expmid", 1),
+        ("expmid", 3),
+        ("expmid", "differ"),
+        ("sdirk2", 1),
+        ("event", 1),
+        ("timestep", 1),
+    ],
+)
+def test_simulate_device_refuses_non_finite_tips(bad, scheme, rows):
+    """A NaN or inf anywhere in either tip array is refused by every scheme, naming the array,
+    and the single-contact "expmid" kernel (which checks in its second pass) agrees."""
+    n = 400
+    t = np.arange(n) / 1e5
+    x = 1e-6 * np.sin(2 * np.pi * 300 * t)
+    v = 2e-6 * np.pi * 300 * np.cos(2 * np.pi * 300 * t)
+    friction = LuGre() if scheme in ("expmid", "sdirk2") else Coulomb()
+    for name, which in (("tip_position_m", 0), ("tip_velocity_m_per_s", 1)):
+        for i in (0, 1, 57, 200, n - 2, n - 1):
+            arrays = [x.copy(), v.copy()]
+            arrays[which][i] = bad
+            if rows == 3:
+                arrays = [np.tile(a, (3, 1)) for a in arrays]
+            elif rows == "differ":
+                arrays = [np.vstack([a, 0.9 * a, 1.1 * a]) for a in arrays]
+            with pytest.raises(ValueError, match=f"{name} contains NaN or inf"):
+                simulate_device(DISK, *arrays, 1e5, friction=friction, scheme=scheme)
+
+
 @pytest.mark.parametrize(
     ("make", "match"),
     [
@@ -644,3 +678,52 @@ def test_validation_messages(make, match):
     with pytest.raises(ValueError, match=match) as info:
         make()
     assert "\n" not in str(info.value)
+
+
+def _cycle_metrics_by_merging(t, x, v, period):
+    """Independent reference for _cycle_metrics: boundary positions by scipy's cubic Hermite
+    spline, backward travel by walking the merged sequence of samples and boundaries."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    n_cycles = math.floor((t[-1] - t[0]) / period * (1.0 + 1e-12) + 1e-9)
+    tb = t[0] + period * np.arange(n_cycles + 1)
+    tb[-1] = min(tb[-1], t[-1])
+    xb = CubicHermiteSpline(t, x, v)(tb)
+    # merged in time order, a boundary after a sample at the same time
+    samples = [(ti, 0, xi) for ti, xi in zip(t, x, strict=True)]
+    bounds = [(tj, 1, xj) for tj, xj in zip(tb, xb, strict=True)]
+    events = sorted(samples + bounds)
+    back = np.zeros(n_cycles)
+    j = -1
+    prev = None
+    for _, is_boundary, xi in events:
+        if prev is not None and 0 <= j < n_cycles:
+            back[j] += max(prev - xi, 0.0)
+        prev = xi
+        if is_boundary:
+            j += 1
+    return tb[:-1], np.diff(xb), back
+
+
+@given(
+    steps=st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=60),
+    period_samples=st.floats(0.7, 25.0),
+    on_grid=st.booleans(),
+)
+@settings(max_examples=200, deadline=None)
+def test_cycle_metrics_against_merging(steps, period_samples, on_grid):
+    """Cycle steps and back-slips equal an independent merge of samples and boundaries, also
+    with boundaries on sample times (on_grid) and cycles shorter than a sample interval."""
+    h = 1e-5
+    x = np.cumsum(np.r_[0.0, steps])
+    v = np.gradient(x, h) * np.cos(np.arange(x.size))  # any velocities: only interpolated
+    t = np.arange(x.size) * h
+    period = (round(period_samples) or 1) * h if on_grid else period_samples * h
+    n_cycles = math.floor((t[-1] - t[0]) / period * (1.0 + 1e-12) + 1e-9)
+    assume(n_cycles >= 1)
+    start, step, back = _device._cycle_metrics(t, x, v, period)
+    r_start, r_step, r_back = _cycle_metrics_by_merging(t, x, v, period)
+    np.testing.assert_allclose(start, r_start, rtol=0, atol=1e-18)
+    np.testing.assert_allclose(step, r_step, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(back, r_back, rtol=1e-12, atol=1e-12)
+    assert np.all(back >= 0.0)

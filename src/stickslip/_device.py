@@ -117,6 +117,7 @@ _EXPMID_LIMIT = (
     2.0  # explicit substeps with omega_c h or (sigma1 + sigma2) h / m_eff above: refused
 )
 _EXPMID_ACCEPT = 1e-3  # Newton corrections below this * v_s are applied to first order
+_DBL_MAX = float(np.finfo(np.float64).max)  # |x| <= this: x is neither NaN nor inf
 # lagged prediction of an unrefined sample's midpoint velocity v(t_k + h/2): the cubic through
 # the body velocity at t_k-1 .. t_k-4 (known a step early, so that the compiled kernel can
 # evaluate the bristle flow there while it is still finishing the previous step)
@@ -1351,6 +1352,8 @@ def _expmid_kernel_1(
     ev_t: NDArray[np.float64],
     ev_stick: NDArray[np.bool_],
     stats: NDArray[np.int64],
+    t: NDArray[np.float64],
+    lever: float,
 ) -> int:
     """:func:`_expmid_kernel` for a single contact (``nc == 1``), every quantity a scalar.
 
@@ -1362,8 +1365,15 @@ def _expmid_kernel_1(
     that takes the first-order correction there costs a few multiply-adds and one division on
     its critical path; any other step (refined, a guess not good enough) runs the general
     Newton loop. Compiled with ``fastmath={"contract"}`` (``a * b + c`` may be fused into one
-    multiply-add), so it agrees with :func:`_expmid_kernel` to rounding, not bit for bit; the
-    friction force is written in a second pass, from the states of the first.
+    multiply-add), so it agrees with :func:`_expmid_kernel` to rounding, not bit for bit.
+
+    A second pass over the record finishes it, as :func:`simulate_device` does for the other
+    kernels: the friction force from the stored bristle states, the sample times ``t``, the
+    body units (``s / lever``, ``v / lever``). The same pass checks the tips, which are not
+    checked beforehand: it returns -1 if a tip position is NaN or inf, -2 if a tip velocity is
+    (the first pass then ran on them to a meaningless but bounded end: every loop is bounded
+    and the refinement count is clipped before it is rounded), else the number of
+    transitions.
     """
     n = p.size
     ih = 1.0 / h_sample
@@ -1420,7 +1430,8 @@ def _expmid_kernel_1(
         wlo = min(wa, wb)
         whi = max(wa, wb)
         if wlo < wband and whi > -wband and whi - wlo > dwmax:
-            nref = max(1, min(math.ceil((whi - wlo) / dwmax), _EXPMID_MAX_REFINE))
+            # clipped before the rounding: the tips are not checked yet, and inf must not reach it
+            nref = max(1, math.ceil(min((whi - wlo) / dwmax, float(_EXPMID_MAX_REFINE))))
         nsub = substeps * nref
         nsub_total += nsub
         done = False
@@ -1527,13 +1538,23 @@ def _expmid_kernel_1(
         out_v[k + 1] = v
         out_f[k + 1] = z
         out_stick[k + 1] = stuck
-    for k in range(n):  # the friction force at each sample, from its bristle state
+    finite_p = finite_v = True
+    for k in range(n):  # the second pass: check the tips, friction force, times, body units
+        finite_p &= abs(p[k]) <= _DBL_MAX
+        finite_v &= abs(vt[k]) <= _DBL_MAX
         w = out_v[k] - vt[k]
         zk = out_f[k]
         lam, _ = _lugre_rate_fast(w, fc, dfs, s0, ivs)
         out_f[k] = 0.0 - (s0 * zk + s1 * (w - lam * zk) + s2 * w)
+        t[k] = k * h_sample
+        out_s[k] = out_s[k] / lever
+        out_v[k] = out_v[k] / lever
     stats[0] = nsub_total
     stats[1] = nev
+    if not finite_p:
+        return -1
+    if not finite_v:
+        return -2
     return nrec
 
 
@@ -1542,62 +1563,78 @@ def _expmid_kernel_1(
 # =============================================================================================
 
 
-def _hermite_at(
-    t: NDArray[np.float64], x: NDArray[np.float64], v: NDArray[np.float64], tq: NDArray[Any]
-) -> NDArray[np.float64]:
-    h = t[1] - t[0]
-    idx = np.clip(np.searchsorted(t, tq, side="right") - 1, 0, t.size - 2)
-    th = (tq - t[idx]) / h
-    h00 = (1 + 2 * th) * (1 - th) ** 2
-    h10 = th * (1 - th) ** 2
-    h01 = th**2 * (3 - 2 * th)
-    h11 = th**2 * (th - 1)
-    return h00 * x[idx] + h10 * h * v[idx] + h01 * x[idx + 1] + h11 * h * v[idx + 1]
-
-
 def _cycle_metrics(
     t: NDArray[np.float64], x: NDArray[np.float64], v: NDArray[np.float64], period: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Start time, net step and backward travel of each complete cycle of the record."""
     n_cycles = math.floor((t[-1] - t[0]) / period * (1.0 + 1e-12) + 1e-9)
     if n_cycles < 1 or t.size < 2:
         e = np.empty(0)
         return e, e, e
     tb = t[0] + period * np.arange(n_cycles + 1)
     tb[-1] = min(tb[-1], t[-1])
-    xb = _hermite_at(t, x, v, tb)
-    step = np.diff(xb)
-    cb = np.empty(tb.size)
-    _back_slip_at(t, x, tb, xb, cb)
-    return tb[:-1], step, np.diff(cb)
+    step = np.empty(n_cycles)
+    back = np.empty(n_cycles)
+    _cycle_kernel(t, x, v, tb, step, back)
+    return tb[:-1], step, back
 
 
 @numba.njit(cache=True)
-def _back_slip_at(
+def _cycle_kernel(
     t: NDArray[np.float64],
     x: NDArray[np.float64],
+    v: NDArray[np.float64],
     tb: NDArray[np.float64],
-    xb: NDArray[np.float64],
-    out: NDArray[np.float64],
+    step: NDArray[np.float64],
+    back: NDArray[np.float64],
 ) -> None:
-    """Cumulative backward travel of the samples merged with the boundary points, at each one.
+    """Per cycle between the boundaries ``tb`` (sorted, within ``[t[0], t[-1]]``, ``t``
+    uniform): the net step ``step[j] = xb[j + 1] - xb[j]`` and the backward travel ``back[j]``.
 
-    The boundary points ``(tb, xb)`` (sorted, within ``[t[0], t[-1]]``) are merged into the
-    samples in time order, a boundary after a sample at the same time; ``out[j]`` is the sum of
-    the decreases of the merged sequence up to boundary ``j``.
+    ``xb`` are the positions at the boundaries, from the cubic Hermite interpolant of the
+    samples ``(t, x, v)``. The backward travel of a cycle is the sum of the decreases of the
+    samples merged with its two boundary points in time order (a boundary after a sample at
+    the same time).
     """
-    back = 0.0
-    j = 0
+    n = t.size
     nb = tb.size
-    prev = x[0]
-    for i in range(t.size):
-        if i > 0:
-            back += max(prev - x[i], 0.0)
-            prev = x[i]
-        while j < nb and (i + 1 == t.size or tb[j] < t[i + 1]):
-            back += max(prev - xb[j], 0.0)
-            prev = xb[j]
-            out[j] = back
-            j += 1
+    h = t[1] - t[0]
+    xb = np.empty(nb)
+    last = np.empty(nb, dtype=np.int64)  # the last sample at or before each boundary
+    for j in range(nb):
+        lo = 0
+        hi = n
+        while lo < hi:  # the first sample after tb[j] (searchsorted side="right")
+            mid = (lo + hi) // 2
+            if t[mid] <= tb[j]:
+                lo = mid + 1
+            else:
+                hi = mid
+        last[j] = max(lo - 1, 0)
+        k = min(last[j], n - 2)
+        th = (tb[j] - t[k]) / h
+        h00 = (1 + 2 * th) * (1 - th) ** 2
+        h10 = th * (1 - th) ** 2
+        h01 = th**2 * (3 - 2 * th)
+        h11 = th**2 * (th - 1)
+        xb[j] = h00 * x[k] + h10 * h * v[k] + h01 * x[k + 1] + h11 * h * v[k + 1]
+    for j in range(nb - 1):
+        step[j] = xb[j + 1] - xb[j]
+        a = last[j] + 1  # the cycle's samples: a .. b
+        b = last[j + 1]
+        if a > b:
+            back[j] = max(xb[j] - xb[j + 1], 0.0)
+        else:
+            back[j] = max(xb[j] - x[a], 0.0) + _decreases(x, a, b) + max(x[b] - xb[j + 1], 0.0)
+
+
+@numba.njit(cache=True, fastmath={"reassoc", "nsz"})
+def _decreases(x: NDArray[np.float64], a: int, b: int) -> float:
+    """``sum(max(x[i - 1] - x[i], 0) for i in a + 1 .. b)``, summed in any order (vectorized)."""
+    total = 0.0
+    for i in range(a + 1, b + 1):
+        total += max(x[i - 1] - x[i], 0.0)
+    return total
 
 
 @numba.njit(cache=True)
@@ -1620,7 +1657,9 @@ def _times_and_body_units(
         v[k] = v[k] / lever
 
 
-def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
+def _as_tips(a: ArrayLike, name: str, n_act: int, check: bool = True) -> NDArray[np.float64]:
+    """The tip samples as a C-contiguous ``(rows, n_samples)`` array; ``check=False`` leaves
+    the NaN/inf check to the caller (:func:`_not_finite`)."""
     arr = np.asarray(a, dtype=np.float64)
     if arr.ndim == 1:
         arr = arr[None, :]
@@ -1630,9 +1669,13 @@ def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
         )
     if arr.shape[1] < 2:
         raise StickslipError(f"{name} has {arr.shape[1]} samples; give at least 2")
-    if not np.isfinite(arr).all():
-        raise StickslipError(f"{name} contains NaN or inf; pass finite tip samples")
+    if check and not np.isfinite(arr).all():
+        raise _not_finite(name)
     return np.ascontiguousarray(arr)
+
+
+def _not_finite(name: str) -> StickslipError:
+    return StickslipError(f"{name} contains NaN or inf; pass finite tip samples")
 
 
 def _expmid_substeps(
@@ -1725,8 +1768,9 @@ def simulate_device(
             f"friction must be Coulomb(...) or LuGre(...), got {type(friction).__name__}"
         )
     n_act = device.n_actuators
-    p = _as_tips(tip_position_m, "tip_position_m", n_act)
-    vt = _as_tips(tip_velocity_m_per_s, "tip_velocity_m_per_s", n_act)
+    # NaN/inf: checked below, or by the single-contact "expmid" kernel in its second pass
+    p = _as_tips(tip_position_m, "tip_position_m", n_act, check=False)
+    vt = _as_tips(tip_velocity_m_per_s, "tip_velocity_m_per_s", n_act, check=False)
     if p.shape != vt.shape:
         raise StickslipError(
             f"tip_position_m {p.shape} and tip_velocity_m_per_s {vt.shape} differ in shape; "
@@ -1758,6 +1802,11 @@ def simulate_device(
         )
     if scheme == "event" and not identical:
         raise StickslipError("scheme='event' needs identical tips; use 'timestep' or 'auto'")
+    finished_by_kernel = scheme == "expmid" and identical  # _expmid_kernel_1 checks the tips
+    if not finished_by_kernel:
+        for name, arr in (("tip_position_m", p), ("tip_velocity_m_per_s", vt)):
+            if not np.isfinite(arr).all():
+                raise _not_finite(name)
 
     n = p.shape[1]
     h = 1.0 / fs_hz
@@ -1781,6 +1830,7 @@ def simulate_device(
     out_v = np.empty(n)
     out_f = np.empty(n)
     out_stick = np.empty(n, dtype=np.bool_)
+    t: NDArray[np.float64] = np.empty(n)
     cap = max(64, n // 2 + 64)
     ev_t = np.empty(cap)
     ev_stick = np.empty(cap, dtype=np.bool_)
@@ -1857,11 +1907,13 @@ def simulate_device(
                 friction.stribeck_velocity_m_per_s,
             )
             stats = np.zeros(2, dtype=np.int64)
-            if scheme == "expmid" and nc == 1:
+            if finished_by_kernel:
                 nrec = _expmid_kernel_1(
                     pc[0], vc[0], h, substeps, m, *law, s0, v0, float(z[0]),
-                    out_s, out_v, out_f, out_stick, ev_t, ev_stick, stats,
+                    out_s, out_v, out_f, out_stick, ev_t, ev_stick, stats, t, lever,
                 )  # fmt: skip
+                if nrec < 0:
+                    raise _not_finite("tip_position_m" if nrec == -1 else "tip_velocity_m_per_s")
             else:
                 args = (
                     pc, vc, h, substeps, m, *law, s0, v0, z,
@@ -1873,8 +1925,8 @@ def simulate_device(
                 else:
                     nrec = _lugre_kernel(*args)
 
-    t: NDArray[np.float64] = np.empty(n)
-    _times_and_body_units(h, lever, t, out_s, out_v)
+    if not finished_by_kernel:
+        _times_and_body_units(h, lever, t, out_s, out_v)
     pos, vel = out_s, out_v
     kept = min(nrec, cap)
     if period_s is not None:
