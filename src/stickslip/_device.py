@@ -62,11 +62,11 @@ Numerical schemes (``scheme`` argument of :func:`simulate_device`):
   is the cubic extrapolation of the body velocity at the four samples before the step's start
   (known a step early, so the compiled kernel evaluates the flow there while it finishes the
   previous step; 93 % of the samples of the LuGre benchmark sweep take the first-order
-  correction there), else, and in refined samples, the midpoint velocity extrapolated from the
-  last substep. The rule is symmetric, hence order 2; stiff bristles (``x >> 1``, sliding) are
-  exact in the relative sliding distance; on the linearised stuck
-  contact it is the implicit midpoint rule, A-stable. Default substeps keep the contact
-  resonance ``omega_c h = sqrt(sigma0 n / m_eff) h`` and the bristle damping
+  correction there; Newton goes on from there when it does not), and in refined samples the
+  midpoint velocity extrapolated from the last substep. The rule is symmetric, hence order 2;
+  stiff bristles (``x >> 1``, sliding) are exact in the relative sliding distance; on the
+  linearised stuck contact it is the implicit midpoint rule, A-stable. Default substeps keep
+  the contact resonance ``omega_c h = sqrt(sigma0 n / m_eff) h`` and the bristle damping
   ``(sigma1 + sigma2) n h / m_eff`` at most 0.1 (one substep per 10 µs sample for the
   defaults); an explicit count with either above 2 is refused. In addition every sample
   interval in which a relative velocity sweeps through the Stribeck range (``|w| < 6 v_s``) by
@@ -1156,10 +1156,9 @@ def _expmid_kernel(
     Per substep of length ``hh`` the unknown is the midpoint velocity ``vm``: every bristle
     state is advanced exactly with ``w_i = vm - v_tip,i(t + hh/2)`` frozen, the body takes the
     exact impulse of that bristle motion and ``vm = (v + v_new) / 2`` closes the scalar equation,
-    solved by safeguarded Newton, first from the lagged prediction of an unrefined sample's
-    ``vm`` (``_LAG_*``), else, or when that guess does not do, from the ``vm`` extrapolated from
-    the last substep. ``stats`` gets the number of
-    substeps and of bristle evaluations.
+    solved by safeguarded Newton from the lagged prediction of an unrefined sample's ``vm``
+    (``_LAG_*``), else from the ``vm`` extrapolated from the last substep. ``stats`` gets the
+    number of substeps and of bristle evaluations.
     """
     nc, n = p.shape
     ih = 1.0 / h_sample
@@ -1276,15 +1275,6 @@ def _expmid_kernel(
                     for i in range(nc):
                         z1[i] += dz[i] * dv
                     break
-                if lagged:  # the lagged guess does not do: start from the extrapolated one
-                    lagged = False
-                    vm = v + 0.5 * acc * hh
-                    lo = -math.inf
-                    hi = math.inf
-                    rlo = 0.0
-                    rhi = 0.0
-                    side = 0
-                    continue
                 vn, rlo, rhi, side = _safeguard(vn, lo, hi, rlo, rhi, r, dr, side, rtol)
                 if hi - lo <= rtol:
                     break
@@ -1363,9 +1353,11 @@ def _expmid_kernel_1(
     iteration early, as :func:`_bristle_affine` of a bristle state not yet known. That long
     chain (two exponentials, two divisions) then overlaps with the previous step, and a step
     that takes the first-order correction there costs a few multiply-adds and one division on
-    its critical path; any other step (refined, a guess not good enough) runs the general
-    Newton loop. Compiled with ``fastmath={"contract"}`` (``a * b + c`` may be fused into one
-    multiply-add), so it agrees with :func:`_expmid_kernel` to rounding, not bit for bit.
+    its critical path; any other step runs the general Newton loop (a refined one from its
+    own first guess, one whose lagged guess was not good enough from the Newton step and the
+    bracket that guess gave). Compiled with ``fastmath={"contract"}`` (``a * b + c`` may be
+    fused into one multiply-add), so it agrees with :func:`_expmid_kernel` to rounding, not
+    bit for bit.
 
     A second pass over the record finishes it, as :func:`simulate_device` does for the other
     kernels: the friction force from the stored bristle states, the sample times ``t``, the
@@ -1435,6 +1427,10 @@ def _expmid_kernel_1(
         nsub = substeps * nref
         nsub_total += nsub
         done = False
+        go_on = False  # Newton goes on from the lagged guess: its next iterate and bracket
+        go_vm = go_rlo = go_rhi = 0.0
+        go_lo = -math.inf
+        go_hi = math.inf
         if nsub == 1 and ready:
             # the general kernel's first Newton iterate, at the guess evaluated last iteration
             imp = b0 + b1 * z
@@ -1445,13 +1441,27 @@ def _expmid_kernel_1(
             nev += 1
             if abs(r) <= 1e-13 * (abs(v) + vs):
                 done = True
-            elif dr > 0.0:
-                vn = g_vm - r / dr
+            else:
+                vn = g_vm - r / dr if dr > 0.0 else g_vm - r
+                crossed = (g_vm - g_bt) * (vn - g_bt) < 0.0
+                if crossed:  # never step over the kink of |w|
+                    vn = g_bt
                 dv = vn - g_vm
-                if (g_vm - g_bt) * (vn - g_bt) >= 0.0 and abs(dv) <= accept:
+                if not crossed and dr > 0.0 and abs(dv) <= accept:
                     imp += dimp * dv
                     zn += (c0 + c1 * z) * dv
                     done = True
+                else:  # not good enough: Newton goes on from this step, the guess an end
+                    if r > 0.0:
+                        go_hi = g_vm
+                        go_rhi = r
+                    else:
+                        go_lo = g_vm
+                        go_rlo = r
+                    go_vm, go_rlo, go_rhi, _ = _safeguard(
+                        vn, go_lo, go_hi, go_rlo, go_rhi, r, dr, 0, 1e-13 * (abs(v) + vs)
+                    )
+                    go_on = True
             if done:
                 vnew = v - imp * im
                 s += tm1 * (v + vnew)
@@ -1475,11 +1485,11 @@ def _expmid_kernel_1(
                 tm = (q + 0.5) * hh
                 bt = va + tm * (c2 + c3 * tm)  # COUPLING
                 # --- solve r(vm) = vm - v + imp(vm) / (2 m) = 0
-                vm = v + 0.5 * acc * hh
-                lo = -math.inf
-                hi = math.inf
-                rlo = 0.0
-                rhi = 0.0
+                vm = go_vm if go_on else v + 0.5 * acc * hh
+                lo = go_lo
+                hi = go_hi
+                rlo = go_rlo
+                rhi = go_rhi
                 side = 0
                 rtol = 1e-13 * (abs(v) + vs)
                 imp = 0.0
