@@ -26,7 +26,8 @@ motion of every point is computed once (timed separately) and handed to
 Same accuracy: everything is compared with a tight reference (sdirk2 at 64 substeps, itself
 checked against LSODA at ``rtol=1e-10``); for each of our schemes the LSODA tolerances are the
 cheapest of a small grid whose worst speed error on four points is no larger than that scheme's
-there, and the errors of both over the whole sweep are printed. Nothing asserts a time.
+there, and the errors of both over the whole sweep are printed. Nothing asserts a time. Both
+sides are timed as the best of several runs (OURS_REPEATS, LSODA_REPEATS).
 
 Work against precision: the same comparison with the drive sampled at 50 and 25 kHz
 (``Drive(sample_rate_hz=...)``, ours at one substep per sample, ``Drive.substeps``), scored
@@ -82,6 +83,11 @@ EXTRAPOLATION_POINTS = (
 RTOLS = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 1e-8)
 MAX_STEPS_IN_SAMPLES = (50, 20, 5, 1)  # LSODA max_step, in tip sample intervals
 FULL_SWEEP_BUDGET_S = 180.0
+# timing: best of several runs on both sides (the machines are shared; a run of ours takes
+# ~50 ms, so a short burst of load from elsewhere can double one run, while one LSODA sweep
+# takes seconds and averages such bursts; the best run of each is the comparable statistic)
+OURS_REPEATS = 7
+LSODA_REPEATS = 3
 
 Point = tuple[int, str]
 
@@ -365,9 +371,7 @@ def settled_comparison(
         if j >= n_blocks:
             lower_bound = True
         t_need = need * n * h
-        t0 = time.perf_counter()
-        lsoda(t_need, [t_need])
-        dt = time.perf_counter() - t0
+        dt = best_of(partial(lsoda, t_need, [t_need]), repeats=LSODA_REPEATS)
         t_ls += dt
         print(
             f"    {_fmt_point((f, meth))}: settled {settled:+.4f} rad/s; ours {best * 1e3:6.1f} ms "
@@ -446,13 +450,13 @@ def coarse_comparison(
     def run() -> None:
         mine.update({p: ours_speed(cs, disk, fr, rate, 1, "expmid") for p, cs in cases.items()})
 
-    best = best_of(run, repeats=3)
+    best = best_of(run, repeats=OURS_REPEATS)
     err_acc = max(abs(mine[p] - ref[p]) for p in ACCURACY_POINTS)
     e_ours = max(abs(mine[p] - ref[p]) for p in mine)
     print(
         f"  --- the drive sampled at {rate / 1e3:.0f} kHz ({intervals} tip intervals): ours "
-        f"(expmid, 1 substep) {best:.3f} s (best of 3), max |error| {e_ours:.1e} rad/s over "
-        f"{len(mine)} points"
+        f"(expmid, 1 substep) {best:.3f} s (best of {OURS_REPEATS}), max |error| {e_ours:.1e} "
+        f"rad/s over {len(mine)} points"
     )
     lsoda = LsodaSweep(cases, contact, 1.0 / rate)
     rtol, max_step, _, _ = lsoda.cheapest(ref, err_acc, "ours")
@@ -490,16 +494,22 @@ class LsodaSweep:
             self._scan[(n_ms, rtol)] = (dt, sp_acc)
         return self._scan[(n_ms, rtol)]
 
+    def retime(self, n_ms: int, rtol: float) -> float:
+        """One more timed run of the accuracy points at this setting."""
+        acc = [self.cases[p] for p in ACCURACY_POINTS]
+        return _lsoda_points(acc, self.contact, self.h, rtol, n_ms * self.h)[0]
+
     def cheapest(
         self, ref: dict[Point, float], err_acc: float, whose: str
     ) -> tuple[float, float, float, dict[Point, float]]:
         """The cheapest (rtol, max_step) of the grid whose worst error on the accuracy points is
-        at most ``err_acc`` (for each max_step the loosest passing rtol); printed as it goes."""
+        at most ``err_acc`` (for each max_step the loosest passing rtol; the cheapest of those by
+        the best of LSODA_REPEATS runs); printed as it goes."""
         print(
             f"  LSODA tolerance scan on {len(ACCURACY_POINTS)} points (Python RHS; atol = rtol * "
             f"[1 mrad * R, v_s, F_C / sigma0]); need max |error| <= {whose} = {err_acc:.1e} rad/s"
         )
-        chosen: tuple[float, float, float, dict[Point, float]] | None = None
+        passing: list[tuple[int, float, dict[Point, float]]] = []
         for n_ms in MAX_STEPS_IN_SAMPLES:
             for rtol in RTOLS:
                 dt, sp_acc = self.scan_point(n_ms, rtol)
@@ -510,9 +520,17 @@ class LsodaSweep:
                     f"rad/s, {dt:6.2f} s{'  <- passes' if ok else ''}"
                 )
                 if ok:
-                    if chosen is None or dt < chosen[2]:
-                        chosen = (rtol, n_ms * self.h, dt, sp_acc)
+                    passing.append((n_ms, rtol, sp_acc))
                     break
+        # one run of each setting decides nothing on a shared machine: the passing settings are
+        # timed again, and the best of LSODA_REPEATS runs of each picks the cheapest
+        chosen: tuple[float, float, float, dict[Point, float]] | None = None
+        for n_ms, rtol, sp_acc in passing:
+            dt = min(self.retime(n_ms, rtol) for _ in range(LSODA_REPEATS - 1))
+            dt = min(dt, self.scan_point(n_ms, rtol)[0])
+            print(f"    passing: max_step {n_ms:2d} samples, rtol {rtol:.0e}: best {dt:6.2f} s")
+            if chosen is None or dt < chosen[2]:
+                chosen = (rtol, n_ms * self.h, dt, sp_acc)
         if chosen is None:
             print("  no LSODA setting of the grid reaches this accuracy; timing the tightest one")
             chosen = (RTOLS[-1], self.h, math.inf, {})
@@ -543,8 +561,12 @@ class LsodaSweep:
         else:
             rest = [cases[p] for p in cases if p not in sp_sub]
             dt_rest, sp_rest, nf_rest = _lsoda_points(rest, c, h, rtol, max_step, make_rhs)
-            note = f"measured, all {len(cases)} points"
-            out = (dt_sub + dt_rest, {**sp_sub, **sp_rest}, nf_sub + nf_rest, note)
+            times = [dt_sub + dt_rest]
+            every = sub + rest
+            for _ in range(LSODA_REPEATS - 1):
+                times.append(_lsoda_points(every, c, h, rtol, max_step, make_rhs)[0])
+            note = f"measured, all {len(cases)} points, best of {len(times)}"
+            out = (min(times), {**sp_sub, **sp_rest}, nf_sub + nf_rest, note)
         self._sweep[key] = out
         return out
 
@@ -573,7 +595,7 @@ def main() -> None:
     )
     print(f"  tip motions (shared input, not in either time)  {t_tips:8.2f} s")
 
-    # 2. ours (warm up the compiled kernels first), best of 3, for each scheme
+    # 2. ours (warm up the compiled kernels first), best of several runs, for each scheme
     first = cases[points[0]]
     ours: dict[str, dict[Point, float]] = {}
     t_ours: dict[str, float] = {}
@@ -584,11 +606,12 @@ def main() -> None:
         def run(sub: int | None = sub, scheme: str = scheme, speeds: dict = speeds) -> None:
             speeds.update({p: ours_speed(cases[p], disk, fr, rate, sub, scheme) for p in points})
 
-        ours[scheme], t_ours[scheme] = speeds, best_of(run, repeats=3)
+        repeats = OURS_REPEATS if scheme == "expmid" else 3  # sdirk2 is 20x slower
+        ours[scheme], t_ours[scheme] = speeds, best_of(run, repeats=repeats)
         best = t_ours[scheme]
         sub_txt = "default substeps" if sub is None else f"{sub} substeps"
         print(
-            f"  ours: simulate_device {scheme}, {sub_txt:16s} {best:8.3f} s (best of 3)  "
+            f"  ours: simulate_device {scheme}, {sub_txt:16s} {best:8.3f} s (best of {repeats})  "
             f"{best / intervals * 1e9:.0f} ns per tip sample"
         )
     default = SCHEMES[0][0]
