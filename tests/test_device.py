@@ -590,6 +590,9 @@ def test_inline_exponential_is_within_two_ulp_of_libm():
             [0.5 * math.log(2.0), math.log(2.0), 700.0, 708.0],
         ]
     )
+    # where the table entry switches: x = j ln(2) / 256 and its neighbours
+    edges = np.arange(1, 4000) * (math.log(2.0) / 256.0)
+    x = np.concatenate([x, edges, np.nextafter(edges, 0.0), np.nextafter(edges, 1.0)])
     got = np.empty_like(x)
     _exp_neg_all(x, got)
     want = np.exp(-x)

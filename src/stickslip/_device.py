@@ -930,7 +930,7 @@ def _f64_from_bits(typingctx: Any, bits: Any) -> Any:
     return sig, codegen
 
 
-_EXP_TABLE = np.array([2.0 ** (j / 32.0) for j in range(32)])  # 2**(j/32), j = 0..31
+_EXP_TABLE = np.array([2.0 ** (j / 256.0) for j in range(256)])  # 2**(j/256), j = 0..255
 _EXP_SHIFT = 6755399441055744.0  # 1.5 * 2**52: adding it rounds to an integer
 _LOG2E = 1.4426950408889634
 _LN2_HI = 6.93147180369123816490e-01  # ln 2 in two parts, the first with trailing zero bits
@@ -941,23 +941,20 @@ _LN2_LO = 1.90821492927058770002e-10
 def _exp_neg(x: float) -> float:
     """``exp(-x)`` for ``x >= 0``, inline (no call, so the kernels keep their registers).
 
-    ``-x = (32 m + j) ln(2) / 32 + r`` with ``|r| <= ln(2) / 64``: ``exp(r) - 1`` by its Taylor
-    polynomial of degree 6 (truncation below 4e-18), times ``2**(j / 32)`` from a table and
-    ``2**m`` built from its bits; within 2 ulp of numpy's ``exp(-x)`` (tested), and 0 beyond
-    ``x = 708`` (below 4e-308).
+    ``-x = (256 m + j) ln(2) / 256 + r`` with ``|r| <= ln(2) / 512``: ``exp(r) - 1`` by its
+    Taylor polynomial of degree 4 (truncation below 4e-17), times ``2**(j / 256)`` from a table
+    (2 kB) and ``2**m`` built from its bits; within 2 ulp of numpy's ``exp(-x)`` (tested), and 0
+    beyond ``x = 708`` (below 4e-308).
     """
     if x > 708.0:
         return 0.0
-    t = -x * (32.0 * _LOG2E) + _EXP_SHIFT
+    t = -x * (256.0 * _LOG2E) + _EXP_SHIFT
     n = t - _EXP_SHIFT
-    r = (-x - n * (_LN2_HI / 32.0)) - n * (_LN2_LO / 32.0)
+    r = (-x - n * (_LN2_HI / 256.0)) - n * (_LN2_LO / 256.0)
     kk = int(n)
-    r2 = r * r
-    a1 = 0.5 + r * (1.0 / 6.0)
-    a2 = (1.0 / 24.0) + r * (1.0 / 120.0)
-    em1 = r + r2 * (a1 + r2 * (a2 + r2 * (1.0 / 720.0)))  # exp(r) - 1
-    tj = _EXP_TABLE[kk & 31]
-    return (tj + tj * em1) * _f64_from_bits(((kk >> 5) + 1023) << 52)  # type: ignore[call-arg]
+    em1 = r + (r * r) * ((0.5 + r * (1.0 / 6.0)) + (r * r) * (1.0 / 24.0))  # exp(r) - 1
+    tj = _EXP_TABLE[kk & 255]
+    return (tj + tj * em1) * _f64_from_bits(((kk >> 8) + 1023) << 52)  # type: ignore[call-arg]
 
 
 @numba.njit(cache=True, inline="always")
