@@ -730,3 +730,39 @@ def test_cycle_metrics_against_merging(steps, period_samples, on_grid):
     np.testing.assert_allclose(step, r_step, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(back, r_back, rtol=1e-12, atol=1e-12)
     assert np.all(back >= 0.0)
+
+
+@numba.njit
+def _rate_fast_all(w, fc, dfs, s0, ivs, lam, dlam):
+    for i in range(w.size):
+        lam[i], dlam[i] = _device._lugre_rate_fast(w[i], fc, dfs, s0, ivs)
+
+
+def test_kernels_lugre_rate_against_the_friction_module():
+    """The kernels' lam(w) = sigma0 |w| / g(w) and its derivative equal lugre_rate's (the
+    friction module's plain form) to rounding, the derivative also a central difference of
+    lam, on both sides of 0 and across the cut of the Stribeck exponential (|w| = 6.32 v_s)."""
+    from stickslip._friction import lugre_rate
+
+    fr = LuGre()
+    n = DISK.normal_force_n
+    fc, fs = fr.mu_kinetic * n, fr.mu_static * n
+    s0, vs = fr.sigma0_n_per_m * DISK.n_actuators, fr.stribeck_velocity_m_per_s
+    w = np.concatenate(
+        [
+            np.linspace(-8 * vs, 8 * vs, 4001),
+            [0.0, 1e-300, -1e-300, 1e-12 * vs, -1e-12 * vs],
+            math.sqrt(40.0) * vs * np.array([1 - 1e-9, 1 + 1e-9, -1 + 1e-9, -1 - 1e-9]),
+        ]
+    )
+    lam, dlam = np.empty_like(w), np.empty_like(w)
+    _rate_fast_all(w, fc, fs - fc, s0, 1.0 / vs, lam, dlam)
+    ref = np.array([lugre_rate(x, fc, fs, s0, vs) for x in w])
+    np.testing.assert_allclose(lam, ref[:, 0], rtol=1e-14, atol=0)
+    np.testing.assert_allclose(dlam, ref[:, 1], rtol=1e-13, atol=1e-16 * s0 / fc)
+    away = np.abs(w) > 1e-3 * vs  # off the kink: the derivative of the computed lam
+    dw = 1e-6 * vs
+    lp, lm, tmp = np.empty_like(w), np.empty_like(w), np.empty_like(w)
+    _rate_fast_all(w + dw, fc, fs - fc, s0, 1.0 / vs, lp, tmp)
+    _rate_fast_all(w - dw, fc, fs - fc, s0, 1.0 / vs, lm, tmp)
+    np.testing.assert_allclose(((lp - lm) / (2 * dw))[away], dlam[away], rtol=1e-6)

@@ -967,12 +967,11 @@ def _lugre_rate_fast(w: float, fc: float, dfs: float, s0: float, ivs: float) -> 
     r = w * ivs
     r2 = r * r
     de = dfs * _exp_neg(r2) if r2 < 40.0 else 0.0
-    g = fc + de
-    ig = 1.0 / g
-    av = abs(w)
-    sg = 1.0 if w >= 0.0 else -1.0
-    lam = s0 * av * ig
-    dlam = s0 * (sg * g + av * de * 2.0 * r * ivs) * ig * ig
+    ig = 1.0 / (fc + de)
+    lam = s0 * abs(w) * ig
+    # d(s0 |w| / g)/dw = (s0 sign(w) - lam g'(w)) / g, with g'(w) = -2 w de / v_s²
+    s0s = s0 if w >= 0.0 else -s0
+    dlam = (s0s + lam * (2.0 * ivs * ivs) * w * de) * ig
     return lam, dlam
 
 
@@ -1018,9 +1017,9 @@ def _ephi(x: float) -> tuple[float, float, float, float]:
         return 1.0 + z * p1, p1, p2, p3
     e = _exp_neg(x)
     ix = 1.0 / x
-    p1 = (1.0 - e) * ix
-    p2 = (1.0 - p1) * ix
-    p3 = (0.5 - p2) * ix
+    p1 = ix - e * ix  # (1 - e) / x, p2 = (1 - p1) / x, p3 = (1/2 - p2) / x as multiply-adds
+    p2 = ix - p1 * ix
+    p3 = 0.5 * ix - p2 * ix
     return e, p1, p2, p3
 
 
@@ -1057,7 +1056,7 @@ def _bristle_affine(
     c0 = hh * p1 - wh * q1 * dx
     c1 = -e * dx
     b0 = s0 * hh * wh * p2 + s1 * a0 + s2 * wh
-    b1 = s0 * hh * p1 - s1 * x * p1
+    b1 = (s0 * hh - s1 * x) * p1
     d0 = s0 * hh * (hh * p2 - wh * (p2 - 2.0 * p3) * dx) + s1 * c0 + s2 * hh
     d1 = s1 * c1 - s0 * hh * q1 * dx
     return a0, e, b0, b1, c0, c1, d0, d1
