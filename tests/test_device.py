@@ -766,3 +766,27 @@ def test_kernels_lugre_rate_against_the_friction_module():
     _rate_fast_all(w + dw, fc, fs - fc, s0, 1.0 / vs, lp, tmp)
     _rate_fast_all(w - dw, fc, fs - fc, s0, 1.0 / vs, lm, tmp)
     np.testing.assert_allclose(((lp - lm) / (2 * dw))[away], dlam[away], rtol=1e-6)
+
+
+@numba.njit
+def _tip_midpoint_all(p0, p1, v0, v1, ih, out):
+    for i in range(p0.size):
+        out[i] = _device._tip_midpoint(p0[i], p1[i], v0[i], v1[i], ih)
+
+
+def test_tip_midpoint_is_the_hermite_velocity_halfway():
+    """The kernels' closed form of the tip velocity at a sample's midpoint equals the derivative
+    of scipy's cubic Hermite spline there."""
+    from scipy.interpolate import CubicHermiteSpline
+
+    rng = np.random.default_rng(3)
+    h = 1e-5
+    p0, p1 = rng.normal(size=(2, 200)) * 1e-6
+    v0, v1 = rng.normal(size=(2, 200)) * 1e-1
+    got = np.empty(200)
+    _tip_midpoint_all(p0, p1, v0, v1, 1.0 / h, got)
+    want = [
+        CubicHermiteSpline([0.0, h], [a, b], [c, d])(0.5 * h, 1)
+        for a, b, c, d in zip(p0, p1, v0, v1, strict=True)
+    ]
+    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())

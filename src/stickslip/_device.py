@@ -1080,6 +1080,13 @@ def _bristle_substep(
 
 
 @numba.njit(cache=True, inline="always")
+def _tip_midpoint(p0: float, p1: float, v0: float, v1: float, ih: float) -> float:
+    """The cubic Hermite tip velocity halfway between two samples ``(p0, v0)``, ``(p1, v1)``
+    ``1 / ih`` apart: 3/2 of the secant slope less a quarter of the end velocities."""
+    return (p1 - p0) * (1.5 * ih) - 0.25 * (v0 + v1)
+
+
+@numba.njit(cache=True, inline="always")
 def _safeguard(
     vn: float,
     lo: float,
@@ -1211,7 +1218,10 @@ def _expmid_kernel(
         for q in range(nsub):
             tm = (q + 0.5) * hh
             for i in range(nc):
-                bt[i] = cc1[i] + tm * (cc2[i] + cc3[i] * tm)  # COUPLING
+                if nsub == 1:
+                    bt[i] = _tip_midpoint(p[i, k], p[i, k + 1], vt[i, k], vt[i, k + 1], ih)
+                else:
+                    bt[i] = cc1[i] + tm * (cc2[i] + cc3[i] * tm)  # COUPLING
             # --- solve r(vm) = vm - v + imp(vm) / (2 m) = 0
             vm = v + 0.5 * acc * hh
             # an unrefined sample is first tried at the lagged prediction (_LAG_*)
@@ -1400,12 +1410,7 @@ def _expmid_kernel_1(
         n_vm = n_bt = na0 = na1 = nb0 = nb1 = nc0 = nc1 = nd0 = nd1 = 0.0
         if substeps == 1 and 3 <= k < n - 2:
             n_vm = _LAG_1 * v + _LAG_2 * vk1 + _LAG_3 * vk2 + _LAG_4 * vk3
-            xa = vt[k + 1]
-            xb = vt[k + 2]
-            xd = (p[k + 2] - p[k + 1]) * ih
-            x2 = 2.0 * (3.0 * xd - 2.0 * xa - xb) * ih
-            x3 = 3.0 * (xa + xb - 2.0 * xd) * ih * ih
-            n_bt = xa + tm1 * (x2 + x3 * tm1)
+            n_bt = _tip_midpoint(p[k + 1], p[k + 2], vt[k + 1], vt[k + 2], ih)
             if n_vm != n_bt:
                 na0, na1, nb0, nb1, nc0, nc1, nd0, nd1 = _bristle_affine(
                     n_vm - n_bt, h_sample, fc, dfs, s0, s1, s2, ivs
@@ -1479,7 +1484,10 @@ def _expmid_kernel_1(
             ihh = 1.0 / hh
             for q in range(nsub):
                 tm = (q + 0.5) * hh
-                bt = va + tm * (c2 + c3 * tm)  # COUPLING
+                if nsub == 1:
+                    bt = _tip_midpoint(p[k], p[k + 1], va, vb, ih)
+                else:
+                    bt = va + tm * (c2 + c3 * tm)  # COUPLING
                 # --- solve r(vm) = vm - v + imp(vm) / (2 m) = 0
                 vm = go_vm if go_on else v + 0.5 * acc * hh
                 lo = go_lo
