@@ -27,7 +27,7 @@ Same accuracy: everything is compared with a tight reference (sdirk2 at 64 subst
 checked against LSODA at ``rtol=1e-10``); for each of our schemes the LSODA tolerances are the
 cheapest of a small grid whose worst speed error on four points is no larger than that scheme's
 there, and the errors of both over the whole sweep are printed. Nothing asserts a time. Both
-sides are timed as the best of several runs (OURS_REPEATS, LSODA_REPEATS).
+sides are timed over windows of about the same length (OURS_BLOCK_S, LSODA_REPEATS).
 
 Work against precision: the same comparison with the drive sampled at 50 and 25 kHz
 (``Drive(sample_rate_hz=...)``, ours at one substep per sample, ``Drive.substeps``), scored
@@ -60,7 +60,7 @@ from stickslip._model import ActuatorModel
 from stickslip._speed import UM, Device, Drive, motor_speed, tip_motion
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _timing import best_of
+from _timing import best_of, block_mean
 
 FREQS_HZ = tuple(range(30, 201, 10))
 METHOD_NAMES = ("dc-gain", "inverse")
@@ -83,13 +83,16 @@ EXTRAPOLATION_POINTS = (
 RTOLS = (1e-4, 3e-5, 1e-5, 3e-6, 1e-6, 3e-7, 1e-7, 1e-8)
 MAX_STEPS_IN_SAMPLES = (50, 20, 5, 1)  # LSODA max_step, in tip sample intervals
 FULL_SWEEP_BUDGET_S = 180.0
-# timing: best of several runs on both sides (the machines are shared; a run of ours takes
-# ~50 ms, so a short burst of load from elsewhere can double one run, while one LSODA sweep
-# takes seconds and averages such bursts; the best run of each is the comparable statistic)
-OURS_REPEATS = 7
+# timing on a shared machine, whose speed drifts over tens of seconds: LSODA's sweep takes a
+# few seconds; ours takes ~50 ms, so it is timed as the mean run of a block of back-to-back
+# runs lasting about as long (OURS_BLOCK_S). LSODA_REPEATS rounds of (ours' block, LSODA's
+# sweeps) are taken in turn, and each side's best round counts: both are timed over windows of
+# the same length, at the same times
+OURS_BLOCK_S = 4.0
 LSODA_REPEATS = 3
 
 Point = tuple[int, str]
+_OURS_TIMING = f"mean run of a ~{OURS_BLOCK_S:g} s block"
 
 
 class Case(NamedTuple):
@@ -450,24 +453,25 @@ def coarse_comparison(
     def run() -> None:
         mine.update({p: ours_speed(cs, disk, fr, rate, 1, "expmid") for p, cs in cases.items()})
 
-    best = best_of(run, repeats=OURS_REPEATS)
+    best = block_mean(run, OURS_BLOCK_S)
     err_acc = max(abs(mine[p] - ref[p]) for p in ACCURACY_POINTS)
     e_ours = max(abs(mine[p] - ref[p]) for p in mine)
     print(
         f"  --- the drive sampled at {rate / 1e3:.0f} kHz ({intervals} tip intervals): ours "
-        f"(expmid, 1 substep) {best:.3f} s (best of {OURS_REPEATS}), max |error| {e_ours:.1e} "
+        f"(expmid, 1 substep) {best:.3f} s ({_OURS_TIMING}), max |error| {e_ours:.1e} "
         f"rad/s over {len(mine)} points"
     )
     lsoda = LsodaSweep(cases, contact, 1.0 / rate)
     rtol, max_step, _, _ = lsoda.cheapest(ref, err_acc, "ours")
-    t_py, sp_py, _, note_py = lsoda.sweep(rtol, max_step, python_rhs)
-    t_jit, _, _, note_jit = lsoda.sweep(rtol, max_step, jit_rhs)
+    _, sp_py, _, _ = lsoda.sweep(rtol, max_step, python_rhs)
+    best, t_py, t_jit, how = lsoda.interleaved(rtol, max_step, run)
     e_ls = max(abs(sp_py[p] - ref[p]) for p in sp_py)
     print(
-        f"  LSODA rtol {rtol:.0e}, max_step {max_step * 1e6:.0f} us: Python RHS {t_py:.2f} s "
-        f"({note_py}), numba RHS {t_jit:.2f} s ({note_jit}); max |error| {e_ls:.1e} rad/s"
+        f"  LSODA rtol {rtol:.0e}, max_step {max_step * 1e6:.0f} us: Python RHS {t_py:.2f} s, "
+        f"numba RHS {t_jit:.2f} s ({how}); max |error| {e_ls:.1e} rad/s; ours, best block "
+        f"of those rounds: {best:.3f} s"
     )
-    extrapolated = " (extrapolated)" if "EXTRA" in note_py + note_jit else ""
+    extrapolated = " (extrapolated)" if "EXTRA" in how else ""
     line = (
         f"drive sampled at {rate / 1e3:.0f} kHz (ours max |error| {e_ours:.1e}, LSODA "
         f"{e_ls:.1e} rad/s): ratio LSODA / ours: Python RHS {t_py / best:.1f}x, numba RHS "
@@ -485,6 +489,7 @@ class LsodaSweep:
         self.sim_seconds = sum(cs.t_end for cs in cases.values())
         self._scan: dict[tuple[int, float], tuple[float, dict[Point, float]]] = {}
         self._sweep: dict[tuple[float, float, str], tuple[float, dict[Point, float], int, str]] = {}
+        self._runs: dict[tuple[float, float], tuple[list[float], list[float]]] = {}
 
     def scan_point(self, n_ms: int, rtol: float) -> tuple[float, dict[Point, float]]:
         """Time and speeds of the accuracy points at ``rtol``, ``max_step`` = ``n_ms`` samples."""
@@ -494,7 +499,7 @@ class LsodaSweep:
             self._scan[(n_ms, rtol)] = (dt, sp_acc)
         return self._scan[(n_ms, rtol)]
 
-    def retime(self, n_ms: int, rtol: float) -> float:
+    def retime_points(self, n_ms: int, rtol: float) -> float:
         """One more timed run of the accuracy points at this setting."""
         acc = [self.cases[p] for p in ACCURACY_POINTS]
         return _lsoda_points(acc, self.contact, self.h, rtol, n_ms * self.h)[0]
@@ -526,7 +531,7 @@ class LsodaSweep:
         # timed again, and the best of LSODA_REPEATS runs of each picks the cheapest
         chosen: tuple[float, float, float, dict[Point, float]] | None = None
         for n_ms, rtol, sp_acc in passing:
-            dt = min(self.retime(n_ms, rtol) for _ in range(LSODA_REPEATS - 1))
+            dt = min(self.retime_points(n_ms, rtol) for _ in range(LSODA_REPEATS - 1))
             dt = min(dt, self.scan_point(n_ms, rtol)[0])
             print(f"    passing: max_step {n_ms:2d} samples, rtol {rtol:.0e}: best {dt:6.2f} s")
             if chosen is None or dt < chosen[2]:
@@ -535,6 +540,26 @@ class LsodaSweep:
             print("  no LSODA setting of the grid reaches this accuracy; timing the tightest one")
             chosen = (RTOLS[-1], self.h, math.inf, {})
         return chosen
+
+    def interleaved(
+        self, rtol: float, max_step: float, ours_run: Callable[[], object]
+    ) -> tuple[float, float, float, str]:
+        """Best times of ours (block means) and of LSODA's sweep with the Python and the numba
+        RHS, over LSODA_REPEATS rounds taken in turn (LSODA's runs accumulate over calls):
+        ``(ours, python, numba, how LSODA was measured)``."""
+        t_py, _, _, note_py = self.sweep(rtol, max_step, python_rhs)
+        t_jit, _, _, note_jit = self.sweep(rtol, max_step, jit_rhs)
+        measured = "EXTRA" not in note_py + note_jit
+        runs = self._runs.setdefault((rtol, max_step), ([t_py], [t_jit]))
+        ours = [block_mean(ours_run, OURS_BLOCK_S)]
+        for _ in range(LSODA_REPEATS - 1):
+            if measured:
+                every = list(self.cases.values())
+                for times, rhs in zip(runs, (python_rhs, jit_rhs), strict=True):
+                    times.append(_lsoda_points(every, self.contact, self.h, rtol, max_step, rhs)[0])
+            ours.append(block_mean(ours_run, OURS_BLOCK_S))
+        how = note_py if not measured else f"{note_py}, best of {len(runs[0])} runs"
+        return min(ours), min(runs[0]), min(runs[1]), how
 
     def sweep(
         self,
@@ -561,12 +586,8 @@ class LsodaSweep:
         else:
             rest = [cases[p] for p in cases if p not in sp_sub]
             dt_rest, sp_rest, nf_rest = _lsoda_points(rest, c, h, rtol, max_step, make_rhs)
-            times = [dt_sub + dt_rest]
-            every = sub + rest
-            for _ in range(LSODA_REPEATS - 1):
-                times.append(_lsoda_points(every, c, h, rtol, max_step, make_rhs)[0])
-            note = f"measured, all {len(cases)} points, best of {len(times)}"
-            out = (min(times), {**sp_sub, **sp_rest}, nf_sub + nf_rest, note)
+            note = f"measured, all {len(cases)} points"
+            out = (dt_sub + dt_rest, {**sp_sub, **sp_rest}, nf_sub + nf_rest, note)
         self._sweep[key] = out
         return out
 
@@ -599,6 +620,7 @@ def main() -> None:
     first = cases[points[0]]
     ours: dict[str, dict[Point, float]] = {}
     t_ours: dict[str, float] = {}
+    runs: dict[str, Callable[[], None]] = {}
     for scheme, sub in SCHEMES:
         simulate_device(disk, first.x[:100], first.v[:100], rate, friction=fr, scheme=scheme)
         speeds: dict[Point, float] = {}
@@ -606,12 +628,12 @@ def main() -> None:
         def run(sub: int | None = sub, scheme: str = scheme, speeds: dict = speeds) -> None:
             speeds.update({p: ours_speed(cases[p], disk, fr, rate, sub, scheme) for p in points})
 
-        repeats = OURS_REPEATS if scheme == "expmid" else 3  # sdirk2 is 20x slower
-        ours[scheme], t_ours[scheme] = speeds, best_of(run, repeats=repeats)
+        ours[scheme], t_ours[scheme] = speeds, block_mean(run, OURS_BLOCK_S)
+        runs[scheme] = run
         best = t_ours[scheme]
         sub_txt = "default substeps" if sub is None else f"{sub} substeps"
         print(
-            f"  ours: simulate_device {scheme}, {sub_txt:16s} {best:8.3f} s (best of {repeats})  "
+            f"  ours: simulate_device {scheme}, {sub_txt:16s} {best:8.3f} s ({_OURS_TIMING})  "
             f"{best / intervals * 1e9:.0f} ns per tip sample"
         )
     default = SCHEMES[0][0]
@@ -660,18 +682,24 @@ def main() -> None:
         rtol, max_step, _, lsoda_acc = chosen
         lsoda_settings[scheme] = (rtol, max_step)
 
-        t_py, sp_py, nf_py, note_py = lsoda.sweep(rtol, max_step, python_rhs)
-        t_jit, sp_jit, _, note_jit = lsoda.sweep(rtol, max_step, jit_rhs)
+        _, sp_py, nf_py, _ = lsoda.sweep(rtol, max_step, python_rhs)
+        _, sp_jit, _, _ = lsoda.sweep(rtol, max_step, jit_rhs)
+        t_mine, t_py, t_jit, how = lsoda.interleaved(rtol, max_step, runs[scheme])
+        t_ours[scheme] = t_mine  # the blocks taken between LSODA's runs
         setting = f"LSODA rtol {rtol:.0e}, max_step {max_step * 1e6:.0f} us"
-        for label, t_ls, note in (("Python RHS", t_py, note_py), ("numba RHS ", t_jit, note_jit)):
+        for label, t_ls in (("Python RHS", t_py), ("numba RHS ", t_jit)):
             print(
                 f"  {setting}, {label} {t_ls:8.2f} s  "
-                f"{t_ls / intervals * 1e9:.0f} ns per tip sample ({note})"
+                f"{t_ls / intervals * 1e9:.0f} ns per tip sample ({how})"
             )
         print(f"    {nf_py} RHS evaluations ({nf_py / intervals:.2f} per tip sample)")
+        print(
+            f"  ours ({scheme}), best block of those rounds: {t_ours[scheme]:.3f} s  "
+            f"{t_ours[scheme] / intervals * 1e9:.0f} ns per tip sample"
+        )
 
         # 4. report
-        extrapolated = " (extrapolated)" if "EXTRA" in note_py + note_jit else ""
+        extrapolated = " (extrapolated)" if "EXTRA" in how else ""
         line = (
             f"ratio LSODA / ours ({scheme}): Python RHS {t_py / t_ours[scheme]:.1f}x, "
             f"numba RHS {t_jit / t_ours[scheme]:.1f}x{extrapolated}"
