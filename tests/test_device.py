@@ -608,12 +608,12 @@ def test_finite_check_of_the_tips(bad):
     """Every sample is checked (the largest finite ones pass), at any place in the record."""
     top = np.finfo(float).max
     ok = np.array([[top, -top, 0.0, 5e-324, -1e308]])
-    assert _device._as_tips(ok, "tip_position_m", 1).shape == (1, 5)
+    _device._check_finite(ok, "tip_position_m")
     for i in range(5):
         x = ok.copy()
         x[0, i] = bad
-        with pytest.raises(ValueError, match="NaN or inf"):
-            _device._as_tips(x, "tip_position_m", 1)
+        with pytest.raises(ValueError, match="tip_position_m contains NaN or inf"):
+            _device._check_finite(x, "tip_position_m")
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
@@ -624,13 +624,18 @@ def test_finite_check_of_the_tips(bad):
         ("expmid", 3),
         ("expmid", "differ"),
         ("sdirk2", 1),
+        ("sdirk2", 3),
         ("event", 1),
+        ("event", 3),
         ("timestep", 1),
+        ("timestep", "differ"),
     ],
 )
 def test_simulate_device_refuses_non_finite_tips(bad, scheme, rows):
-    """A NaN or inf anywhere in either tip array is refused by every scheme, naming the array,
-    and the single-contact "expmid" kernel (which checks in its second pass) agrees."""
+    """A NaN or inf anywhere in either tip array is refused by every scheme, naming the array
+    (the position if both are bad), with equal rows too (NaN != NaN); the single-contact
+    "expmid" kernel, which checks in its second pass, agrees. Outside that path the tips are
+    refused before any other argument."""
     n = 400
     t = np.arange(n) / 1e5
     x = 1e-6 * np.sin(2 * np.pi * 300 * t)
@@ -646,6 +651,27 @@ def test_simulate_device_refuses_non_finite_tips(bad, scheme, rows):
                 arrays = [np.vstack([a, 0.9 * a, 1.1 * a]) for a in arrays]
             with pytest.raises(ValueError, match=f"{name} contains NaN or inf"):
                 simulate_device(DISK, *arrays, 1e5, friction=friction, scheme=scheme)
+            both = [a.copy() for a in arrays]
+            both[1 - which][..., i] = bad
+            with pytest.raises(ValueError, match="tip_position_m contains NaN or inf"):
+                simulate_device(DISK, *both, 1e5, friction=friction, scheme=scheme)
+            if scheme != "expmid" or rows == "differ":
+                with pytest.raises(ValueError, match=f"{name} contains NaN or inf"):
+                    simulate_device(DISK, *arrays, -1.0, friction=friction, scheme=scheme)
+
+
+def test_non_finite_tips_are_refused_without_integrating_the_rest():
+    """The single-contact "expmid" kernel stops where the state turns NaN: a long record with
+    a NaN at its start is refused, and a huge but finite tip velocity at the start is no
+    OverflowError in the initial bristle state."""
+    n = 400_000
+    x, v = np.zeros(n), np.zeros(n)
+    v[0] = np.nan
+    with pytest.raises(ValueError, match="tip_velocity_m_per_s contains NaN or inf"):
+        simulate_device(DISK, x, v, 1e5, friction=LuGre())
+    v[0] = 1e200
+    res = simulate_device(DISK, x[:50], v[:50], 1e5, friction=LuGre())
+    assert res.position.size == 50
 
 
 @pytest.mark.parametrize(

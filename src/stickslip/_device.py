@@ -62,8 +62,9 @@ Numerical schemes (``scheme`` argument of :func:`simulate_device`):
   is the cubic extrapolation of the body velocity at the four samples before the step's start
   (known a step early, so the compiled kernel evaluates the flow there while it finishes the
   previous step; 93 % of the samples of the LuGre benchmark sweep take the first-order
-  correction there; Newton goes on from there when it does not), and in refined samples the
-  midpoint velocity extrapolated from the last substep. The rule is symmetric, hence order 2;
+  correction there; Newton goes on from there when it does not); this needs one substep per
+  sample and four samples of history, and otherwise, as in refined samples, the first guess is
+  the midpoint velocity extrapolated from the last substep. The rule is symmetric, hence order 2;
   stiff bristles (``x >> 1``, sliding) are exact in the relative sliding distance; on the
   linearised stuck contact it is the implicit midpoint rule, A-stable. Default substeps keep
   the contact resonance ``omega_c h = sqrt(sigma0 n / m_eff) h`` and the bristle damping
@@ -75,8 +76,8 @@ Numerical schemes (``scheme`` argument of :func:`simulate_device`):
 
 Everything inside the time loop is compiled with numba and allocation-free. Identical actuators
 are lumped into one contact carrying the totals; for ``"expmid"`` that single contact runs a
-kernel specialised to one contact (scalar state, multiply-adds fused), which agrees with the
-general per-contact kernel to rounding.
+kernel specialised to one contact (scalar state), which agrees with the general per-contact
+kernel to rounding.
 """
 
 from __future__ import annotations
@@ -944,9 +945,9 @@ def _exp_neg(x: float) -> float:
     ``-x = (256 m + j) ln(2) / 256 + r`` with ``|r| <= ln(2) / 512``: ``exp(r) - 1`` by its
     Taylor polynomial of degree 4 (truncation below 4e-17), times ``2**(j / 256)`` from a table
     (2 kB) and ``2**m`` built from its bits; within 2 ulp of numpy's ``exp(-x)`` (tested), and 0
-    beyond ``x = 708`` (below 4e-308).
+    beyond ``x = 708`` (below 4e-308) and for NaN.
     """
-    if x > 708.0:
+    if not x <= 708.0:  # also NaN, which must not reach int() below
         return 0.0
     t = -x * (256.0 * _LOG2E) + _EXP_SHIFT
     n = t - _EXP_SHIFT
@@ -1124,7 +1125,7 @@ def _safeguard(
     return vn, rlo, rhi, side
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, fastmath={"contract"})
 def _expmid_kernel(
     p: NDArray[np.float64],
     vt: NDArray[np.float64],
@@ -1359,19 +1360,22 @@ def _expmid_kernel_1(
     iteration early, as :func:`_bristle_affine` of a bristle state not yet known. That long
     chain (two exponentials, two divisions) then overlaps with the previous step, and a step
     that takes the first-order correction there costs a few multiply-adds and one division on
-    its critical path; any other step runs the general Newton loop (a refined one from its
-    own first guess, one whose lagged guess was not good enough from the Newton step and the
-    bracket that guess gave). Compiled with ``fastmath={"contract"}`` (``a * b + c`` may be
-    fused into one multiply-add), so it agrees with :func:`_expmid_kernel` to rounding, not
-    bit for bit.
+    its critical path; any other step runs the general Newton loop: from the Newton step and
+    the bracket of the lagged guess where that guess was not good enough, else (refined steps,
+    the first four samples, more than one substep per sample) from the velocity extrapolated
+    from the last substep. Both kernels are compiled with ``fastmath={"contract"}``
+    (``a * b + c`` may be fused into one multiply-add, which also keeps the multiply-add forms
+    of the phi functions accurate), and the compiler need not fuse the same ones in both, so
+    they agree to rounding, not bit for bit.
 
     A second pass over the record finishes it, as :func:`simulate_device` does for the other
     kernels: the friction force from the stored bristle states, the sample times ``t``, the
     body units (``s / lever``, ``v / lever``). The same pass checks the tips, which are not
-    checked beforehand: it returns -1 if a tip position is NaN or inf, -2 if a tip velocity is
-    (the first pass then ran on them to a meaningless but bounded end: every loop is bounded
-    and the refinement count is clipped before it is rounded), else the number of
-    transitions.
+    checked beforehand: it returns -1 if a tip position is NaN or inf, -2 if a tip velocity is,
+    else the number of transitions. On such tips the first pass stops where the body velocity
+    turns NaN or inf (within a step or two of the first bad sample) and fills the rest of the
+    record with NaN; before that, nothing it does depends on them being finite (every loop is
+    bounded, the refinement count is clipped before it is rounded, ``_exp_neg`` maps NaN to 0).
     """
     n = p.size
     ih = 1.0 / h_sample
@@ -1552,6 +1556,11 @@ def _expmid_kernel_1(
         out_v[k + 1] = v
         out_f[k + 1] = z
         out_stick[k + 1] = stuck
+        if not abs(v) <= _DBL_MAX:  # NaN or inf: from here on the record is NaN (a non-finite
+            for j in range(k + 2, n):  # tip is refused after the second pass): stop here
+                out_s[j] = out_v[j] = out_f[j] = math.nan
+                out_stick[j] = False
+            break
     finite_p = finite_v = True
     for k in range(n):  # the second pass: check the tips, friction force, times, body units
         finite_p &= abs(p[k]) <= _DBL_MAX
@@ -1671,9 +1680,9 @@ def _times_and_body_units(
         v[k] = v[k] / lever
 
 
-def _as_tips(a: ArrayLike, name: str, n_act: int, check: bool = True) -> NDArray[np.float64]:
-    """The tip samples as a C-contiguous ``(rows, n_samples)`` array; ``check=False`` leaves
-    the NaN/inf check to the caller (:func:`_not_finite`)."""
+def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
+    """The tip samples as a C-contiguous ``(rows, n_samples)`` array (NaN/inf not checked:
+    :func:`_check_finite`)."""
     arr = np.asarray(a, dtype=np.float64)
     if arr.ndim == 1:
         arr = arr[None, :]
@@ -1683,9 +1692,12 @@ def _as_tips(a: ArrayLike, name: str, n_act: int, check: bool = True) -> NDArray
         )
     if arr.shape[1] < 2:
         raise StickslipError(f"{name} has {arr.shape[1]} samples; give at least 2")
-    if check and not np.isfinite(arr).all():
-        raise _not_finite(name)
     return np.ascontiguousarray(arr)
+
+
+def _check_finite(arr: NDArray[np.float64], name: str) -> None:
+    if not np.isfinite(arr).all():
+        raise _not_finite(name)
 
 
 def _not_finite(name: str) -> StickslipError:
@@ -1782,14 +1794,21 @@ def simulate_device(
             f"friction must be Coulomb(...) or LuGre(...), got {type(friction).__name__}"
         )
     n_act = device.n_actuators
-    # NaN/inf: checked below, or by the single-contact "expmid" kernel in its second pass
-    p = _as_tips(tip_position_m, "tip_position_m", n_act, check=False)
-    vt = _as_tips(tip_velocity_m_per_s, "tip_velocity_m_per_s", n_act, check=False)
+    p = _as_tips(tip_position_m, "tip_position_m", n_act)
+    vt = _as_tips(tip_velocity_m_per_s, "tip_velocity_m_per_s", n_act)
     if p.shape != vt.shape:
         raise StickslipError(
             f"tip_position_m {p.shape} and tip_velocity_m_per_s {vt.shape} differ in shape; "
             "give both the same shape"
         )
+    identical = p.shape[0] == 1 or (bool(np.all(p == p[:1])) and bool(np.all(vt == vt[:1])))
+    # NaN/inf in the tips: refused here, before any other argument, except on the path of the
+    # single-contact "expmid" kernel, which checks them in its second pass (one pass less over
+    # the record; it stops integrating where the state turns NaN, and the error is the same)
+    finished_by_kernel = isinstance(friction, LuGre) and scheme in ("auto", "expmid") and identical
+    if not finished_by_kernel:
+        _check_finite(p, "tip_position_m")
+        _check_finite(vt, "tip_velocity_m_per_s")
     fs_hz = _positive("sample_rate_hz", sample_rate_hz, "give the tip sample rate in Hz")
     if period_s is not None:
         period_s = _positive("period_s", period_s, "give the drive period in seconds or None")
@@ -1799,7 +1818,6 @@ def simulate_device(
     ):
         if not math.isfinite(float(val)):
             raise StickslipError(f"{name} must be finite, got {val!r}")
-    identical = p.shape[0] == 1 or (bool(np.all(p == p[:1])) and bool(np.all(vt == vt[:1])))
     valid = ("auto", "event", "timestep", "sdirk2", "expmid")
     if scheme not in valid:
         raise StickslipError(f"scheme={scheme!r} is unknown; use one of {valid}")
@@ -1816,11 +1834,6 @@ def simulate_device(
         )
     if scheme == "event" and not identical:
         raise StickslipError("scheme='event' needs identical tips; use 'timestep' or 'auto'")
-    finished_by_kernel = scheme == "expmid" and identical  # _expmid_kernel_1 checks the tips
-    if not finished_by_kernel:
-        for name, arr in (("tip_position_m", p), ("tip_velocity_m_per_s", vt)):
-            if not np.isfinite(arr).all():
-                raise _not_finite(name)
 
     n = p.shape[1]
     h = 1.0 / fs_hz
@@ -1908,9 +1921,8 @@ def simulate_device(
             for i in range(nc):
                 w0 = v0 - float(vc[i, 0])
                 if w0 != 0.0:
-                    g0 = fc_i + (fs_i - fc_i) * math.exp(
-                        -((w0 / friction.stribeck_velocity_m_per_s) ** 2)
-                    )
+                    r0 = w0 / friction.stribeck_velocity_m_per_s
+                    g0 = fc_i + (fs_i - fc_i) * math.exp(-(r0 * r0))  # not **: no OverflowError
                     z[i] = math.copysign(g0, w0) / (friction.sigma0_n_per_m * scale)
             law = (
                 friction.mu_kinetic * n_i,
