@@ -453,13 +453,12 @@ def coarse_comparison(
     def run() -> None:
         mine.update({p: ours_speed(cs, disk, fr, rate, 1, "expmid") for p, cs in cases.items()})
 
-    best = block_mean(run, OURS_BLOCK_S)
+    run()  # the speeds (timed below, in turn with LSODA)
     err_acc = max(abs(mine[p] - ref[p]) for p in ACCURACY_POINTS)
     e_ours = max(abs(mine[p] - ref[p]) for p in mine)
     print(
         f"  --- the drive sampled at {rate / 1e3:.0f} kHz ({intervals} tip intervals): ours "
-        f"(expmid, 1 substep) {best:.3f} s ({_OURS_TIMING}), max |error| {e_ours:.1e} "
-        f"rad/s over {len(mine)} points"
+        f"(expmid, 1 substep) max |error| {e_ours:.1e} rad/s over {len(mine)} points"
     )
     lsoda = LsodaSweep(cases, contact, 1.0 / rate)
     rtol, max_step, _, _ = lsoda.cheapest(ref, err_acc, "ours")
@@ -468,8 +467,8 @@ def coarse_comparison(
     e_ls = max(abs(sp_py[p] - ref[p]) for p in sp_py)
     print(
         f"  LSODA rtol {rtol:.0e}, max_step {max_step * 1e6:.0f} us: Python RHS {t_py:.2f} s, "
-        f"numba RHS {t_jit:.2f} s ({how}); max |error| {e_ls:.1e} rad/s; ours, best block "
-        f"of those rounds: {best:.3f} s"
+        f"numba RHS {t_jit:.2f} s ({how}); max |error| {e_ls:.1e} rad/s; ours, best "
+        f"{_OURS_TIMING} of those rounds: {best:.3f} s"
     )
     extrapolated = " (extrapolated)" if "EXTRA" in how else ""
     line = (
@@ -616,7 +615,8 @@ def main() -> None:
     )
     print(f"  tip motions (shared input, not in either time)  {t_tips:8.2f} s")
 
-    # 2. ours (warm up the compiled kernels first), best of several runs, for each scheme
+    # 2. ours (warm up the compiled kernels first): the speeds of each scheme; timed in step 3,
+    # in turn with LSODA
     first = cases[points[0]]
     ours: dict[str, dict[Point, float]] = {}
     t_ours: dict[str, float] = {}
@@ -628,14 +628,10 @@ def main() -> None:
         def run(sub: int | None = sub, scheme: str = scheme, speeds: dict = speeds) -> None:
             speeds.update({p: ours_speed(cases[p], disk, fr, rate, sub, scheme) for p in points})
 
-        ours[scheme], t_ours[scheme] = speeds, block_mean(run, OURS_BLOCK_S)
-        runs[scheme] = run
-        best = t_ours[scheme]
+        run()
+        ours[scheme], runs[scheme] = speeds, run
         sub_txt = "default substeps" if sub is None else f"{sub} substeps"
-        print(
-            f"  ours: simulate_device {scheme}, {sub_txt:16s} {best:8.3f} s ({_OURS_TIMING})  "
-            f"{best / intervals * 1e9:.0f} ns per tip sample"
-        )
+        print(f"  ours: simulate_device {scheme}, {sub_txt} (timed below)")
     default = SCHEMES[0][0]
     check = (100, "inverse")
     sp = motor_speed(Device(disk, fr), model, check[0], check[1], drive)
@@ -694,7 +690,7 @@ def main() -> None:
             )
         print(f"    {nf_py} RHS evaluations ({nf_py / intervals:.2f} per tip sample)")
         print(
-            f"  ours ({scheme}), best block of those rounds: {t_ours[scheme]:.3f} s  "
+            f"  ours ({scheme}), best {_OURS_TIMING} of those rounds: {t_ours[scheme]:.3f} s  "
             f"{t_ours[scheme] / intervals * 1e9:.0f} ns per tip sample"
         )
 

@@ -1088,6 +1088,22 @@ def _tip_midpoint(p0: float, p1: float, v0: float, v1: float, ih: float) -> floa
 
 
 @numba.njit(cache=True, inline="always")
+def _time_and_body_units_at(
+    k: int,
+    h: float,
+    lever: float,
+    t: NDArray[np.float64],
+    s: NDArray[np.float64],
+    v: NDArray[np.float64],
+) -> None:
+    """Sample ``k`` of :func:`_times_and_body_units` (``t[k] = k h``, ``s[k]``, ``v[k]`` divided
+    by ``lever``), for kernels that finish their record in a pass of their own."""
+    t[k] = k * h
+    s[k] = s[k] / lever
+    v[k] = v[k] / lever
+
+
+@numba.njit(cache=True, inline="always")
 def _safeguard(
     vn: float,
     lo: float,
@@ -1569,9 +1585,7 @@ def _expmid_kernel_1(
         zk = out_f[k]
         lam, _ = _lugre_rate_fast(w, fc, dfs, s0, ivs)
         out_f[k] = 0.0 - (s0 * zk + s1 * (w - lam * zk) + s2 * w)
-        t[k] = k * h_sample
-        out_s[k] = out_s[k] / lever
-        out_v[k] = out_v[k] / lever
+        _time_and_body_units_at(k, h_sample, lever, t, out_s, out_v)
     stats[0] = nsub_total
     stats[1] = nev
     if not finite_p:
@@ -1673,11 +1687,7 @@ def _times_and_body_units(
     The same values as ``np.arange(n) * h`` and ``s / lever``, without temporaries.
     """
     for k in range(t.size):
-        t[k] = k * h
-    for k in range(s.size):
-        s[k] = s[k] / lever
-    for k in range(v.size):
-        v[k] = v[k] / lever
+        _time_and_body_units_at(k, h, lever, t, s, v)
 
 
 def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
