@@ -17,9 +17,9 @@ import stickslip as ss
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import best_of
 
-from stickslip._fit import fit_errors, fit_model, order_scan
-from stickslip._paper import PHASE_COMPENSATING_POLES, PHASE_COMPENSATING_ZEROS
-from stickslip._uncertainty import model_uncertainty
+from stickslip._identify.fit import fit_errors, fit_model, order_scan
+from stickslip._identify.uncertainty import model_uncertainty
+from stickslip._model.paper import PHASE_COMPENSATING_POLES, PHASE_COMPENSATING_ZEROS
 
 
 def main() -> None:

@@ -6,7 +6,7 @@ The sweep is 18 driving frequencies (30..200 Hz, step 10) x 2 feedforward method
 "inverse"), 24 cycles from rest at 100 kHz tip samples (``Drive(steady_state="from-rest")``: a
 fixed workload, the same for both integrators), on ``Device(RotaryDisk.paper_like(), LuGre())``.
 ``stickslip sweep`` itself puts the body on its periodic steady state (a handful of block
-simulations per point, :mod:`stickslip._steady`); its end-to-end time is printed last, for
+simulations per point, :mod:`stickslip._motor.steady`); its end-to-end time is printed last, for
 information. Both sides get the same input: the actuator-tip
 motion of every point is computed once (timed separately) and handed to
 
@@ -53,11 +53,11 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 import stickslip
-from stickslip._device import RotaryDisk, simulate_device
-from stickslip._feedforward import METHODS
-from stickslip._friction import LuGre
-from stickslip._model import ActuatorModel
-from stickslip._speed import UM, Device, Drive, motor_speed, tip_motion
+from stickslip._device.friction import LuGre
+from stickslip._device.simulate import RotaryDisk, simulate_device
+from stickslip._feedforward.core import METHODS
+from stickslip._model.model import ActuatorModel
+from stickslip._motor.motor import UM, Device, Drive, motor_speed, tip_motion
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import best_of, block_mean
@@ -316,8 +316,8 @@ def settled_comparison(
     then counts with that time, so the ratio is then a lower bound). Tip motions are computed
     outside both timings.
     """
-    from stickslip._speed import periodic_record, tip_motions
-    from stickslip._steady import periodic_orbit
+    from stickslip._motor.motor import periodic_record, tip_motions
+    from stickslip._motor.steady import periodic_orbit
 
     print(
         f"  settled speeds ({len(EXTRAPOLATION_POINTS)} points): ours (block map) vs LSODA "
@@ -727,7 +727,7 @@ def main() -> None:
     summary.append(settled_comparison(model, disk, fr, contact, h, rtol, max_step))
 
     # 5. for information: the default sweep end to end, as `stickslip sweep` runs it
-    from stickslip._speedsweep import speed_sweep
+    from stickslip._studies.speedsweep import speed_sweep
 
     dev = Device(disk, fr)
     t_sw = math.inf

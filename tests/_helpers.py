@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from stickslip._cli import main
+from stickslip._cli.main import main
 
 
 def run(args: list[str], capsys: Any) -> tuple[int, str, str]:

@@ -10,9 +10,9 @@ import time
 from typing import Any
 
 import stickslip
-from stickslip._device import RotaryDisk
-from stickslip._friction import Coulomb
-from stickslip._speed import Device, Drive, motor_speed
+from stickslip._device.friction import Coulomb
+from stickslip._device.simulate import RotaryDisk
+from stickslip._motor.motor import Device, Drive, motor_speed
 
 
 def motor_speed_task(task: dict[str, Any]) -> dict[str, Any]:

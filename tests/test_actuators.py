@@ -8,13 +8,13 @@ import pytest
 
 import stickslip as ss
 from _helpers import run
-from stickslip._device import RotaryDisk, simulate_device
-from stickslip._devicefile import device_to_toml, load_device, save_device
+from stickslip._device.friction import Coulomb
+from stickslip._device.simulate import RotaryDisk, simulate_device
 from stickslip._errors import StickslipError
-from stickslip._feedforward import METHODS
-from stickslip._friction import Coulomb
-from stickslip._modelfile import save_model
-from stickslip._speed import UM, Device, Drive, motor_speed, simulate_motor, tip_motion
+from stickslip._feedforward.core import METHODS
+from stickslip._model.modelfile import save_model
+from stickslip._motor.devicefile import device_to_toml, load_device, save_device
+from stickslip._motor.motor import UM, Device, Drive, motor_speed, simulate_motor, tip_motion
 
 RUN = Drive(cycles=12, steady_cycles=6, steady_state="from-rest")
 

@@ -1,4 +1,4 @@
-"""Tests of the stick-slip device simulator (stickslip._device, stickslip._friction).
+"""Tests of the stick-slip device simulator (stickslip._device: simulate, friction).
 
 Reference solutions are independent of the simulator: the tip motion is an exact Fourier series
 (not the Hermite interpolant of samples), Coulomb is integrated by solve_ivp (DOP853) with event
@@ -21,9 +21,9 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from stickslip import _device
-from stickslip._device import G_M_PER_S2, LinearSlider, RotaryDisk, simulate_device
-from stickslip._friction import Coulomb, LuGre
+from stickslip._device import simulate as _device
+from stickslip._device.friction import Coulomb, LuGre
+from stickslip._device.simulate import G_M_PER_S2, LinearSlider, RotaryDisk, simulate_device
 
 DISK = RotaryDisk.paper_like()
 R = DISK.contact_radius_m
@@ -768,7 +768,7 @@ def test_kernels_lugre_rate_against_the_friction_module():
     """The kernels' lam(w) = sigma0 |w| / g(w) and its derivative equal lugre_rate's (the
     friction module's plain form) to rounding, the derivative also a central difference of
     lam, on both sides of 0 and across the cut of the Stribeck exponential (|w| = 6.32 v_s)."""
-    from stickslip._friction import lugre_rate
+    from stickslip._device.friction import lugre_rate
 
     fr = LuGre()
     n = DISK.normal_force_n

@@ -6,11 +6,16 @@ import numpy as np
 import pytest
 
 import stickslip as ss
-from stickslip._calibrate import read_speeds, speeds_csv
-from stickslip._device import LinearSlider, RotaryDisk
-from stickslip._devicefile import load_device, paper_device_path, paper_speeds_path, save_device
-from stickslip._friction import Coulomb, LuGre
-from stickslip._speed import Device, Drive
+from stickslip._device.friction import Coulomb, LuGre
+from stickslip._device.simulate import LinearSlider, RotaryDisk
+from stickslip._motor.devicefile import (
+    load_device,
+    paper_device_path,
+    paper_speeds_path,
+    save_device,
+)
+from stickslip._motor.motor import Device, Drive
+from stickslip._studies.calibrate import read_speeds, speeds_csv
 
 
 @pytest.mark.parametrize(

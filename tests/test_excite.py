@@ -11,7 +11,8 @@ import pytest
 import scipy.signal
 
 from stickslip._errors import StickslipError
-from stickslip._excite import (
+from stickslip._feedforward.core import StickslipWarning
+from stickslip._identify.excite import (
     Excitation,
     band_limited_noise,
     chirp,
@@ -19,7 +20,6 @@ from stickslip._excite import (
     multisine,
     write_excitation_csv,
 )
-from stickslip._feedforward import StickslipWarning
 
 FS = 20_000.0
 

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 import stickslip as ss
 from stickslip._errors import StickslipError
-from stickslip._fit import (
+from stickslip._identify.fit import (
     FitResult,
     bode_figure,
     coherence_weight,
@@ -22,8 +22,8 @@ from stickslip._fit import (
     fit_model,
     order_scan,
 )
-from stickslip._paper import PHASE_COMPENSATING_POLES, PHASE_COMPENSATING_ZEROS
-from stickslip._uncertainty import model_uncertainty
+from stickslip._identify.uncertainty import model_uncertainty
+from stickslip._model.paper import PHASE_COMPENSATING_POLES, PHASE_COMPENSATING_ZEROS
 
 NOISE = 0.01
 F = np.geomspace(10.0, 1000.0, 2000)  # the paper's measured range, up to 1 kHz

@@ -8,14 +8,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stickslip as ss
-from stickslip._hysteresis import (
+from stickslip._actuator.hysteresis import (
     PrandtlIshlinskii,
     hysteresis_inverse,
     periodic_hysteresis,
     periodic_hysteresis_inverse,
     play,
 )
-from stickslip._trueactuator import TrueActuator, paper_true_actuator
+from stickslip._actuator.true_actuator import TrueActuator, paper_true_actuator
 
 
 def _sine(amplitude: float, n_per_period: int, periods: int) -> np.ndarray:

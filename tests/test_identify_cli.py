@@ -5,7 +5,7 @@ import pytest
 
 import stickslip as ss
 from _helpers import run
-from stickslip._measure import read_frequency_response
+from stickslip._identify.measure import read_frequency_response
 
 
 def test_excite_simulate_estimate_round_trip(tmp_path, capsys):
@@ -87,8 +87,8 @@ def test_bad_identification_inputs(tmp_path, capsys, monkeypatch, args, message)
 
 
 def test_fit_cli_paper_workflow(tmp_path, capsys):
-    from stickslip._identify import synthetic_measurement
-    from stickslip._measure import write_frequency_response
+    from stickslip._identify.measure import write_frequency_response
+    from stickslip._identify.workflow import synthetic_measurement
 
     data = synthetic_measurement(
         ss.paper_model(), np.logspace(1, 3, 300), noise=0.005, extra_mode_hz=5000.0, seed=3
@@ -155,8 +155,8 @@ def test_fit_cli_paper_workflow(tmp_path, capsys):
     ],
 )
 def test_fit_cli_bad_input(tmp_path, capsys, extra, message):
-    from stickslip._identify import synthetic_measurement
-    from stickslip._measure import write_frequency_response
+    from stickslip._identify.measure import write_frequency_response
+    from stickslip._identify.workflow import synthetic_measurement
 
     src = tmp_path / "frf.csv"
     write_frequency_response(synthetic_measurement(ss.paper_model(), np.logspace(1, 3, 100)), src)
@@ -243,8 +243,8 @@ def test_round_trip_chirp_records_to_fitted_model(tmp_path, capsys):
 
 
 def test_fit_cli_several_measurements(tmp_path, capsys):
-    from stickslip._identify import synthetic_measurement
-    from stickslip._measure import write_frequency_response
+    from stickslip._identify.measure import write_frequency_response
+    from stickslip._identify.workflow import synthetic_measurement
 
     paths = []
     for seed in (1, 2, 3):

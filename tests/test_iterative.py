@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 import stickslip as ss
-from stickslip._iterative import (
+from stickslip._actuator.true_actuator import TrueActuator, paper_true_actuator
+from stickslip._control.iterative import (
     IterationSettings,
     IterationSetup,
     IterationState,
@@ -17,7 +18,6 @@ from stickslip._iterative import (
     run_iterations,
     start_iteration,
 )
-from stickslip._trueactuator import TrueActuator, paper_true_actuator
 
 FS = 100_000.0
 

@@ -7,8 +7,8 @@ import pytest
 import scipy.signal
 
 from stickslip._errors import StickslipError
-from stickslip._excite import band_limited_noise, chirp, multisine
-from stickslip._measure import (
+from stickslip._identify.excite import band_limited_noise, chirp, multisine
+from stickslip._identify.measure import (
     FrequencyResponseData,
     estimate_frequency_response,
     frequency_response_csv,

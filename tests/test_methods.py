@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import stickslip as ss
-from stickslip._cli import main
-from stickslip._feedforward import METHODS
+from stickslip._cli.main import main
+from stickslip._feedforward.core import METHODS
 
 FS = 100_000.0
 

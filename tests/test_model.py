@@ -6,7 +6,7 @@ import pytest
 import scipy.signal
 
 import stickslip as ss
-from stickslip._paper import PAPER_A, PAPER_B, PAPER_C
+from stickslip._model.paper import PAPER_A, PAPER_B, PAPER_C
 
 F_2K = np.linspace(1.0, 2000.0, 4000)
 

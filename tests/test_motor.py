@@ -8,12 +8,12 @@ import pytest
 
 import stickslip as ss
 from _helpers import run
-from stickslip._calibrate import SpeedData, calibrate, read_speeds
-from stickslip._device import RotaryDisk
-from stickslip._devicefile import load_device, paper_device_path, paper_speeds_path
-from stickslip._friction import Coulomb
-from stickslip._speed import Device, Drive, motor_speed, motor_tips, simulate_motor
-from stickslip._speedsweep import curve_of, fig8_findings, parse_range, speed_sweep
+from stickslip._device.friction import Coulomb
+from stickslip._device.simulate import RotaryDisk
+from stickslip._motor.devicefile import load_device, paper_device_path, paper_speeds_path
+from stickslip._motor.motor import Device, Drive, motor_speed, motor_tips, simulate_motor
+from stickslip._studies.calibrate import SpeedData, calibrate, read_speeds
+from stickslip._studies.speedsweep import curve_of, fig8_findings, parse_range, speed_sweep
 
 FAST = Drive(ss.Sawtooth(0.8), cycles=8, steady_cycles=4)
 
@@ -141,7 +141,7 @@ def test_motor_tips_given_gives_the_same_point(paper, steady_state):
 def test_calibration_computes_each_tip_motion_once(monkeypatch, free, once):
     """A fit of device parameters computes the tip motion of each point once; a freed drive
     parameter gets a new one for every drive it tries."""
-    import stickslip._calibrate as cal
+    import stickslip._studies.calibrate as cal
 
     calls = []
 
@@ -172,8 +172,8 @@ def test_calibration_computes_each_tip_motion_once(monkeypatch, free, once):
 def test_grid_over_friction_reuses_the_tip_motions(monkeypatch):
     """A sweep over friction values computes each frequency's tip motion once per process, and
     its speeds are those of a sweep that computes every tip motion anew."""
-    import stickslip._speed as speed_mod
-    import stickslip._sweep as sweep_mod
+    import stickslip._motor.motor as speed_mod
+    import stickslip._motor.tasks as sweep_mod
 
     calls = []
 

@@ -18,8 +18,7 @@ import pytest
 
 import stickslip as ss
 from stickslip._errors import StickslipError
-from stickslip._spectral import Spectrum
-from stickslip._stable_inverse import (
+from stickslip._feedforward.stable import (
     BandLimitedInverse,
     InternalSplit,
     NoncausalInverse,
@@ -35,7 +34,8 @@ from stickslip._stable_inverse import (
     preview_needed_s,
     with_lead_in,
 )
-from stickslip._uncertainty import ModelUncertainty
+from stickslip._identify.uncertainty import ModelUncertainty
+from stickslip._waveform.spectral import Spectrum
 
 FS = 100_000.0
 A, B, C = 2 * np.pi * 300, 2 * np.pi * 200, 2 * np.pi * 1500

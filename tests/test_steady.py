@@ -9,13 +9,13 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import stickslip as ss
-from stickslip._device import RotaryDisk, simulate_device
-from stickslip._devicefile import drive_from_dict, drive_to_dict
+from stickslip._device.friction import Coulomb, LuGre
+from stickslip._device.simulate import RotaryDisk, simulate_device
 from stickslip._errors import StickslipError
-from stickslip._feedforward import METHODS
-from stickslip._friction import Coulomb, LuGre
-from stickslip._speed import UM, Device, Drive, motor_speed, simulate_motor, tip_motion
-from stickslip._steady import block_cycles, periodic_orbit
+from stickslip._feedforward.core import METHODS
+from stickslip._motor.devicefile import drive_from_dict, drive_to_dict
+from stickslip._motor.motor import UM, Device, Drive, motor_speed, simulate_motor, tip_motion
+from stickslip._motor.steady import block_cycles, periodic_orbit
 
 FS = 100_000.0
 

@@ -15,13 +15,13 @@ import pytest
 
 from _sweep_tasks import fail_at_task, motor_speed_task, sleep_task
 from stickslip._errors import StickslipError
-from stickslip._sweep import (
+from stickslip._motor.tasks import speed_task
+from stickslip._sweep.engine import (
     JOURNAL_NAME,
     SweepInterrupted,
     SweepResult,
     grid,
     run_tasks,
-    speed_task,
     task_id,
 )
 
@@ -291,7 +291,7 @@ SIGINT_SCRIPT = """
 import json, sys
 sys.path.insert(0, {tests!r})
 from _sweep_tasks import sleep_task
-from stickslip._sweep import SweepInterrupted, grid, run_tasks
+from stickslip._sweep.engine import SweepInterrupted, grid, run_tasks
 
 if __name__ == "__main__":
     tasks = grid(index=list(range(12)), delay=[0.05])
@@ -366,7 +366,7 @@ import sys
 sys.path.insert(0, {tests!r})
 from _sweep_tasks import sleep_task
 from stickslip._errors import StickslipError
-from stickslip._sweep import grid, run_tasks
+from stickslip._sweep.engine import grid, run_tasks
 
 def main():
     return run_tasks(sleep_task, grid(index=[0, 1], delay=[0.0]), workers=2, progress=False)
@@ -399,7 +399,7 @@ GUARDED_BODY = """
 import sys
 sys.path.insert(0, {tests!r})
 from _sweep_tasks import sleep_task
-from stickslip._sweep import grid, run_tasks
+from stickslip._sweep.engine import grid, run_tasks
 """
 
 
@@ -426,7 +426,7 @@ def test_guarded_entry_points_are_not_refused(tmp_path, layout):
 def test_sigint_held_blocks_in_any_thread_and_always_restores():
     import threading
 
-    from stickslip._sweep import _sigint_held
+    from stickslip._sweep.engine import _sigint_held
 
     if not hasattr(signal, "pthread_sigmask"):
         pytest.skip("no signal masks on this platform")
@@ -455,10 +455,10 @@ def test_sigint_held_blocks_in_any_thread_and_always_restores():
 
 def test_resume_refuses_results_of_an_older_simulator(tmp_path, monkeypatch):
     import stickslip as ss
-    import stickslip._sweep as sweep_mod
-    from stickslip._device import RotaryDisk
-    from stickslip._speed import Device, Drive
-    from stickslip._speedsweep import speed_sweep
+    import stickslip._motor.tasks as sweep_mod
+    from stickslip._device.simulate import RotaryDisk
+    from stickslip._motor.motor import Device, Drive
+    from stickslip._studies.speedsweep import speed_sweep
 
     kw = dict(frequencies_hz=[60.0], methods=("inverse",), executor="serial", progress=False)
     dev, drive = Device(RotaryDisk.paper_like()), Drive(cycles=6, steady_cycles=2)
@@ -490,7 +490,7 @@ if __name__ == "__mp_main__":
     time.sleep(4.0)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
 from _sweep_tasks import sleep_task
-from stickslip._sweep import SweepInterrupted, grid, run_tasks
+from stickslip._sweep.engine import SweepInterrupted, grid, run_tasks
 
 if __name__ == "__main__":
     pathlib.Path({marker!r}).write_text("pool starting")

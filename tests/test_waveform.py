@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import stickslip as ss
-from stickslip._waveform import cycle_transform, cycle_values
+from stickslip._waveform.waveform import cycle_transform, cycle_values
 
 FS = 100_000.0
 

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stickslip as ss
-from stickslip._shaping import (
+from stickslip._feedforward.shaping import (
     InputShaping,
     Shaper,
     convolve,
@@ -22,7 +22,7 @@ from stickslip._shaping import (
     zv,
     zvd,
 )
-from stickslip._zpetc import (
+from stickslip._feedforward.zpetc import (
     ZPETC,
     ComparisonRow,
     compare_methods,
@@ -119,7 +119,7 @@ def test_circular_filtering_equals_fourier_series_evaluation(paper):
     u_time = zpetc_input(paper, tr)
     filt = zpetc_filter(paper, FS)
     spec = tr.spectrum
-    from stickslip._spectral import sample_series
+    from stickslip._waveform.spectral import sample_series
 
     u_freq = sample_series(
         spec.scaled(filt.frequency_response(spec.frequencies_hz)), FS, tr.n_samples

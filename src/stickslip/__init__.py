@@ -66,15 +66,14 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from ._actuator import ActuatorResponse, simulate
-from ._calibrate import CalibrationResult, SpeedData, calibrate, read_speeds
-from ._compare import compare
-from ._design import DesignResult, design
-from ._device import DeviceResult, LinearSlider, RotaryDisk, simulate_device
-from ._devicefile import load_device, paper_device_path, paper_speeds_path, save_device
+from ._actuator.hysteresis import PrandtlIshlinskii, hysteresis_inverse
+from ._actuator.simulate import ActuatorResponse, simulate
+from ._actuator.true_actuator import TrueActuator, paper_true_actuator
+from ._control.iterative import IterationSettings, iterate_step, run_iterations, start_iteration
+from ._device.friction import Coulomb, LuGre
+from ._device.simulate import DeviceResult, LinearSlider, RotaryDisk, simulate_device
 from ._errors import InputLimitError, ModelError, StickslipError, WaveformError
-from ._excite import Excitation, band_limited_noise, chirp, multisine
-from ._feedforward import (
+from ._feedforward.core import (
     DCGain,
     ExactInverse,
     Feedforward,
@@ -86,39 +85,49 @@ from ._feedforward import (
     exact_inverse_blocks,
     feedforward,
 )
-from ._fit import FitResult, OrderScan, bode_figure, fit_errors, fit_model, order_scan
-from ._friction import Coulomb, LuGre
-from ._hysteresis import PrandtlIshlinskii, hysteresis_inverse
-from ._identify import Identification, identify
-from ._iterative import IterationSettings, iterate_step, run_iterations, start_iteration
-from ._measure import (
-    FrequencyResponseData,
-    estimate_frequency_response,
-    read_frequency_response,
-    read_time_records,
-    write_frequency_response,
-)
-from ._model import S_UNITS, ActuatorModel, DiscreteModel, StateSpace
-from ._modelfile import load_model, paper_model_path, save_model
-from ._montecarlo import MonteCarloResult, monte_carlo
-from ._paper import paper_lower_order_model, paper_model, paper_state_space_model
-from ._reproduce import ReproduceSettings, reproduce
-from ._shaping import InputShaping, ei, zv, zvd
-from ._spectral import Spectrum
-from ._speed import Device, Drive, MotorTips, SpeedPoint, motor_speed, motor_tips, simulate_motor
-from ._speedsweep import SpeedCurve, fig8_findings, speed_sweep
-from ._stable_inverse import (
+from ._feedforward.shaping import InputShaping, ei, zv, zvd
+from ._feedforward.stable import (
     BandLimitedInverse,
     NoncausalInverse,
     OptimalInverse,
     PreviewInverse,
     preview_needed_s,
 )
-from ._steady import PeriodicOrbit, block_cycles, periodic_orbit
-from ._sweep import SweepInterrupted, SweepResult, grid, run_tasks
-from ._trueactuator import TrueActuator, paper_true_actuator
-from ._uncertainty import ModelUncertainty, model_uncertainty
-from ._waveform import (
+from ._feedforward.zpetc import ZPETC
+from ._identify.excite import Excitation, band_limited_noise, chirp, multisine
+from ._identify.fit import FitResult, OrderScan, bode_figure, fit_errors, fit_model, order_scan
+from ._identify.measure import (
+    FrequencyResponseData,
+    estimate_frequency_response,
+    read_frequency_response,
+    read_time_records,
+    write_frequency_response,
+)
+from ._identify.uncertainty import ModelUncertainty, model_uncertainty
+from ._identify.workflow import Identification, identify
+from ._model.model import S_UNITS, ActuatorModel, DiscreteModel, StateSpace
+from ._model.modelfile import load_model, paper_model_path, save_model
+from ._model.paper import paper_lower_order_model, paper_model, paper_state_space_model
+from ._motor.devicefile import load_device, paper_device_path, paper_speeds_path, save_device
+from ._motor.motor import (
+    Device,
+    Drive,
+    MotorTips,
+    SpeedPoint,
+    motor_speed,
+    motor_tips,
+    simulate_motor,
+)
+from ._motor.steady import PeriodicOrbit, block_cycles, periodic_orbit
+from ._report.reproduce import ReproduceSettings, reproduce
+from ._studies.calibrate import CalibrationResult, SpeedData, calibrate, read_speeds
+from ._studies.compare import compare
+from ._studies.design import DesignResult, design
+from ._studies.montecarlo import MonteCarloResult, monte_carlo
+from ._studies.speedsweep import SpeedCurve, fig8_findings, speed_sweep
+from ._sweep.engine import SweepInterrupted, SweepResult, grid, run_tasks
+from ._waveform.spectral import Spectrum
+from ._waveform.waveform import (
     Cycloidal,
     Hybrid,
     Parabolic,
@@ -130,7 +139,6 @@ from ._waveform import (
     periodic_trajectory,
     required_sample_rate_hz,
 )
-from ._zpetc import ZPETC
 
 __all__ = [
     "S_UNITS",

@@ -1,0 +1,3 @@
+"""The actuator: exact simulation of a model under a sampled input and its hold (simulate,
+kernels), hysteresis and the simulated true actuator.
+"""

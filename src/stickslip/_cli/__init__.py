@@ -1,0 +1,1 @@
+"""The ``stickslip`` command line."""

@@ -1,0 +1,1 @@
+"""Control on the real device: inversion-based iterative control."""

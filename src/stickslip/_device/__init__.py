@@ -1,0 +1,3 @@
+"""The device: bodies, friction laws, the device itself and the body simulation under the
+actuators' tip motion.
+"""

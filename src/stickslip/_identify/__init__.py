@@ -1,0 +1,3 @@
+"""Identification: excitations, frequency-response estimation, model fits, model uncertainty, the
+Fig. 3 workflow.
+"""

@@ -1,0 +1,847 @@
+"""Identification: fit a continuous-time zeros/poles/gain model to a measured frequency response.
+
+This is the paper's Fig. 3 workflow: a measured response (e.g. from a dynamic signal analyzer)
+is fitted by a rational model with chosen numbers of poles and zeros, optionally with fixed
+pole/zero pairs beyond the measured band that correct the phase (the paper's z3,4 and p5,6).
+
+Method
+------
+The error that is minimized is the weighted *relative* error ``(G(jw) - H(jw)) / H(jw)``, which
+for small errors is ``d ln|G| + j d(phase)``: magnitude (in nepers) and phase (in radians) count
+alike, whatever the size of the response.
+
+The fixed roots ``F(s)`` are divided out of the data, and the free part ``N(x)/D(x)`` is fitted
+in the scaled frequency variable ``x = s / w0`` with ``w0 = 2 pi f_hi`` (``f_hi`` the top of the
+fitted band), so that the fitted points lie on ``x = j nu`` with ``0 < nu <= 1``. Polynomials
+in ``x`` are written in the basis ``phi_k(x) = j^k T_k(x / j)`` (``T_k`` Chebyshev), which has
+real coefficients and is well conditioned on ``nu in [-1, 1]`` (the data and their mirror image
+at negative frequencies); no polynomial in rad/s is ever formed. Roots come from the colleague
+matrix (:func:`numpy.polynomial.chebyshev.chebroots`).
+
+The poles are found by one of two established iterations (they are the same fixed point written
+in different bases):
+
+* ``"sk"``: Sanathanan-Koerner iterations started from Levy's linear least-squares fit,
+  ``min sum |w_i (N(x_i) - h_i D(x_i))| / |D_prev(x_i)|`` with ``D`` monic in the basis.
+* ``"vf"``: relaxed vector fitting (Gustavsen 2006) in the partial-fraction basis
+  ``1/(x - a_k)``; the new poles are the zeros of the weighting function ``sigma``.
+
+After each iteration unstable poles are reflected into the left half plane. With the poles
+fixed, the numerator (exactly ``n_zeros`` minus the fixed zeros roots) is the linear
+least-squares solution of the true weighted relative error, so the returned model is the best
+one for its poles.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import ArrayLike, NDArray
+
+from .._errors import StickslipError
+from .._io import atomic_write_bytes
+from .._model.model import S_UNITS, ActuatorModel
+
+Method = Literal["sk", "vf"]
+Target = Literal["response", "magnitude"]
+
+#: Largest condition number accepted for the final least-squares problem.
+MAX_CONDITION = 1e12
+
+__all__ = [
+    "FitResult",
+    "OrderScan",
+    "bode_figure",
+    "coherence_weight",
+    "fit_errors",
+    "fit_model",
+    "order_scan",
+]
+
+
+# ---------------------------------------------------------------------------- results
+@dataclass(frozen=True)
+class FitResult:
+    """Result of :func:`fit_model`.
+
+    Attributes
+    ----------
+    model:
+        The fitted model (fixed roots included), ``s`` in the requested unit.
+    iterations:
+        Pole iterations done (SK or vector fitting); 0 when every pole was fixed.
+    converged:
+        True when the poles stopped moving (relative change below the tolerance).
+    residual:
+        Weighted RMS relative error ``sqrt(sum w^2 |G/H - 1|^2 / sum w^2)`` over the fitted
+        points: the quantity that was minimized.
+    max_relative_error:
+        ``max |G/H - 1|`` over the fitted points with positive weight.
+    magnitude_error_db, phase_error_deg:
+        Largest magnitude error ``|20 log10 |G/H||`` (dB) and phase error ``|arg(G/H)|``
+        (degrees) over the fitted points.
+    band_hz:
+        The frequency range that was fitted.
+    n_points:
+        Number of points with positive weight in the band.
+    method:
+        ``"sk"`` or ``"vf"``.
+    condition:
+        Condition number of the final (numerator) least-squares problem.
+    """
+
+    model: ActuatorModel
+    iterations: int
+    converged: bool
+    residual: float
+    max_relative_error: float
+    magnitude_error_db: float
+    phase_error_deg: float
+    band_hz: tuple[float, float]
+    n_points: int
+    method: str
+    condition: float
+
+
+@dataclass(frozen=True)
+class OrderScan:
+    """Result of :func:`order_scan`: the weighted residual for each number of poles and zeros.
+
+    ``residual[i, j]`` is the :attr:`FitResult.residual` for ``poles[i]`` poles and
+    ``zeros[j]`` zeros (totals, fixed roots included); NaN where that order cannot be fitted
+    (``messages`` says why).
+    """
+
+    poles: tuple[int, ...]
+    zeros: tuple[int, ...]
+    residual: NDArray[np.float64]
+    messages: dict[tuple[int, int], str] = field(default_factory=dict)
+
+    def rows(self) -> list[tuple[int, int, float]]:
+        """``(n_poles, n_zeros, residual)`` for every fitted order."""
+        return [
+            (p, z, float(self.residual[i, j]))
+            for i, p in enumerate(self.poles)
+            for j, z in enumerate(self.zeros)
+            if math.isfinite(self.residual[i, j])
+        ]
+
+    def suggest(self, factor: float = 1.5) -> tuple[int, int]:
+        """The lowest order (fewest poles, then fewest zeros) whose residual is within
+        ``factor`` times the smallest residual of the scan."""
+        rows = self.rows()
+        if not rows:
+            raise StickslipError("no order of the scan could be fitted; see the scan's messages")
+        best = min(r for _, _, r in rows)
+        ok = [(p, z) for p, z, r in rows if r <= factor * best]
+        return min(ok)
+
+    def table(self) -> str:
+        """A small text table: one row per number of poles, one column per number of zeros."""
+        head = "poles\\zeros " + " ".join(f"{z:>10d}" for z in self.zeros)
+        lines = [head]
+        for i, p in enumerate(self.poles):
+            cells = [
+                f"{self.residual[i, j]:10.3e}"
+                if math.isfinite(self.residual[i, j])
+                else " " * 9 + "-"
+                for j in range(len(self.zeros))
+            ]
+            lines.append(f"{p:>11d} " + " ".join(cells))
+        return "\n".join(lines)
+
+    def __str__(self) -> str:
+        return self.table()
+
+
+# ---------------------------------------------------------------------------- input checks
+def _as_roots(values: Sequence[complex] | ArrayLike, what: str) -> NDArray[np.complex128]:
+    r = np.atleast_1d(np.asarray(values, dtype=complex)).ravel()
+    if r.size and not np.all(np.isfinite(r)):
+        raise StickslipError(f"a fixed {what} is not finite; give finite numbers")
+    return r
+
+
+def _prepare(
+    frequency_hz: ArrayLike,
+    response: ArrayLike,
+    weight: ArrayLike | None,
+    band_hz: tuple[float, float] | None,
+) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.float64], tuple[float, float]]:
+    """Checked, sorted data restricted to the band with positive weight."""
+    f = np.asarray(frequency_hz, dtype=float)
+    h = np.asarray(response, dtype=complex)
+    if f.ndim != 1 or f.size == 0:
+        raise StickslipError("frequency_hz must be a non-empty 1-D array of frequencies in Hz")
+    if h.shape != f.shape:
+        raise StickslipError(
+            f"response has shape {h.shape} but frequency_hz has {f.shape}; give one complex "
+            "response value per frequency"
+        )
+    if not np.all(np.isfinite(f)) or np.any(f <= 0):
+        raise StickslipError(
+            "frequency_hz must be finite and positive; remove the DC point and any NaN/inf"
+        )
+    bad = ~np.isfinite(h)
+    if np.any(bad):
+        raise StickslipError(
+            f"response is not finite at {int(bad.sum())} point(s), first at "
+            f"{f[bad][0]:.6g} Hz; remove those points or give them weight 0 after replacing them"
+        )
+    if np.any(h == 0):
+        raise StickslipError(
+            f"response is exactly zero at {f[h == 0][0]:.6g} Hz; the fit uses relative errors, "
+            "remove zero points"
+        )
+    if weight is None:
+        w = np.ones_like(f)
+    else:
+        w = np.asarray(weight, dtype=float)
+        if w.shape != f.shape:
+            raise StickslipError(
+                f"weight has shape {w.shape} but frequency_hz has {f.shape}; give one weight "
+                "per frequency"
+            )
+        if not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise StickslipError("weights must be finite and non-negative")
+    lo, hi = float(np.min(f)), float(np.max(f))
+    if band_hz is not None:
+        try:
+            b_lo, b_hi = (float(v) for v in band_hz)
+        except (TypeError, ValueError) as exc:
+            raise StickslipError("band_hz must be a pair (low, high) of frequencies in Hz") from exc
+        if not (math.isfinite(b_lo) and math.isfinite(b_hi) and 0 < b_lo < b_hi):
+            raise StickslipError(f"band_hz must satisfy 0 < low < high, got ({b_lo:g}, {b_hi:g})")
+        tol = 1e-9 * hi
+        if b_lo < lo - tol or b_hi > hi + tol:
+            raise StickslipError(
+                f"band {b_lo:g}-{b_hi:g} Hz is outside the measured data ({lo:g}-{hi:g} Hz); "
+                f"choose a band within {lo:g}-{hi:g} Hz"
+            )
+        lo, hi = b_lo, b_hi
+    keep = (f >= lo) & (f <= hi) & (w > 0)
+    order = np.argsort(f[keep], kind="stable")
+    return f[keep][order], h[keep][order], w[keep][order], (lo, hi)
+
+
+def coherence_weight(coherence: ArrayLike, *, floor: float = 1e-3) -> NDArray[np.float64]:
+    """Fit weights from the coherence ``gamma^2`` of a measured response.
+
+    The relative standard deviation of an averaged frequency-response estimate is proportional
+    to ``sqrt((1 - gamma^2) / gamma^2)``, so the weight on the relative error is its inverse,
+    ``sqrt(gamma^2 / (1 - gamma^2))`` (``1 - gamma^2`` is floored at ``floor``).
+    """
+    g = np.asarray(coherence, dtype=float)
+    if not np.all(np.isfinite(g)) or np.any(g < 0) or np.any(g > 1):
+        raise StickslipError("coherence must lie in [0, 1]")
+    return np.asarray(np.sqrt(g / np.maximum(1.0 - g, floor)))
+
+
+# ---------------------------------------------------------------------------- numerics
+def _basis(nu: NDArray[np.float64], degree: int) -> NDArray[np.complex128]:
+    """Columns ``phi_k(j nu) = j^k T_k(nu)``, k = 0..degree."""
+    t = np.empty((nu.size, degree + 1))
+    t[:, 0] = 1.0
+    if degree >= 1:
+        t[:, 1] = nu
+    for k in range(2, degree + 1):
+        t[:, k] = 2 * nu * t[:, k - 1] - t[:, k - 2]
+    return np.asarray(t * (1j ** np.arange(degree + 1)))
+
+
+def _roots(coef: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """Roots in x of the real polynomial ``sum coef_k phi_k(x)``, conjugate pairs made exact."""
+    c = np.trim_zeros(np.asarray(coef, dtype=float), "b")
+    if c.size <= 1:
+        return np.zeros(0, dtype=complex)
+    nu_roots = np.polynomial.chebyshev.chebroots(c * (1j ** np.arange(c.size)))
+    return _pair_conjugates(1j * np.asarray(nu_roots, dtype=complex))
+
+
+def _pair_conjugates(r: NDArray[np.complex128], tol: float = 1e-7) -> NDArray[np.complex128]:
+    """Make conjugate pairs exact and nearly-real roots real."""
+    r = np.asarray(r, dtype=complex)
+    scale = np.maximum(np.abs(r), 1e-300)
+    upper = [z for z, s in zip(r, scale, strict=True) if z.imag > tol * s]
+    lower = [z for z, s in zip(r, scale, strict=True) if z.imag < -tol * s]
+    out = [complex(z.real) for z, s in zip(r, scale, strict=True) if abs(z.imag) <= tol * s]
+    for z in upper:
+        if not lower:
+            out.append(complex(z.real))
+            continue
+        k = int(np.argmin([abs(z - np.conj(q)) for q in lower]))
+        q = lower.pop(k)
+        m = 0.5 * (z + np.conj(q))
+        out.extend([m, np.conj(m)])
+    out.extend(complex(q.real) for q in lower)
+    return np.array(out, dtype=complex)
+
+
+def _stabilize(p: NDArray[np.complex128]) -> NDArray[np.complex128]:
+    """Reflect poles in the right half plane (or on the axis) into the left half plane."""
+    p = np.asarray(p, dtype=complex).copy()
+    re = p.real
+    small = 1e-6 * np.maximum(np.abs(p), 1e-12)
+    p = np.where(re > 0, -re + 1j * p.imag, p)
+    p = np.where(np.abs(p.real) < small, -small + 1j * p.imag, p)
+    return np.asarray(p)
+
+
+def _lstsq(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
+    """Least squares with column equilibration; returns the solution and the condition number.
+
+    The systems are tall and narrow (thousands of rows, a dozen columns). They are solved by
+    Cholesky-QR2 (two Cholesky-QR passes; as accurate as Householder QR while the condition
+    number stays below ~1e7), which needs only small matrix products: threaded LAPACK least
+    squares is ~10x slower on such shapes on a loaded machine. Worse-conditioned systems fall
+    back to the SVD solver.
+    """
+    norms = np.linalg.norm(a, axis=0)
+    norms[norms == 0] = 1.0
+    an = a / norms
+    try:
+        r1 = np.linalg.cholesky(an.T @ an).T
+        q = an @ scipy.linalg.solve_triangular(r1, np.eye(r1.shape[0]))
+        r2 = np.linalg.cholesky(q.T @ q).T
+        q = q @ scipy.linalg.solve_triangular(r2, np.eye(r2.shape[0]))
+        r = r2 @ r1
+        sv = np.linalg.svd(r, compute_uv=False)
+        cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+        if cond < 1e7:
+            return scipy.linalg.solve_triangular(r, q.T @ b) / norms, cond
+    except np.linalg.LinAlgError:
+        pass
+    sol, _, _, sv = np.linalg.lstsq(an, b, rcond=None)
+    cond = float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0 else math.inf
+    return sol / norms, cond
+
+
+def _stack(a: NDArray[Any]) -> NDArray[np.float64]:
+    return np.concatenate([a.real, a.imag], axis=0)
+
+
+def _pole_change(new: NDArray[np.complex128], old: NDArray[np.complex128]) -> float:
+    if new.size != old.size:
+        return math.inf
+    a = np.sort_complex(new)
+    b = np.sort_complex(old)
+    return float(np.max(np.abs(a - b) / np.maximum(np.abs(b), 1e-12)))
+
+
+def _prod(x: NDArray[Any], roots: NDArray[Any]) -> NDArray[np.complex128]:
+    out = np.ones(np.shape(x), dtype=complex)
+    for r in roots:
+        out = out * (x - r)
+    return out
+
+
+def _sk_poles(
+    nu: NDArray[np.float64],
+    h: NDArray[np.complex128],
+    v: NDArray[np.float64],
+    n: int,
+    m: int,
+    max_iterations: int,
+    tol: float,
+) -> tuple[NDArray[np.complex128], int, bool]:
+    """Sanathanan-Koerner iterations from Levy's start; returns poles in x."""
+    x = 1j * nu
+    phi = _basis(nu, max(n, m))
+    dprev = np.ones_like(x)
+    poles = np.zeros(0, dtype=complex)
+    for it in range(1, max_iterations + 1):
+        wt = v / np.abs(dprev)
+        cols = np.hstack([phi[:, : m + 1] * wt[:, None], -(h * wt)[:, None] * phi[:, :n]])
+        rhs = h * wt * phi[:, n]
+        sol, _ = _lstsq(_stack(cols), _stack(rhs))
+        den = np.concatenate([sol[m + 1 :], [1.0]])
+        new = _stabilize(_roots(den))
+        if new.size != n:  # degenerate denominator: keep the previous poles
+            return poles, it, False
+        change = _pole_change(new, poles)
+        poles = new
+        d = _prod(x, poles)
+        dprev = d / np.sqrt(np.mean(np.abs(d) ** 2))
+        if change < tol:
+            return poles, it, True
+    return poles, max_iterations, False
+
+
+def _pf_basis(
+    x: NDArray[Any], poles: NDArray[np.complex128]
+) -> tuple[NDArray[np.complex128], NDArray[np.float64], NDArray[np.float64]]:
+    """Real partial-fraction basis for ``poles`` and its real (A, b) realization."""
+    reals = [p for p in poles if p.imag == 0]
+    pairs = [p for p in poles if p.imag > 0]
+    n = len(reals) + 2 * len(pairs)
+    cols = np.empty((x.size, n), dtype=complex)
+    a = np.zeros((n, n))
+    b = np.zeros(n)
+    k = 0
+    for p in reals:
+        cols[:, k] = 1.0 / (x - p.real)
+        a[k, k] = p.real
+        b[k] = 1.0
+        k += 1
+    for p in pairs:
+        g1 = 1.0 / (x - p)
+        g2 = 1.0 / (x - np.conj(p))
+        cols[:, k] = g1 + g2
+        cols[:, k + 1] = 1j * g1 - 1j * g2
+        a[k : k + 2, k : k + 2] = [[p.real, p.imag], [-p.imag, p.real]]
+        b[k] = 2.0
+        k += 2
+    return cols, a, b
+
+
+def _vf_start(nu: NDArray[np.float64], n: int) -> NDArray[np.complex128]:
+    """Starting poles: lightly damped pairs spread over the band (log spacing), one real pole."""
+    lo = max(float(nu.min()), 1e-3)
+    beta = np.geomspace(lo, 1.0, max(n // 2, 1)) if n >= 2 else np.zeros(0)
+    start = [complex(-b / 100, b) for b in beta[: n // 2]]
+    start += [complex(-b / 100, -b) for b in beta[: n // 2]]
+    if n % 2:
+        start.append(complex(-math.sqrt(lo)))
+    return np.array(start, dtype=complex)
+
+
+def _vf_poles(
+    nu: NDArray[np.float64],
+    h: NDArray[np.complex128],
+    v: NDArray[np.float64],
+    n: int,
+    max_iterations: int,
+    tol: float,
+) -> tuple[NDArray[np.complex128], int, bool]:
+    """Relaxed vector fitting of the poles (Gustavsen 2006) in x."""
+    x = 1j * nu
+    poles = _vf_start(nu, n)
+    npts = x.size
+    for it in range(1, max_iterations + 1):
+        phi, a, b = _pf_basis(x, poles)
+        one = np.ones((npts, 1))
+        # unknowns: c (n), d, c_sigma (n), d_sigma
+        cols = np.hstack([phi, one, -h[:, None] * phi, -h[:, None]]) * v[:, None]
+        rows = _stack(cols)
+        # relaxation: Re sum_i v_i sigma(x_i) = sum_i v_i, scaled to the data
+        scale = float(np.linalg.norm(v * h)) / npts
+        extra = np.concatenate([np.zeros(n + 1), np.sum(phi.real * v[:, None], axis=0), [v.sum()]])
+        rows = np.vstack([rows, scale * extra])
+        rhs = np.concatenate([np.zeros(2 * npts), [scale * v.sum()]])
+        sol, _ = _lstsq(rows, rhs)
+        c_sig, d_sig = sol[n + 1 : 2 * n + 1], sol[2 * n + 1]
+        if abs(d_sig) < 1e-8:  # relaxation degenerate: fix d_sigma = 1 (classic VF)
+            cols2 = np.hstack([phi, one, -h[:, None] * phi]) * v[:, None]
+            sol2, _ = _lstsq(_stack(cols2), _stack(h * v))
+            c_sig, d_sig = sol2[n + 1 : 2 * n + 1], 1.0
+        zeros_sigma = np.linalg.eigvals(a - np.outer(b, c_sig) / d_sig)
+        new = _stabilize(_pair_conjugates(zeros_sigma))
+        change = _pole_change(new, poles)
+        poles = new
+        if change < tol:
+            return poles, it, True
+    return poles, max_iterations, False
+
+
+def _numerator(
+    nu: NDArray[np.float64],
+    h: NDArray[np.complex128],
+    v: NDArray[np.float64],
+    poles: NDArray[np.complex128],
+    m: int,
+) -> tuple[NDArray[np.complex128], float, float]:
+    """Best numerator of degree m for fixed poles: (zeros in x, leading factor, condition).
+
+    The model is ``lead * prod(x - z) / prod(x - p)``; ``v`` already includes 1/|H|.
+    """
+    x = 1j * nu
+    d = _prod(x, poles)
+    dscale = float(np.sqrt(np.mean(np.abs(d) ** 2)))
+    phi = _basis(nu, m)
+    cols = phi / (d / dscale)[:, None] * v[:, None]
+    sol, cond = _lstsq(_stack(cols), _stack(h * v))
+    zeros = _roots(sol)
+    if zeros.size != m:
+        raise StickslipError(
+            f"the fitted numerator has degree {zeros.size}, not the {m} asked for; "
+            "lower n_zeros (the data do not support that many zeros)"
+        )
+    lead = float(sol[m]) * (2.0 ** (m - 1) if m >= 1 else 1.0) * dscale
+    return zeros, lead, cond
+
+
+def _fit_free(
+    nu: NDArray[np.float64],
+    h: NDArray[np.complex128],
+    w: NDArray[np.float64],
+    n: int,
+    m: int,
+    method: str,
+    max_iterations: int,
+    tol: float,
+) -> tuple[NDArray[np.complex128], NDArray[np.complex128], float, int, bool, float]:
+    """Fit ``lead * prod(x - z) / prod(x - p)`` to ``h`` (relative error, weights ``w``).
+
+    Returns poles and zeros in x, the leading factor, iterations, converged, condition.
+    """
+    v = w / np.abs(h)
+    iterations, converged = 0, True
+    poles = np.zeros(0, dtype=complex)
+    if n > 0:
+        if method == "sk":
+            poles, iterations, converged = _sk_poles(nu, h, v, n, m, max_iterations, tol)
+        else:
+            poles, iterations, converged = _vf_poles(nu, h, v, n, max_iterations, tol)
+    if poles.size != n or not np.all(np.isfinite(poles)):
+        raise StickslipError(
+            f"the fit with {n} free poles and {m} free zeros is degenerate; lower the order "
+            "or widen the band"
+        )
+    zeros, lead, cond = _numerator(nu, h, v, poles, m)
+    return poles, zeros, lead, iterations, converged, cond
+
+
+def _fit_magnitude(
+    nu: NDArray[np.float64],
+    h: NDArray[np.complex128],
+    w: NDArray[np.float64],
+    n: int,
+    m: int,
+    method: str,
+    max_iterations: int,
+    tol: float,
+) -> tuple[NDArray[np.complex128], NDArray[np.complex128], float, int, bool, float]:
+    """Minimum-phase fit of ``|h|`` only, by phase retrieval.
+
+    Start from the complex fit; then repeatedly give the data the phase of the current model,
+    ``|h| exp(j arg G)``, refit, and reflect right-half-plane zeros (an all-pass change: the
+    magnitude is kept). Each step cannot increase the magnitude error of an exact
+    least-squares fit; stop when the weighted magnitude residual stops falling.
+    """
+    x = 1j * nu
+    mag = np.abs(h)
+    target = h
+    best: tuple[NDArray[np.complex128], NDArray[np.complex128], float, int, bool, float] | None
+    best, best_res = None, math.inf
+    total = 0
+    converged = False
+    for _ in range(max_iterations):
+        poles, zeros, lead, its, _, cond = _fit_free(
+            nu, target, w, n, m, method, max_iterations, tol
+        )
+        total += its
+        zeros = np.where(zeros.real > 0, -np.conj(zeros), zeros)
+        g = lead * _prod(x, zeros) / _prod(x, poles)
+        res = float(np.sqrt(np.sum((w * (np.abs(g) / mag - 1.0)) ** 2) / np.sum(w**2)))
+        if res < best_res * (1 - 1e-9):
+            best, best_res = (poles, zeros, lead, total, False, cond), res
+        else:
+            converged = True
+            break
+        target = mag * np.exp(1j * np.angle(g))
+    assert best is not None
+    poles, zeros, lead, _, _, cond = best
+    g0 = lead * _prod(x[:1], zeros)[0] / _prod(x[:1], poles)[0]
+    if np.real(h[0] / g0) < 0:  # the sign that matches the measured low-frequency phase
+        lead = -lead
+    return poles, zeros, lead, total, converged, cond
+
+
+# ---------------------------------------------------------------------------- public API
+def fit_model(
+    frequency_hz: ArrayLike,
+    response: ArrayLike,
+    *,
+    n_poles: int,
+    n_zeros: int,
+    weight: ArrayLike | None = None,
+    band_hz: tuple[float, float] | None = None,
+    fixed_zeros: Sequence[complex] = (),
+    fixed_poles: Sequence[complex] = (),
+    s_unit: str = "rad/ms",
+    method: Method = "vf",
+    target: Target = "response",
+    max_iterations: int = 50,
+    tolerance: float = 1e-10,
+    input_unit: str = "V",
+    output_unit: str = "um",
+    name: str = "fitted",
+) -> FitResult:
+    """Fit ``G(s) = K prod(s - z) / prod(s - p)`` to a measured frequency response.
+
+    Parameters
+    ----------
+    frequency_hz, response:
+        Measured frequencies (Hz, positive) and complex response (output_unit/input_unit).
+    n_poles, n_zeros:
+        Total numbers of poles and zeros of the model, *including* the fixed ones: the paper's
+        model is ``n_poles=6, n_zeros=4`` with two fixed poles and two fixed zeros.
+    weight:
+        Non-negative weight per point on the relative error (e.g. :func:`coherence_weight`);
+        points with weight 0 are ignored.
+    band_hz:
+        ``(low, high)``: fit only the points in this band (must lie within the data).
+    fixed_zeros, fixed_poles:
+        Roots in ``s_unit`` (e.g. ``(-94.248, -94.248)`` rad/ms as in Table I), multiplied in
+        and kept fixed; complex roots in conjugate pairs, poles stable.
+    s_unit:
+        Unit of ``s`` of the returned model (``"rad/ms"`` suits kHz-range actuators).
+    method:
+        ``"sk"`` (Sanathanan-Koerner from Levy's start) or ``"vf"`` (relaxed vector fitting).
+    target:
+        ``"response"`` fits the complex response (magnitude and phase). ``"magnitude"`` fits
+        ``|H|`` only and returns a minimum-phase model (phase retrieval: the data are given the
+        phase of the current fit and refitted until the magnitude error stops falling): the
+        paper's lower-order model, whose magnitude matches while its phase need not. Its
+        residual is the weighted RMS of ``|G|/|H| - 1``; ``iterations`` counts all pole
+        iterations.
+    max_iterations, tolerance:
+        Stop the pole iteration after this many steps, or when no pole moves by more than
+        ``tolerance`` relative to its size.
+
+    Raises
+    ------
+    StickslipError
+        For non-finite data, a band outside the data, too few points for the order, more zeros
+        than poles, unstable fixed poles or an ill-conditioned fit.
+    """
+    if s_unit not in S_UNITS:
+        raise StickslipError(f"unknown s unit {s_unit!r}; use one of {', '.join(S_UNITS)}")
+    if method not in ("sk", "vf"):
+        raise StickslipError(f"unknown fit method {method!r}; use 'sk' or 'vf'")
+    if target not in ("response", "magnitude"):
+        raise StickslipError(f"unknown fit target {target!r}; use 'response' or 'magnitude'")
+    for label, val in (("n_poles", n_poles), ("n_zeros", n_zeros)):
+        if isinstance(val, bool) or not isinstance(val, int | np.integer) or val < 0:
+            raise StickslipError(f"{label} must be a non-negative integer, got {val!r}")
+    if n_poles < 1:
+        raise StickslipError("n_poles must be at least 1; an actuator model needs a pole")
+    if n_zeros > n_poles:
+        raise StickslipError(
+            f"{n_zeros} zeros but only {n_poles} poles: the model would be improper; "
+            f"use at most {n_poles} zeros"
+        )
+    if not (isinstance(max_iterations, int) and max_iterations >= 1):
+        raise StickslipError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+    fz = _as_roots(fixed_zeros, "zero")
+    fp = _as_roots(fixed_poles, "pole")
+    if fp.size and np.any(fp.real >= 0):
+        raise StickslipError(
+            f"fixed pole {fp[fp.real >= 0][0]:.6g} {s_unit} is not stable; give fixed poles "
+            "with negative real part"
+        )
+    n = int(n_poles) - fp.size
+    m = int(n_zeros) - fz.size
+    if n < 0 or m < 0:
+        raise StickslipError(
+            f"{fp.size} fixed poles and {fz.size} fixed zeros exceed the totals n_poles="
+            f"{n_poles}, n_zeros={n_zeros}; the totals include the fixed roots, so raise them"
+        )
+    f, h, w, band = _prepare(frequency_hz, response, weight, band_hz)
+    n_unknown = n + m + 1
+    if f.size < n_unknown:
+        raise StickslipError(
+            f"only {f.size} points with positive weight in the band {band[0]:g}-{band[1]:g} Hz "
+            f"for {n_unknown} free parameters ({n} free poles, {m} free zeros, gain); "
+            f"measure at least {n_unknown} points or lower the order"
+        )
+    if np.unique(f).size != f.size:
+        raise StickslipError("frequency_hz has repeated frequencies; average or remove them")
+
+    scale = S_UNITS[s_unit]
+    w0 = 2 * math.pi * band[1] / scale  # in s_unit
+    s = 1j * 2 * math.pi * f / scale
+    fixed = _prod(s, fz) / _prod(s, fp)
+    h_free = h / fixed
+    nu = f / band[1]
+    with np.errstate(all="ignore"):
+        if target == "response":
+            poles_x, zeros_x, lead, iterations, converged, cond = _fit_free(
+                nu, h_free, w, n, m, method, max_iterations, tolerance
+            )
+        else:
+            poles_x, zeros_x, lead, iterations, converged, cond = _fit_magnitude(
+                nu, h_free, w, n, m, method, max_iterations, tolerance
+            )
+    if not math.isfinite(cond) or cond > MAX_CONDITION:
+        raise StickslipError(
+            f"the fit is ill-conditioned (condition number {cond:.3g}): the data cannot "
+            f"support {n_poles} poles and {n_zeros} zeros; lower the order or widen the band"
+        )
+    gain = lead * w0 ** (n - m)
+    if not (math.isfinite(gain) and gain != 0.0 and np.all(np.isfinite(zeros_x))):
+        raise StickslipError(
+            f"the fitted gain or zeros are not finite for {n_poles} poles and {n_zeros} zeros; "
+            "lower the order"
+        )
+    model = ActuatorModel.from_zpk(
+        np.concatenate([fz, zeros_x * w0]),
+        np.concatenate([fp, poles_x * w0]),
+        gain,
+        s_unit=s_unit,
+        input_unit=input_unit,
+        output_unit=output_unit,
+        name=name,
+    )
+    g = model.frequency_response(f)
+    rel = g / h - 1.0
+    fitted = rel if target == "response" else np.abs(g / h) - 1.0
+    residual = float(np.sqrt(np.sum((w * np.abs(fitted)) ** 2) / np.sum(w**2)))
+    ratio = g / h
+    return FitResult(
+        model=model,
+        iterations=iterations,
+        converged=converged,
+        residual=residual,
+        max_relative_error=float(np.max(np.abs(rel))),
+        magnitude_error_db=float(np.max(np.abs(20 * np.log10(np.abs(ratio))))),
+        phase_error_deg=float(np.max(np.abs(np.degrees(np.angle(ratio))))),
+        band_hz=band,
+        n_points=int(f.size),
+        method=method,
+        condition=cond,
+    )
+
+
+def order_scan(
+    frequency_hz: ArrayLike,
+    response: ArrayLike,
+    *,
+    poles: Iterable[int],
+    zeros: Iterable[int] | None = None,
+    weight: ArrayLike | None = None,
+    band_hz: tuple[float, float] | None = None,
+    fixed_zeros: Sequence[complex] = (),
+    fixed_poles: Sequence[complex] = (),
+    s_unit: str = "rad/ms",
+    method: Method = "vf",
+    target: Target = "response",
+    max_iterations: int = 50,
+) -> OrderScan:
+    """Fit every combination of total pole and zero numbers and tabulate the residual.
+
+    ``zeros`` defaults to ``0 .. max(poles)``; combinations with more zeros than poles, or that
+    fail to fit, are NaN in the table (the reason is in :attr:`OrderScan.messages`).
+    """
+    p_list = tuple(int(p) for p in poles)
+    if not p_list:
+        raise StickslipError("poles must list at least one number of poles")
+    z_list = tuple(int(z) for z in zeros) if zeros is not None else tuple(range(max(p_list) + 1))
+    res = np.full((len(p_list), len(z_list)), np.nan)
+    messages: dict[tuple[int, int], str] = {}
+    # Check the data once so that bad data fail loudly instead of filling the table with NaN.
+    _prepare(frequency_hz, response, weight, band_hz)
+    for i, p in enumerate(p_list):
+        for j, z in enumerate(z_list):
+            if z > p:
+                messages[(p, z)] = "more zeros than poles"
+                continue
+            try:
+                r = fit_model(
+                    frequency_hz,
+                    response,
+                    n_poles=p,
+                    n_zeros=z,
+                    weight=weight,
+                    band_hz=band_hz,
+                    fixed_zeros=fixed_zeros,
+                    fixed_poles=fixed_poles,
+                    s_unit=s_unit,
+                    method=method,
+                    target=target,
+                    max_iterations=max_iterations,
+                )
+            except StickslipError as exc:
+                messages[(p, z)] = str(exc)
+                continue
+            res[i, j] = r.residual
+    res.setflags(write=False)
+    return OrderScan(p_list, z_list, res, messages)
+
+
+def fit_errors(
+    model: ActuatorModel,
+    frequency_hz: ArrayLike,
+    response: ArrayLike,
+    band_hz: tuple[float, float] | None = None,
+) -> dict[str, float]:
+    """Magnitude and phase error of ``model`` against a measured response over a band.
+
+    Returns ``magnitude_db_max``/``magnitude_db_rms`` (``20 log10 |G/H|``), ``phase_deg_max``/
+    ``phase_deg_rms`` (``arg(G/H)`` in degrees, wrapped to (-180, 180]), ``relative_max``/
+    ``relative_rms`` (``|G/H - 1|``), the frequencies of the largest errors and the band.
+    """
+    f, h, _, band = _prepare(frequency_hz, response, None, band_hz)
+    if f.size == 0:
+        raise StickslipError("no measured points in the band; widen band_hz")
+    ratio = model.frequency_response(f) / h
+    mag = 20 * np.log10(np.abs(ratio))
+    ph = np.degrees(np.angle(ratio))
+    rel = np.abs(ratio - 1.0)
+    return {
+        "magnitude_db_max": float(np.max(np.abs(mag))),
+        "magnitude_db_rms": float(np.sqrt(np.mean(mag**2))),
+        "magnitude_db_max_at_hz": float(f[np.argmax(np.abs(mag))]),
+        "phase_deg_max": float(np.max(np.abs(ph))),
+        "phase_deg_rms": float(np.sqrt(np.mean(ph**2))),
+        "phase_deg_max_at_hz": float(f[np.argmax(np.abs(ph))]),
+        "relative_max": float(np.max(rel)),
+        "relative_rms": float(np.sqrt(np.mean(rel**2))),
+        "band_low_hz": band[0],
+        "band_high_hz": band[1],
+        "n_points": float(f.size),
+    }
+
+
+def bode_figure(
+    path: str | os.PathLike[str],
+    frequency_hz: ArrayLike,
+    response: ArrayLike,
+    models: dict[str, ActuatorModel],
+    *,
+    band_hz: tuple[float, float] | None = None,
+    title: str = "",
+    force: bool = False,
+) -> None:
+    """Write a PNG Bode plot of the measured response (dots) and the models (lines), like the
+    paper's Fig. 3. ``band_hz`` shades the fitted band. Written atomically; an existing file is
+    only replaced with ``force``."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    f, h, _, _ = _prepare(frequency_hz, response, None, None)
+    fig = Figure(figsize=(7.0, 6.0))
+    FigureCanvasAgg(fig)
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    ax1.semilogx(f, 20 * np.log10(np.abs(h)), ".", ms=2.5, color="0.4", label="measured")
+    ax2.semilogx(f, np.degrees(np.unwrap(np.angle(h))), ".", ms=2.5, color="0.4")
+    styles = ["--", "-", "-.", ":"]
+    fine = np.geomspace(f.min(), f.max(), 1200)
+    for k, (label, m) in enumerate(models.items()):
+        g = m.frequency_response(fine)
+        style: Any = styles[k % len(styles)]
+        ax1.semilogx(fine, 20 * np.log10(np.abs(g)), style, lw=1.4, label=label)
+        ax2.semilogx(fine, np.degrees(np.unwrap(np.angle(g))), style, lw=1.4)
+    if band_hz is not None:
+        for ax in (ax1, ax2):
+            ax.axvspan(band_hz[0], band_hz[1], color="tab:green", alpha=0.06, lw=0)
+    unit = next(iter(models.values())).unit if models else ""
+    ax1.set_ylabel(f"magnitude (dB re 1 {unit})" if unit else "magnitude (dB)")
+    ax2.set_ylabel("phase (deg)")
+    ax2.set_xlabel("frequency (Hz)")
+    ax1.legend(loc="best", fontsize=8)
+    for ax in (ax1, ax2):
+        ax.grid(True, which="both", alpha=0.3)
+    if title:
+        ax1.set_title(title)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    atomic_write_bytes(path, buf.getvalue(), force=force)

@@ -1,0 +1,227 @@
+"""The identification workflow (the paper's Fig. 3): measured response -> fitted models -> report.
+
+:func:`identify` fits the requested (phase-compensated) model and, when pole/zero pairs are fixed
+beyond the band, also the lower-order model without them (a minimum-phase magnitude fit, like
+the paper's dashed line); it measures the fit errors, estimates the model uncertainty and the
+band where inversion is expected to help (Devasia 2002), and recommends the smoothing cutoff.
+:func:`write_report` writes ``fit.json`` and a Fig. 3-style ``bode.png``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._errors import StickslipError
+from .._identify.fit import FitResult, bode_figure, coherence_weight, fit_errors, fit_model
+from .._identify.measure import FrequencyResponseData
+from .._identify.uncertainty import ModelUncertainty, model_uncertainty
+from .._model.model import ActuatorModel
+
+
+@dataclass(frozen=True)
+class Identification:
+    """The fits of one measurement and what they say about inverting the model."""
+
+    data: FrequencyResponseData
+    fit: FitResult
+    lower_order: FitResult | None
+    errors: dict[str, Any]
+    lower_order_errors: dict[str, Any] | None
+    uncertainty: ModelUncertainty
+    band_hz: tuple[float, float]
+
+    @property
+    def model(self) -> ActuatorModel:
+        return self.fit.model
+
+    def summary(self) -> dict[str, Any]:
+        u = self.uncertainty
+        out: dict[str, Any] = {
+            "band_hz": list(self.band_hz),
+            "n_points": int(self.fit.n_points),
+            "model": {
+                "s_unit": self.model.s_unit,
+                "gain": self.model.gain,
+                "zeros": [[z.real, z.imag] for z in self.model.zeros],
+                "poles": [[p.real, p.imag] for p in self.model.poles],
+                "dc_gain": self.model.dc_gain,
+                "resonances_hz": [r[0] for r in self.model.resonances()],
+                "damping_ratios": [r[1] for r in self.model.resonances()],
+                "minimum_phase": self.model.is_minimum_phase,
+            },
+            "fit": {
+                "method": self.fit.method,
+                "iterations": self.fit.iterations,
+                "converged": self.fit.converged,
+                "residual": self.fit.residual,
+            },
+            "errors": self.errors,
+            "uncertainty": {
+                "inversion_band_hz": list(u.inversion_band_hz),
+                "crosses_one": bool(u.crosses_one),
+                "dc_gain_band_hz": None if u.dc_gain_band_hz is None else list(u.dc_gain_band_hz),
+                "recommended_cutoff_hz": u.recommended_cutoff_hz,
+                "reason": u.reason,
+                "max_relative_uncertainty_in_band": float(np.max(u.relative_uncertainty)),
+            },
+        }
+        if self.lower_order is not None and self.lower_order_errors is not None:
+            out["lower_order"] = {
+                "poles": self.lower_order.model.order,
+                "zeros": int(self.lower_order.model.zeros.size),
+                "errors": self.lower_order_errors,
+            }
+        return out
+
+
+def identify(
+    data: FrequencyResponseData | Sequence[FrequencyResponseData],
+    *,
+    n_poles: int,
+    n_zeros: int,
+    band_hz: tuple[float, float] | None = None,
+    fixed_zeros: Sequence[complex] = (),
+    fixed_poles: Sequence[complex] = (),
+    s_unit: str = "rad/ms",
+    method: Literal["sk", "vf"] = "vf",
+    weight: Literal["coherence", "none"] = "coherence",
+    name: str = "fitted",
+) -> Identification:
+    """Fit ``data`` and assess the fit (see the module docstring).
+
+    Several measurements on the same frequencies are averaged for the fit, and their spread
+    enters the uncertainty estimate.
+    """
+    records = [data] if isinstance(data, FrequencyResponseData) else list(data)
+    if not records:
+        raise StickslipError("give at least one measurement")
+    data = records[0]
+    stack = np.array([r.response for r in records])
+    for r in records[1:]:
+        if r.frequency_hz.shape != data.frequency_hz.shape or not np.allclose(
+            r.frequency_hz, data.frequency_hz, rtol=1e-9
+        ):
+            raise StickslipError(
+                f"measurement {r.source or '?'} has other frequencies than {data.source or '?'}; "
+                "several measurements must share one frequency grid"
+            )
+    if len(records) > 1:
+        cohs = [r.coherence for r in records if r.coherence is not None]
+        coh = np.mean(cohs, axis=0) if len(cohs) == len(records) else None
+        data = FrequencyResponseData(
+            data.frequency_hz,
+            stack.mean(axis=0),
+            coh,
+            data.input_unit,
+            data.output_unit,
+            source=f"mean of {len(records)} measurements",
+        )
+    w = None
+    if weight == "coherence" and data.coherence is not None:
+        w = coherence_weight(data.coherence)
+    common: dict[str, Any] = dict(
+        band_hz=band_hz, s_unit=s_unit, input_unit=data.input_unit, output_unit=data.output_unit
+    )
+    fit = fit_model(
+        data.frequency_hz,
+        data.response,
+        n_poles=n_poles,
+        n_zeros=n_zeros,
+        weight=w,
+        fixed_zeros=fixed_zeros,
+        fixed_poles=fixed_poles,
+        method=method,
+        name=name,
+        **common,
+    )
+    lower = None
+    if fixed_zeros or fixed_poles:
+        lower = fit_model(
+            data.frequency_hz,
+            data.response,
+            n_poles=n_poles - len(fixed_poles),
+            n_zeros=n_zeros - len(fixed_zeros),
+            weight=w,
+            method="vf",
+            target="magnitude",
+            name=f"{name} (lower order)",
+            **common,
+        )
+    band = fit.band_hz
+    errors = fit_errors(fit.model, data.frequency_hz, data.response, band_hz=band)
+    lower_errors = (
+        None
+        if lower is None
+        else fit_errors(lower.model, data.frequency_hz, data.response, band_hz=band)
+    )
+    unc = model_uncertainty(
+        fit.model, data.frequency_hz, stack if len(records) > 1 else data.response, band_hz=band
+    )
+    return Identification(
+        data, fit, lower, errors, lower_errors, unc, (float(band[0]), float(band[1]))
+    )
+
+
+def write_report(ident: Identification, out: str | os.PathLike[str]) -> None:
+    """``fit.json`` and ``bode.png`` into the (existing, empty or staged) folder ``out``."""
+    out = Path(out)
+    models = {"fit": ident.model}
+    if ident.lower_order is not None:
+        models = {
+            "lower-order fit (no fixed pairs)": ident.lower_order.model,
+            "phase-compensated fit": ident.model,
+        }
+    bode_figure(
+        out / "bode.png",
+        ident.data.frequency_hz,
+        ident.data.response,
+        models,
+        band_hz=ident.band_hz,
+        title="Measured response and fitted models (Fig. 3)",
+        force=True,
+    )
+    (out / "fit.json").write_text(json.dumps(ident.summary(), indent=2) + "\n")
+
+
+def parse_roots(text: str | None, what: str) -> list[complex]:
+    """``"-94.248,-94.248"`` or ``"-0.12+2.92j,-0.12-2.92j"`` (in the model's s unit)."""
+    if not text:
+        return []
+    try:
+        return [complex(x.strip().replace(" ", "")) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise StickslipError(
+            f"{what} must be comma-separated numbers such as -94.248 or -0.12+2.92j, got {text!r}"
+        ) from None
+
+
+def synthetic_measurement(
+    model: ActuatorModel,
+    frequency_hz: ArrayLike,
+    *,
+    noise: float = 0.01,
+    extra_mode_hz: float | None = 4000.0,
+    extra_damping: float = 0.02,
+    seed: int = 0,
+) -> FrequencyResponseData:
+    """The response of ``model`` with complex relative noise and, optionally, an unmodeled
+    mode above the band (unit DC gain), as a stand-in for an analyzer measurement."""
+    f = np.asarray(frequency_hz, dtype=float)
+    g = model.frequency_response(f)
+    if extra_mode_hz is not None:
+        wn = 2 * np.pi * extra_mode_hz
+        s = 2j * np.pi * f
+        g = g * wn**2 / (s**2 + 2 * extra_damping * wn * s + wn**2)
+    rng = np.random.default_rng(seed)
+    n = (rng.normal(size=f.size) + 1j * rng.normal(size=f.size)) / np.sqrt(2)
+    return FrequencyResponseData(
+        f, g * (1 + noise * n), None, model.input_unit, model.output_unit, source="synthetic"
+    )

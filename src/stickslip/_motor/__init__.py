@@ -1,0 +1,3 @@
+"""The motor: a drive run through the actuators into the device, on its periodic steady state;
+device files; sweep tasks.
+"""

@@ -1,0 +1,344 @@
+"""Human-editable TOML device files (body, friction, and the drive it was calibrated with).
+
+Layout::
+
+    [device]
+    kind = "disk"                  # "disk" (RotaryDisk) or "slider" (LinearSlider)
+    name = "paper device"
+    inertia_kg_m2 = 2.456e-05      # disk only
+    contact_radius_m = 0.02        # disk only
+    mass_kg = 0.034
+    preload_n = 0.0
+    n_actuators = 3
+    actuator_gains = [1.0, 1.0, 1.0]   # optional; identical actuators when left out
+
+    [friction]
+    model = "coulomb"              # or "lugre"
+    mu_static = 0.5
+    mu_kinetic = 0.3
+    viscous_n_s_per_m = 0.0        # coulomb; lugre has sigma0_n_per_m, sigma1_n_s_per_m,
+                                   # sigma2_n_s_per_m, stribeck_velocity_m_per_s
+
+    [drive]                        # optional: the drive the speeds refer to
+    waveform = "sawtooth"
+    duty = 0.8
+    amplitude = 50.0               # um
+    cutoff_hz = 500.0
+    filter = "butterworth"
+    filter_order = 4
+    sample_rate_hz = 100000.0
+    steady_state = "periodic"      # the body on its periodic steady state, or "from-rest"
+    steady_cycles = 12             # cycles averaged (at least)
+    cycles = 24                    # from-rest only: the length of the run
+    substeps = 16                  # optional: body integration substeps per tip sample
+
+Actuators that differ from the drive's model may each be given, one ``[[actuator]]`` table per
+actuator (in order, as many as ``n_actuators``), either as a model file or with a model file's
+``[model]`` keys::
+
+    [[actuator]]
+    file = "actuator1.toml"        # relative to the device file
+    [[actuator]]
+    s_unit = "rad/ms"
+    gain = 0.2173
+    zeros = [[-0.118, 2.92], [-0.118, -2.92], -94.2, -94.2]
+    poles = [[-0.121, 2.85], [-0.121, -2.85], [-0.110, 3.19], [-0.110, -3.19], -11.9, -11.9]
+
+A ``[calibration]`` table written by ``stickslip calibrate`` records the fit; it is not read back.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tomllib
+from dataclasses import asdict, fields
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from .._device.friction import Coulomb, LuGre
+from .._device.simulate import LinearSlider, RotaryDisk
+from .._errors import StickslipError
+from .._io import atomic_write_text
+from .._model.model import ActuatorModel
+from .._model.modelfile import load_model, model_from_dict, model_to_dict
+from .._motor.motor import Device, Drive
+from .._waveform.waveform import WAVEFORMS, Smoothing
+
+_BODY_KEYS = {
+    "disk": ("inertia_kg_m2", "contact_radius_m", "mass_kg", "preload_n", "n_actuators"),
+    "slider": ("mass_kg", "n_actuators", "preload_n"),
+}
+_FRICTION = {"coulomb": Coulomb, "lugre": LuGre}
+
+
+def _table(data: dict[str, Any], name: str, source: str, required: bool = True) -> dict[str, Any]:
+    t = data.get(name)
+    if t is None:
+        if required:
+            raise StickslipError(f"{source}: no [{name}] table; see the device file layout")
+        return {}
+    if not isinstance(t, dict):
+        raise StickslipError(f"{source}: [{name}] must be a table")
+    return t
+
+
+def _number(t: dict[str, Any], key: str, source: str, table: str) -> float:
+    v = t[key]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+        raise StickslipError(f"{source}: {key} in [{table}] must be a finite number, got {v!r}")
+    return float(v)
+
+
+def _check_keys(t: dict[str, Any], allowed: set[str], source: str, table: str) -> None:
+    unknown = sorted(set(t) - allowed)
+    if unknown:
+        raise StickslipError(
+            f"{source}: unknown key(s) {', '.join(unknown)} in [{table}]; "
+            f"allowed: {', '.join(sorted(allowed))}"
+        )
+
+
+def _actuators(
+    data: dict[str, Any], source: str, base_dir: Path | None
+) -> tuple[ActuatorModel, ...] | None:
+    """The ``[[actuator]]`` tables: each a model file (``file = ...``) or a model's keys."""
+    acts = data.get("actuator")
+    if acts is None:
+        return None
+    if not isinstance(acts, list) or not all(isinstance(a, dict) for a in acts):
+        raise StickslipError(
+            f"{source}: [[actuator]] must be tables (one per actuator), each with file = "
+            "'model.toml' or a model's keys"
+        )
+    models = []
+    for i, a in enumerate(acts, start=1):
+        where = f"{source}: [[actuator]] {i}"
+        if "file" in a:
+            if len(a) != 1 or not isinstance(a["file"], str):
+                raise StickslipError(
+                    f"{where}: give either file = 'model.toml' or the model's keys, not both"
+                )
+            path = Path(a["file"])
+            if not path.is_absolute() and base_dir is not None:
+                path = base_dir / path
+            try:
+                models.append(load_model(path))
+            except StickslipError as exc:
+                raise StickslipError(f"{where}: {exc}") from None
+        else:
+            models.append(model_from_dict({"model": a}, source=where))
+    return tuple(models)
+
+
+def device_from_dict(
+    data: dict[str, Any], *, source: str = "device", base_dir: Path | None = None
+) -> Device:
+    """The device of a parsed device file; ``base_dir`` resolves ``[[actuator]]`` file paths."""
+    d = _table(data, "device", source)
+    kind = d.get("kind", "disk")
+    if kind not in _BODY_KEYS:
+        raise StickslipError(f"{source}: kind must be 'disk' or 'slider', got {kind!r}")
+    keys = _BODY_KEYS[kind]
+    _check_keys(d, {"kind", "name", "actuator_gains", *keys}, source, "device")
+    kw: dict[str, Any] = {}
+    for key in keys:
+        if key in d:
+            kw[key] = int(d[key]) if key == "n_actuators" else _number(d, key, source, "device")
+    try:
+        body: RotaryDisk | LinearSlider = RotaryDisk(**kw) if kind == "disk" else LinearSlider(**kw)
+    except TypeError as exc:
+        raise StickslipError(f"{source}: [device] is missing a key ({exc})") from None
+    except ValueError as exc:
+        raise StickslipError(f"{source}: {exc}") from None
+    f = _table(data, "friction", source)
+    model = f.get("model", "coulomb")
+    if model not in _FRICTION:
+        raise StickslipError(
+            f"{source}: friction model must be 'coulomb' or 'lugre', got {model!r}"
+        )
+    cls = _FRICTION[model]
+    allowed = {fl.name for fl in fields(cls)} - {"name"}
+    _check_keys(f, {"model", *allowed}, source, "friction")
+    try:
+        friction = cls(**{k: _number(f, k, source, "friction") for k in f if k != "model"})
+    except ValueError as exc:
+        raise StickslipError(f"{source}: {exc}") from None
+    gains = d.get("actuator_gains")
+    if gains is not None and not isinstance(gains, list):
+        raise StickslipError(f"{source}: actuator_gains must be an array of numbers")
+    actuators = _actuators(data, source, base_dir)
+    try:
+        return Device(
+            body,
+            friction,
+            None if gains is None else tuple(gains),
+            str(d.get("name", "")),
+            actuators,
+        )
+    except StickslipError as exc:
+        raise StickslipError(f"{source}: {exc}") from None
+
+
+def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | None:
+    t = _table(data, "drive", source, required=False)
+    if not t:
+        return None
+    allowed = {
+        "waveform",
+        "duty",
+        "blend",
+        "amplitude",
+        "cutoff_hz",
+        "filter",
+        "filter_order",
+        "sample_rate_hz",
+        "cycles",
+        "steady_cycles",
+        "direction",
+        "steady_state",
+        "substeps",
+    }
+    _check_keys(t, allowed, source, "drive")
+    wname = t.get("waveform", "sawtooth")
+    if wname not in WAVEFORMS:
+        raise StickslipError(
+            f"{source}: waveform must be one of {', '.join(WAVEFORMS)}, got {wname!r}"
+        )
+    try:
+        wargs = [float(t.get("duty", 0.8))]
+        if wname == "hybrid":
+            wargs.append(float(t.get("blend", 0.5)))
+        return Drive(
+            waveform=WAVEFORMS[wname](*wargs),
+            amplitude=float(t.get("amplitude", 50.0)),
+            smoothing=Smoothing(
+                float(t.get("cutoff_hz", 500.0)),
+                t.get("filter", "butterworth"),
+                int(t.get("filter_order", 4)),
+            ),
+            sample_rate_hz=float(t.get("sample_rate_hz", 100_000.0)),
+            cycles=int(t.get("cycles", 24)),
+            steady_cycles=int(t.get("steady_cycles", 12)),
+            direction=str(t.get("direction", "forward")),
+            steady_state=str(t.get("steady_state", "periodic")),
+            substeps=t.get("substeps"),
+        )
+    except (TypeError, ValueError, StickslipError) as exc:
+        raise StickslipError(f"{source}: [drive]: {exc}") from None
+
+
+def load_device(path: str | os.PathLike[str]) -> tuple[Device, Drive | None]:
+    """Read a device file: the device and, if the file has a [drive] table, its drive."""
+    p = Path(path)
+    if not p.is_file():
+        raise StickslipError(f"device file {p} not found; give the path of a .toml device file")
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise StickslipError(f"device file {p} is not valid TOML: {exc}") from None
+    src = f"device file {p}"
+    return device_from_dict(data, source=src, base_dir=p.parent), drive_from_dict(data, source=src)
+
+
+def _value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return json.dumps(v)
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} to TOML")
+
+
+def _lines(name: str, table: dict[str, Any]) -> list[str]:
+    out = [f"[{name}]"]
+    for k, v in table.items():
+        if v is None:
+            continue
+        if isinstance(v, dict):
+            continue
+        out.append(f"{k} = {_value(v)}")
+    return [*out, ""]
+
+
+def drive_to_dict(drive: Drive) -> dict[str, Any]:
+    w = drive.waveform
+    out: dict[str, Any] = {"waveform": w.name, "duty": getattr(w, "duty", None)}
+    if w.name == "hybrid":
+        out["blend"] = getattr(w, "blend", None)
+    out.update(
+        amplitude=float(drive.amplitude),
+        cutoff_hz=float(drive.smoothing.cutoff_hz),
+        filter=drive.smoothing.kind,
+        filter_order=int(drive.smoothing.order),
+        sample_rate_hz=float(drive.sample_rate_hz),
+        cycles=int(drive.cycles),
+        steady_cycles=int(drive.steady_cycles),
+        direction=drive.direction,
+        steady_state=drive.steady_state,
+    )
+    if drive.substeps is not None:
+        out["substeps"] = int(drive.substeps)
+    return out
+
+
+def device_to_dict(device: Device) -> dict[str, Any]:
+    body = device.body
+    kind = "disk" if isinstance(body, RotaryDisk) else "slider"
+    d: dict[str, Any] = {"kind": kind, "name": device.name}
+    for key in _BODY_KEYS[kind]:
+        d[key] = getattr(body, key)
+    if device.actuator_gains is not None:
+        d["actuator_gains"] = list(device.actuator_gains)
+    fr = {k: v for k, v in asdict(device.friction).items() if k != "name"}  # type: ignore[call-overload]
+    model = "lugre" if isinstance(device.friction, LuGre) else "coulomb"
+    out: dict[str, Any] = {"device": d, "friction": {"model": model, **fr}}
+    if device.actuators is not None:
+        out["actuator"] = [model_to_dict(m) for m in device.actuators]
+    return out
+
+
+def device_to_toml(
+    device: Device, drive: Drive | None = None, calibration: dict[str, Any] | None = None
+) -> str:
+    data = device_to_dict(device)
+    lines = ["# stickslip device file (SI units: kg, m, N, kg m^2; drive amplitude in um)", ""]
+    lines += _lines("device", data["device"])
+    lines += _lines("friction", data["friction"])
+    for act in data.get("actuator", []):
+        lines += ["[[actuator]]", *_lines("", act)[1:]]
+    if drive is not None:
+        lines += _lines("drive", drive_to_dict(drive))
+    if calibration:
+        lines.append("# written by `stickslip calibrate`; informational, not read back")
+        lines += _lines("calibration", calibration)
+    return "\n".join(lines)
+
+
+def save_device(
+    device: Device,
+    path: str | os.PathLike[str],
+    *,
+    drive: Drive | None = None,
+    calibration: dict[str, Any] | None = None,
+    force: bool = False,
+) -> None:
+    """Write a device file atomically (an existing file needs ``force``)."""
+    atomic_write_text(path, device_to_toml(device, drive, calibration), force=force)
+
+
+def paper_device_path() -> Path:
+    """The shipped device file calibrated to the paper's reported speeds."""
+    return Path(str(resources.files("stickslip") / "data" / "paper_device.toml"))
+
+
+def paper_speeds_path() -> Path:
+    """The paper's reported speeds (Sec. III-C, Fig. 8) as a speed CSV."""
+    return Path(str(resources.files("stickslip") / "data" / "paper_speeds.csv"))

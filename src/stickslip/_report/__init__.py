@@ -1,0 +1,1 @@
+"""Reports: ``stickslip reproduce`` (the paper's Sec. II and III as HTML, JSON and figures)."""

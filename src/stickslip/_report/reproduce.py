@@ -1,0 +1,578 @@
+"""`stickslip reproduce`: Sections II and III-B of the paper from its embedded model.
+
+Writes ``metrics.json``, the figures as PNG and a self-contained ``report.html`` into a folder.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._actuator.simulate import simulate
+from .._feedforward.core import DCGain, ExactInverse, Feedforward, PeriodicInverse, feedforward
+from .._io import staged_directory
+from .._model.model import ActuatorModel
+from .._model.paper import PAPER_MEASURED_MAX_ERROR_200HZ_UM, paper_lower_order_model, paper_model
+from .._waveform.waveform import Sawtooth, Smoothing, Trajectory, finite_move, periodic_trajectory
+
+
+@dataclass(frozen=True)
+class ReproduceSettings:
+    """The drive used to reproduce Sec. III-B, and why.
+
+    A ramp fraction of 0.8 (a retrace over 20 % of the period) rather than the ideal instant
+    retrace: an ideal retrace keeps enough content near the 454/508 Hz resonances to ring even
+    at 50 Hz, unlike the paper's Fig. 6a (see shared PHYSICS.md). 50 um amplitude gives a
+    DC-gain error at 200 Hz of the order of the paper's measured 17.4 um.
+    """
+
+    amplitude_um: float = 50.0
+    duty: float = 0.8
+    smoothing: Smoothing = field(default_factory=Smoothing)
+    sample_rate_hz: float = 100_000.0
+    frequencies_hz: tuple[float, ...] = (50.0, 200.0)
+    scan_hz: tuple[float, ...] = tuple(float(f) for f in range(30, 310, 10))
+    figure_cycles: int = 4
+
+
+@dataclass(frozen=True)
+class TrackingCase:
+    frequency_hz: float
+    trajectory: Trajectory
+    drives: dict[str, Feedforward]
+    outputs: dict[str, NDArray[np.float64]]  # periodic steady state, one period per sample set
+    move: Trajectory
+    move_drives: dict[str, Feedforward]
+    move_outputs: dict[str, NDArray[np.float64]]
+
+
+def _errors(y: NDArray[np.float64], yd: NDArray[np.float64]) -> dict[str, float]:
+    e = y - yd
+    return {"max_error": float(np.max(np.abs(e))), "rms_error": float(np.sqrt(np.mean(e**2)))}
+
+
+def steady_state_output(model: ActuatorModel, ff: Feedforward) -> NDArray[np.float64]:
+    """Output over the trajectory on the periodic steady state of the drive.
+
+    The model starts on the drive's ``initial_state`` (for periodic trajectories the periodic
+    state under the input, or the exact inverse's reference state), so no start-up transient
+    is present.
+    """
+    return np.asarray(
+        simulate(model, ff.input, ff.desired.sample_rate_hz, x0=ff.initial_state, hold=ff.hold).y
+    )
+
+
+def tracking_case(model: ActuatorModel, s: ReproduceSettings, f: float) -> TrackingCase:
+    wf = Sawtooth(s.duty)
+    common = dict(
+        frequency_hz=f,
+        amplitude=s.amplitude_um,
+        sample_rate_hz=s.sample_rate_hz,
+        smoothing=s.smoothing,
+        unit=model.output_unit,
+    )
+    traj = periodic_trajectory(wf, cycles=2, **common)  # type: ignore[arg-type]
+    drives = {
+        "dc_gain": feedforward(model, traj, DCGain()),
+        "inverse": feedforward(model, traj, ExactInverse()),
+    }
+    outputs = {k: steady_state_output(model, d) for k, d in drives.items()}
+    move = finite_move(wf, cycles=s.figure_cycles, **common)  # type: ignore[arg-type]
+    move_drives = {
+        "dc_gain": feedforward(model, move, DCGain()),
+        "inverse": feedforward(model, move, ExactInverse()),
+    }
+    move_outputs = {
+        k: np.asarray(simulate(model, d.input, s.sample_rate_hz).y) for k, d in move_drives.items()
+    }
+    return TrackingCase(f, traj, drives, outputs, move, move_drives, move_outputs)
+
+
+def _png(fig: Any, path: Path) -> None:
+    fig.savefig(path, dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+
+
+def _fig_bode(model: ActuatorModel, low: ActuatorModel, path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    f = np.logspace(1, np.log10(2000), 800)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    for m, style, label in (
+        (model, "-", "phase-compensated (Table I)"),
+        (low, "--", "lower order (no z3,4, p5,6)"),
+    ):
+        g = m.frequency_response(f)
+        a1.loglog(f, np.abs(g), style, label=label)
+        a2.semilogx(f, np.degrees(np.unwrap(np.angle(g))), style, label=label)
+    a1.set_ylabel(f"|G| ({model.unit})")
+    a2.set_ylabel("phase (deg)")
+    a2.set_xlabel("frequency (Hz)")
+    a1.legend()
+    a1.set_title("Fig. 3: actuator frequency response")
+    for a in (a1, a2):
+        a.grid(True, which="both", alpha=0.3)
+    fig.tight_layout()
+    _png(fig, path)
+
+
+def _fig_drives(case: TrackingCase, path: Path, unit_in: str, unit_out: str) -> None:
+    import matplotlib.pyplot as plt
+
+    t = case.move.t_s * 1e3
+    pre = case.move.settings["pre_roll_s"] * 1e3
+    span = case.move.cycles / case.frequency_hz * 1e3
+    window = (pre - 0.3 * span / case.move.cycles, pre + 1.6 * span)
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+    a1.set_xlim(*window)
+    a1.plot(t, case.move_drives["dc_gain"].input, "--", label="DC-gain input")
+    a1.plot(t, case.move_drives["inverse"].input, "-", label="inverse input")
+    a1.set_ylabel(f"input ({unit_in})")
+    a1.legend(loc="upper right")
+    a2.plot(t, case.move.y, ":", color="k", label="desired", zorder=3)
+    a2.plot(t, case.move_outputs["dc_gain"], "--", label="DC-gain output")
+    a2.plot(t, case.move_outputs["inverse"], "-", label="inverse output")
+    a2.set_ylabel(f"output ({unit_out})")
+    a2.set_xlabel("time (ms)")
+    a2.legend(loc="upper right")
+    a1.set_title(f"Fig. 5: simulated inputs and outputs at {case.frequency_hz:g} Hz (from rest)")
+    for a in (a1, a2):
+        a.grid(True, alpha=0.3)
+    fig.tight_layout()
+    _png(fig, path)
+
+
+def _fig_errors(cases: list[TrackingCase], path: Path, unit_out: str) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(cases), 1, figsize=(7, 3 * len(cases)))
+    for a, c in zip(np.atleast_1d(axes), cases, strict=True):
+        t = c.trajectory.t_s * 1e3
+        for key, style, label in (("dc_gain", "--", "DC-gain"), ("inverse", "-", "inverse")):
+            a.plot(t, c.outputs[key] - c.trajectory.y, style, label=label)
+        a.set_title(f"Fig. 7-style tracking error, {c.frequency_hz:g} Hz (periodic steady state)")
+        a.set_ylabel(f"error ({unit_out})")
+        a.grid(True, alpha=0.3)
+        a.legend(loc="upper right")
+    np.atleast_1d(axes)[-1].set_xlabel("time (ms)")
+    fig.tight_layout()
+    _png(fig, path)
+
+
+def _fig_scan(scan: dict[str, Any], path: Path, unit_out: str) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, a = plt.subplots(figsize=(7, 4))
+    f = scan["frequency_hz"]
+    a.semilogy(f, scan["dc_gain"], "d--", label="DC-gain")
+    a.semilogy(f, np.maximum(scan["inverse"], 1e-12), "o-", label="inverse")
+    a.set_xlabel("driving frequency (Hz)")
+    a.set_ylabel(f"max tracking error ({unit_out})")
+    a.set_title("Simulated maximum tracking error vs driving frequency")
+    a.grid(True, which="both", alpha=0.3)
+    a.legend()
+    fig.tight_layout()
+    _png(fig, path)
+
+
+def compute_metrics(
+    model: ActuatorModel, s: ReproduceSettings, progress: Callable[[str], None]
+) -> tuple[dict[str, Any], list[TrackingCase], dict[str, Any], Any]:
+    cases = []
+    for f in s.frequencies_hz:
+        progress(f"tracking at {f:g} Hz (DC-gain and exact inverse)")
+        cases.append(tracking_case(model, s, f))
+    tracking = {
+        f"{c.frequency_hz:g}": {k: _errors(c.outputs[k], c.trajectory.y) for k in c.outputs}
+        for c in cases
+    }
+    agreement = {}
+    for c in cases:
+        per = feedforward(model, c.trajectory, PeriodicInverse())
+        rng = float(np.ptp(per.input))
+        agreement[f"{c.frequency_hz:g}"] = float(
+            np.max(np.abs(per.input - c.drives["inverse"].input)) / rng
+        )
+    progress(f"scanning {len(s.scan_hz)} frequencies")
+    scan: dict[str, list[float]] = {"frequency_hz": [], "dc_gain": [], "inverse": []}
+    for f in s.scan_hz:
+        traj = periodic_trajectory(
+            Sawtooth(s.duty),
+            frequency_hz=f,
+            amplitude=s.amplitude_um,
+            sample_rate_hz=s.sample_rate_hz,
+            cycles=1,
+            smoothing=s.smoothing,
+            unit=model.output_unit,
+        )
+        scan["frequency_hz"].append(f)
+        for key, meth in (("dc_gain", DCGain()), ("inverse", ExactInverse())):
+            y = steady_state_output(model, feedforward(model, traj, meth))
+            scan[key].append(float(np.max(np.abs(y - traj.y))))
+    peak_inputs = {
+        f"{c.frequency_hz:g}": {k: float(np.max(np.abs(d.input))) for k, d in c.drives.items()}
+        for c in cases
+    }
+    progress("Fig. 3 workflow: fitting the paper's model to a synthetic measurement")
+    ident = identification_section(model)
+    progress("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
+    metrics_speed, device_info, findings = speed_section(model, s)
+    metrics: dict[str, Any] = {
+        "amplitude": s.amplitude_um,
+        "output_unit": model.output_unit,
+        "input_unit": model.input_unit,
+        "dc_gain": model.dc_gain,
+        "tracking": tracking,
+        "waveform": {
+            "shape": "sawtooth",
+            "duty": s.duty,
+            "smoothing": {
+                "kind": s.smoothing.kind,
+                "cutoff_hz": s.smoothing.cutoff_hz,
+                "order": s.smoothing.order,
+            },
+            "sample_rate_hz": s.sample_rate_hz,
+        },
+        "model": {
+            "name": model.name,
+            "relative_degree": model.relative_degree,
+            "minimum_phase": model.is_minimum_phase,
+            "resonances_hz": [r[0] for r in model.resonances()],
+            "damping_ratios": [r[1] for r in model.resonances()],
+            "zoh_sampling_zero_at_sample_rate": float(
+                np.min(model.discretize(s.sample_rate_hz).zeros.real)
+            ),
+        },
+        "inverse_vs_periodic_relative_difference": agreement,
+        "peak_input": peak_inputs,
+        "error_scan": scan,
+        "identification": ident.summary(),
+        "speed": metrics_speed,
+        "device": device_info,
+        "fig8_findings": findings,
+        "paper": {
+            "fig8": {
+                "inverse_max": 0.42,
+                "inverse_max_hz": 180,
+                "dc_gain_max": 0.18,
+                "dc_gain_max_hz": 80,
+                "measurement_threshold": 0.035,
+            },
+            "measured_max_error_200hz": dict(PAPER_MEASURED_MAX_ERROR_200HZ_UM),
+            "simulated_inverse": "exact tracking",
+            "dc_gain": 1.3999,
+        },
+    }
+    return metrics, cases, scan, ident
+
+
+def identification_section(model: ActuatorModel) -> Any:
+    """The paper's identification on a synthetic measurement of its own model: 10 Hz - 1 kHz
+    (the paper's measured range), 1 % noise and an unmodeled mode at 4 kHz; a lower-order fit
+    and a fit with z3,4 and p5,6 fixed at the paper's values."""
+    from .._identify.workflow import identify, synthetic_measurement
+    from .._model.paper import PHASE_COMPENSATING_POLES, PHASE_COMPENSATING_ZEROS
+
+    f = np.logspace(1, 3, 400)
+    data = synthetic_measurement(model, f, noise=0.01, extra_mode_hz=4000.0, seed=1)
+    return identify(
+        data,
+        n_poles=6,
+        n_zeros=4,
+        fixed_zeros=PHASE_COMPENSATING_ZEROS,
+        fixed_poles=PHASE_COMPENSATING_POLES,
+        weight="none",
+        name="fit of a synthetic measurement",
+    )
+
+
+def speed_section(
+    model: ActuatorModel, s: ReproduceSettings
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The default Fig. 8 sweep on the shipped calibrated paper device."""
+    import tomllib
+
+    from .._motor.devicefile import device_to_dict, drive_to_dict, load_device, paper_device_path
+    from .._studies.speedsweep import curve_of, fig8_findings, speed_sweep
+
+    device, drive = load_device(paper_device_path())
+    assert drive is not None
+    res = speed_sweep(device, model, drive, executor="serial", progress=False)
+    curve = curve_of(res, device.speed_unit)
+    info = device_to_dict(device)
+    calib = tomllib.loads(paper_device_path().read_text()).get("calibration", {})
+    info["calibration"] = calib
+    info["drive"] = drive_to_dict(drive)
+    speed = {
+        "frequency_hz": list(curve.frequency_hz),
+        "dc_gain": list(curve.speed["dc-gain"]),
+        "inverse": list(curve.speed["inverse"]),
+        "unit": curve.unit,
+    }
+    return speed, info, fig8_findings(curve)
+
+
+def _html(metrics: dict[str, Any], figures: dict[str, Path], elapsed_s: float) -> str:
+    def img(name: str) -> str:
+        data = base64.b64encode(figures[name].read_bytes()).decode("ascii")
+        return f'<img alt="{html.escape(name)}" src="data:image/png;base64,{data}">'
+
+    tr = metrics["tracking"]
+    u = metrics["output_unit"]
+    paper = metrics["paper"]["measured_max_error_200hz"]
+    rows = [
+        ("DC gain (um/V)", f"{metrics['dc_gain']:.5f}", "1.3999 (Table I)"),
+        (
+            "50 Hz, DC-gain, max error",
+            f"{tr['50']['dc_gain']['max_error']:.3g} {u}",
+            "tracks reasonably well (Fig. 6a, 7a)",
+        ),
+        (
+            "50 Hz, inverse, max error",
+            f"{tr['50']['inverse']['max_error']:.3g} {u}",
+            "tracks well (Fig. 6a, 7a)",
+        ),
+        (
+            "200 Hz, DC-gain, max error",
+            f"{tr['200']['dc_gain']['max_error']:.3g} {u}",
+            f"{paper['dc_gain']} {u} (measured)",
+        ),
+        (
+            "200 Hz, inverse, max error",
+            f"{tr['200']['inverse']['max_error']:.3g} {u}",
+            f"{paper['inverse']} {u} (measured); exact in simulation (Fig. 5d)",
+        ),
+        ("200 Hz, DC-gain, rms error", f"{tr['200']['dc_gain']['rms_error']:.3g} {u}", "-"),
+        ("200 Hz, inverse, rms error", f"{tr['200']['inverse']['rms_error']:.3g} {u}", "-"),
+    ]
+    table = "\n".join(
+        f"<tr><td>{html.escape(a)}</td><td>{html.escape(b)}</td><td>{html.escape(c)}</td></tr>"
+        for a, b, c in rows
+    )
+    wf = metrics["waveform"]
+    agree = metrics["inverse_vs_periodic_relative_difference"]
+    return f"""<!DOCTYPE html>
+<html lang="en"><head><meta charset="utf-8"><title>stickslip reproduce</title>
+<style>body{{font-family:sans-serif;max-width:60em;margin:2em auto;line-height:1.4}}
+table{{border-collapse:collapse}}td,th{{border:1px solid #999;padding:.3em .6em}}
+img{{max-width:100%}}</style></head><body>
+<h1>Inversion-based drive of a stick-slip actuator: Sections II and III reproduced</h1>
+<p>Model: the paper's Table I (K = 0.2173, s in rad/ms), relative degree
+{metrics["model"]["relative_degree"]}, minimum phase: {metrics["model"]["minimum_phase"]},
+resonances {", ".join(f"{x:.1f}" for x in metrics["model"]["resonances_hz"])} Hz.
+Drive: {wf["shape"]} of amplitude {metrics["amplitude"]:g} {u}, ramp fraction {wf["duty"]},
+smoothed by a zero-phase {wf["smoothing"]["kind"]} (order {wf["smoothing"]["order"]},
+{wf["smoothing"]["cutoff_hz"]:g} Hz) as in Remark 2, sampled at {wf["sample_rate_hz"]:g} Hz.</p>
+<p>Why these values: an ideal instant retrace (ramp fraction 1.0) keeps enough content near the
+454/508 Hz resonances that the DC-gain drive rings even at 50 Hz, unlike the paper's Fig. 6a; a
+ramp fraction of 0.8 gives the paper's picture (small error at 50 Hz, large at 200 Hz). With
+50 {u} the DC-gain error at 200 Hz is of the order of the paper's measured 17.4 {u}.</p>
+<h2>Our numbers next to the paper's</h2>
+<table><tr><th>quantity</th><th>stickslip (simulation, periodic steady state)</th>
+<th>paper</th></tr>
+{table}</table>
+<p>The paper's 1.6 {u} is a measurement on hardware (creep, hysteresis, model error); in
+simulation with a perfect model the exact inverse tracks to the accuracy of the numerics. The
+time-domain exact inverse (Eqs. 6-9) and the frequency-domain periodic inverse agree to
+{max(agree.values()):.2g} (relative, periodic steady state). The zero-order-hold
+discretization at {wf["sample_rate_hz"]:g} Hz has a sampling zero at
+{metrics["model"]["zoh_sampling_zero_at_sample_rate"]:.3f}, outside the unit circle, which is
+why the continuous-time model is inverted.</p>
+<h2>Fig. 3: lower-order vs phase-compensated model</h2>{img("fig3_bode.png")}
+<h3>The identification workflow on a synthetic measurement</h3>{img("fig3_fit.png")}
+{_ident_html(metrics)}
+<h2>Fig. 5: inputs and outputs at 50 Hz and 200 Hz</h2>{img("fig5_50hz.png")}
+{img("fig5_200hz.png")}
+<h2>Fig. 7: tracking errors</h2>{img("fig7_errors.png")}
+<h2>Tracking error against driving frequency</h2>{img("error_scan.png")}
+<h2>Fig. 8: motor speed against driving frequency</h2>{img("fig8_speed.png")}
+{_speed_html(metrics)}
+<p>Generated by stickslip in {elapsed_s:.1f} s.</p>
+</body></html>
+"""
+
+
+def _ident_html(metrics: dict[str, Any]) -> str:
+    idf = metrics["identification"]
+    e, lo, u = idf["errors"], idf["lower_order"]["errors"], idf["uncertainty"]
+    res = ", ".join(
+        f"{f:.1f} Hz (damping {z:.4f})"
+        for f, z in zip(idf["model"]["resonances_hz"], idf["model"]["damping_ratios"], strict=True)
+    )
+    return f"""<p>A synthetic measurement of the Table I model from 10 Hz to 1 kHz (the paper's
+measured range) with 1 % complex noise and an unmodeled mode at 4 kHz, fitted as the paper did:
+a lower-order model (4 poles, 2 zeros; magnitude fit) and the phase-compensated model with
+z3,4 and p5,6 fixed at the paper's values. Lower-order fit: magnitude error max
+{lo["magnitude_db_max"]:.2f} dB, phase error max {lo["phase_deg_max"]:.1f} deg (the paper: over
+20 deg). Phase-compensated fit: magnitude error max {e["magnitude_db_max"]:.2f} dB (rms
+{e["magnitude_db_rms"]:.2f} dB), phase error max {e["phase_deg_max"]:.2f} deg (rms
+{e["phase_deg_rms"]:.2f} deg); resonances {res}. Inversion is expected to beat not inverting
+(|dG/G| &lt; 1, Devasia 2002) up to {u["inversion_band_hz"][1]:.0f} Hz; recommended smoothing
+cutoff {u["recommended_cutoff_hz"]:.0f} Hz (the paper chose 500 Hz): {html.escape(u["reason"])}.
+</p>"""
+
+
+def _short(v: Any) -> str:
+    """Numbers to 3 significant digits, also inside lists and dicts."""
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_short(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return "{" + ", ".join(f"{k}: {_short(x)}" for k, x in v.items()) + "}"
+    return str(v)
+
+
+def _speed_html(metrics: dict[str, Any]) -> str:
+    f = metrics["fig8_findings"]
+    dev = metrics["device"]
+    cal = dev.get("calibration", {})
+    labels = {
+        "inverse_rises": "with inversion the speed rises (no drop > 0.02 rad/s)",
+        "inverse_at_180hz": "inversion speed at 180 Hz: 0.42 +- 0.08 rad/s",
+        "dc_below_half_of_inverse_max": "DC-gain speed below half of the inversion's maximum",
+        "dc_negative_at_130hz": "DC-gain speed negative at 130 Hz",
+        "dc_negative_at_3_of_160_200hz": "DC-gain negative at 3 or more of 160-200 Hz",
+        "agree_30_60hz_within_25pct": "30-60 Hz: the two methods agree within 25 %",
+        "stretch_dc_peak_70_100hz_near_0.18": "stretch: DC-gain peak at 70-100 Hz near 0.18",
+        "stretch_dc_near_zero_110_120hz": "stretch: DC-gain speed near zero at 110-120 Hz",
+    }
+    rows = []
+    for key, label in labels.items():
+        item = f[key]
+        detail = ", ".join(f"{k}: {_short(v)}" for k, v in item.items() if k != "pass")
+        verdict = "yes" if item["pass"] else "no"
+        rows.append(
+            f"<tr><td>{html.escape(label)}</td><td>{verdict}</td>"
+            f"<td>{html.escape(detail)}</td></tr>"
+        )
+    params = {**dev["device"], **{f"friction.{k}": v for k, v in dev["friction"].items()}}
+    prow = "".join(
+        f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(str(v))}</td></tr>"
+        for k, v in params.items()
+    )
+    cal_rows = ""
+    if cal:
+        cal_rows = "".join(
+            f"<tr><td>{fz:g}</td><td>{m}</td><td>{html.escape(rel)}</td><td>{meas:.3f}</td>"
+            f"<td>{fit:.3f}</td>"
+            f"<td>{res:.3f}</td></tr>"
+            for fz, m, rel, meas, fit, res in zip(
+                cal["frequency_hz"],
+                cal["method"],
+                cal["relation"],
+                cal["measured"],
+                cal["fitted"],
+                cal["residual"],
+                strict=True,
+            )
+        )
+    return f"""<p>The device: the paper-like glass disk on three actuators with Coulomb
+friction, calibrated by <code>stickslip calibrate</code> to what the paper's text reports of
+Fig. 8 (<code>data/paper_speeds.csv</code>: 0.42 rad/s at 180 Hz with inversion, 0.18 rad/s at
+80 Hz and almost zero at 120 Hz with the DC-gain drive, reversed rotation at 130 and 160-200 Hz,
+and, those being the maxima, nothing faster at the other frequencies),
+with speeds below 0.035 rad/s counted as zero as the paper did; the fit freed
+{", ".join(cal.get("free", []))}. The drive is the device file's: {dev["drive"]["waveform"]}, ramp
+fraction {dev["drive"]["duty"]:.3g}, {dev["drive"]["amplitude"]:g} um,
+{dev["drive"]["cutoff_hz"]:g} Hz smoothing. Each speed is that of the settled motor (the disk on
+its periodic steady state, averaged over at least {dev["drive"]["steady_cycles"]} cycles). The
+friction reaction on the actuators is neglected, as in the paper.</p>
+<h3>The findings of Sec. III-C, checked on the simulated curve</h3>
+<table><tr><th>finding</th><th>reproduced</th><th>our values</th></tr>{"".join(rows)}</table>
+<h3>Fitted device parameters</h3><table>{prow}</table>
+<h3>Calibration residuals (rms {cal.get("rms_residual", float("nan")):.3g} rad/s)</h3>
+<table><tr><th>Hz</th><th>method</th><th>relation</th><th>paper</th><th>fitted</th>
+<th>residual</th></tr>{cal_rows}</table>"""
+
+
+def reproduce(
+    out: str | Path,
+    *,
+    force: bool = False,
+    settings: ReproduceSettings | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Run the reproduction and write it to ``out``; returns the metrics."""
+    s = ReproduceSettings() if settings is None else settings
+    start = time.perf_counter()
+
+    def say(msg: str) -> None:
+        if progress is not None:
+            progress(f"[{time.perf_counter() - start:5.1f} s] {msg}")
+
+    with staged_directory(out, force=force) as tmp:
+        say("building the paper model (Table I) and its lower-order version")
+        model = paper_model()
+        low = paper_lower_order_model()
+        metrics, cases, scan, ident = compute_metrics(model, s, say)
+        say("drawing figures")
+        from .._studies.speedsweep import SpeedCurve, plot_speed
+
+        sp = metrics["speed"]
+        plot_speed(
+            SpeedCurve(
+                tuple(sp["frequency_hz"]),
+                {"dc-gain": tuple(sp["dc_gain"]), "inverse": tuple(sp["inverse"])},
+                sp["unit"],
+            ),
+            tmp / "fig8_speed.png",
+            paper=True,
+            title="Fig. 8: simulated speed of the calibrated paper device",
+        )
+        import matplotlib
+
+        matplotlib.use("Agg")
+        figures = {
+            "fig3_bode.png": tmp / "fig3_bode.png",
+            "fig5_50hz.png": tmp / "fig5_50hz.png",
+            "fig5_200hz.png": tmp / "fig5_200hz.png",
+            "fig7_errors.png": tmp / "fig7_errors.png",
+            "error_scan.png": tmp / "error_scan.png",
+            "fig8_speed.png": tmp / "fig8_speed.png",
+            "fig3_fit.png": tmp / "fig3_fit.png",
+        }
+        _fig_bode(model, low, figures["fig3_bode.png"])
+        from .._identify.fit import bode_figure
+
+        bode_figure(
+            figures["fig3_fit.png"],
+            ident.data.frequency_hz,
+            ident.data.response,
+            {
+                "lower-order fit": ident.lower_order.model,
+                "phase-compensated fit (z3,4, p5,6 fixed)": ident.model,
+            },
+            band_hz=ident.band_hz,
+            force=True,
+            title="Fig. 3 workflow: synthetic measurement of the paper model and fits",
+        )
+        by_f = {c.frequency_hz: c for c in cases}
+        _fig_drives(by_f[50.0], figures["fig5_50hz.png"], model.input_unit, model.output_unit)
+        _fig_drives(by_f[200.0], figures["fig5_200hz.png"], model.input_unit, model.output_unit)
+        _fig_errors(cases, figures["fig7_errors.png"], model.output_unit)
+        _fig_scan(scan, figures["error_scan.png"], model.output_unit)
+        elapsed = time.perf_counter() - start
+        metrics["elapsed_s"] = elapsed
+        say("writing metrics.json and report.html")
+        (tmp / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        (tmp / "report.html").write_text(_html(metrics, figures, elapsed))
+    say(f"done: {Path(out) / 'report.html'}")
+    return metrics
+
+
+def print_progress(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)

@@ -1,0 +1,339 @@
+"""Fit device parameters to a measured speed curve (``stickslip calibrate``).
+
+Speed files are CSV with a header row and the columns ``frequency_hz,method,speed`` (speed in the
+device's unit: rad/s for a disk, m/s for a slider), optionally ``weight`` and ``relation``.
+
+- ``relation`` is ``=`` (default), ``<`` or ``>``: a bound rather than a value, for what is
+  known only as a bound or a sign ("the motor runs backwards at 130 Hz" is ``130,dc-gain,0,<``).
+- With a measurement ``threshold`` (the paper's practice: speeds below 0.035 rad/s were reported
+  as zero), a value of exactly 0 means "below what could be measured" and only asks the fitted
+  speed to stay within the threshold; a bound at 0 means measurably below (or above) zero.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import scipy.optimize
+import scipy.stats
+from numpy.typing import NDArray
+
+from .._errors import StickslipError
+from .._feedforward.core import METHODS
+from .._io import atomic_write_text
+from .._model.model import ActuatorModel
+from .._motor.motor import Device, Drive, MotorTips, motor_speed, motor_tips
+from .._motor.parameters import (
+    FREE_PARAMETERS,
+    apply_threshold,
+    get_parameter,
+    set_parameters,
+)
+
+METHOD_NAMES = tuple(METHODS)
+#: Bounds of mu_kinetic / mu_static when both are fitted (handbook dry friction: 0.3-0.9).
+KINETIC_RATIO = (0.3, 1.0)
+DEFAULT_FREE = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_m")
+
+
+@dataclass(frozen=True)
+class SpeedData:
+    """A speed curve: one row per (frequency, method)."""
+
+    frequency_hz: NDArray[np.float64]
+    method: tuple[str, ...]
+    speed: NDArray[np.float64]
+    weight: NDArray[np.float64]
+    relation: tuple[str, ...] = ()
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.relation:
+            object.__setattr__(self, "relation", ("=",) * len(self.method))
+
+    def __len__(self) -> int:
+        return int(self.frequency_hz.size)
+
+
+def read_speeds(path: str | os.PathLike[str]) -> SpeedData:
+    """Read a speed CSV; a bad row is refused with its line number."""
+    p = Path(path)
+    if not p.is_file():
+        raise StickslipError(f"speed file {p} not found; give a CSV with frequency_hz,method,speed")
+    text = p.read_text(encoding="utf-8")
+    rows = [r for r in csv.reader(io.StringIO(text))]
+    body = [(i, r) for i, r in enumerate(rows, start=1) if r and not r[0].lstrip().startswith("#")]
+    if not body:
+        raise StickslipError(f"speed file {p} is empty; it needs a header row and data rows")
+    header_line, header = body[0]
+    header = [h.strip() for h in header]
+    for col in ("frequency_hz", "method", "speed"):
+        if col not in header:
+            raise StickslipError(
+                f"speed file {p}, line {header_line}: no column {col!r}; the header must name "
+                "frequency_hz,method,speed"
+            )
+    ix = {c: header.index(c) for c in header}
+    f, m, s, w, rel = [], [], [], [], []
+    seen: set[tuple[float, str]] = set()
+    for line, row in body[1:]:
+        try:
+            freq = float(row[ix["frequency_hz"]])
+            meth = row[ix["method"]].strip()
+            spd = float(row[ix["speed"]])
+            wt = float(row[ix["weight"]]) if "weight" in ix and row[ix["weight"]].strip() else 1.0
+            rl = row[ix["relation"]].strip() if "relation" in ix else "="
+        except (ValueError, IndexError):
+            raise StickslipError(
+                f"speed file {p}, line {line}: expected numbers in frequency_hz, speed"
+                + (", weight" if "weight" in ix else "")
+            ) from None
+        if not (math.isfinite(freq) and freq > 0):
+            raise StickslipError(f"speed file {p}, line {line}: frequency_hz must be positive")
+        if not math.isfinite(spd):
+            raise StickslipError(f"speed file {p}, line {line}: speed must be a finite number")
+        if not (math.isfinite(wt) and wt >= 0):
+            raise StickslipError(f"speed file {p}, line {line}: weight must be >= 0")
+        if rl not in ("=", "<", ">"):
+            raise StickslipError(f"speed file {p}, line {line}: relation must be =, < or >")
+        if meth not in METHOD_NAMES:
+            raise StickslipError(
+                f"speed file {p}, line {line}: method {meth!r} is unknown; use "
+                + ", ".join(METHOD_NAMES)
+            )
+        if (freq, meth) in seen:
+            raise StickslipError(f"speed file {p}, line {line}: {freq:g} Hz / {meth} repeats")
+        seen.add((freq, meth))
+        f.append(freq)
+        m.append(meth)
+        s.append(spd)
+        w.append(wt)
+        rel.append(rl)
+    if not f:
+        raise StickslipError(f"speed file {p} has a header but no data rows")
+    return SpeedData(np.array(f), tuple(m), np.array(s), np.array(w), tuple(rel), source=str(p))
+
+
+def speeds_csv(rows: list[dict[str, Any]]) -> str:
+    """CSV text with the header frequency_hz,method,speed (+ any extra columns given)."""
+    keys = ["frequency_hz", "method", "speed"]
+    extra = [k for k in rows[0] if k not in keys] if rows else []
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(keys + extra)
+    for r in rows:
+        w.writerow([f"{r[k]:.10g}" if isinstance(r[k], float) else r[k] for k in keys + extra])
+    return buf.getvalue()
+
+
+def write_speeds(rows: list[dict[str, Any]], path: str | os.PathLike[str], *, force: bool) -> None:
+    atomic_write_text(path, speeds_csv(rows), force=force)
+
+
+@dataclass(frozen=True)
+class CalibrationResult:
+    """The fitted device and drive, the parameters before and after, and the residuals."""
+
+    device: Device
+    drive: Drive
+    initial: dict[str, float]
+    fitted: dict[str, float]
+    points: tuple[dict[str, Any], ...]  # frequency_hz, method, measured, fitted, residual
+    rms_residual: float
+    evaluations: int
+    elapsed_s: float
+    threshold: float | None
+
+    def summary(self) -> dict[str, Any]:
+        return {
+            "fitted": self.fitted,
+            "initial": self.initial,
+            "rms_residual": self.rms_residual,
+            "evaluations": self.evaluations,
+            "threshold": self.threshold,
+            "points": list(self.points),
+        }
+
+
+def _residual(measured: float, sim: float, threshold: float | None, relation: str = "=") -> float:
+    thr = 0.0 if threshold is None else threshold
+    if relation == "<":
+        return max(sim - measured + (thr if measured == 0.0 else 0.0), 0.0)
+    if relation == ">":
+        return min(sim - measured - (thr if measured == 0.0 else 0.0), 0.0)
+    if threshold is not None and measured == 0.0:
+        return max(abs(sim) - threshold, 0.0)  # "below what could be measured"
+    return apply_threshold(sim, threshold) - measured
+
+
+def calibrate(
+    data: SpeedData,
+    model: ActuatorModel,
+    start: Device,
+    drive: Drive,
+    *,
+    free: tuple[str, ...] = DEFAULT_FREE,
+    threshold: float | None = None,
+    max_evaluations: int = 400,
+    n_global: int = 32,
+    n_local: int = 2,
+    progress: Callable[[str], None] | None = None,
+) -> CalibrationResult:
+    """Fit the ``free`` parameters so the simulated speeds match ``data`` (least squares).
+
+    Parameters are searched in log space within physical bounds (mu_kinetic / mu_static is kept
+    in ``KINETIC_RATIO`` by fitting the ratio): ``n_global`` points of a Sobol sample of the box
+    (and the start), then Nelder-Mead from the ``n_local`` best, within ``max_evaluations``
+    evaluations in all. A derivative-free search, because the speed is a non-smooth function of
+    the parameters (stick-slip events come and go).
+    """
+    if not free:
+        raise StickslipError("nothing to fit; free at least one parameter")
+    for name in free:
+        if name not in FREE_PARAMETERS:
+            raise StickslipError(
+                f"unknown parameter {name!r}; free any of {', '.join(FREE_PARAMETERS)}"
+            )
+    if len(data) < 1:
+        raise StickslipError("the speed data has no points")
+    initial = {k: get_parameter(start, drive, k) for k in free}
+    bounds = {}
+    for k, b in FREE_PARAMETERS.items():
+        if k in free:
+            bounds[k] = b if b is not None else (initial[k] / 100, initial[k] * 100)
+            lo, hi = bounds[k]
+            initial[k] = min(max(initial[k], lo), hi)
+    ratio_mode = "mu_static" in free and "mu_kinetic" in free
+    names = list(free)
+
+    def unpack(theta: NDArray[np.float64]) -> dict[str, float]:
+        vals = {}
+        for k, t in zip(names, theta, strict=True):
+            lo, hi = bounds[k]
+            if ratio_mode and k == "mu_kinetic":
+                continue
+            s = 1 / (1 + math.exp(-t))
+            vals[k] = math.exp(math.log(lo) + s * (math.log(hi) - math.log(lo)))
+        if ratio_mode:
+            t = theta[names.index("mu_kinetic")]
+            lo_r, hi_r = KINETIC_RATIO
+            vals["mu_kinetic"] = vals["mu_static"] * (lo_r + (hi_r - lo_r) / (1 + math.exp(-t)))
+        return vals
+
+    def pack(vals: dict[str, float]) -> NDArray[np.float64]:
+        out = []
+        for k in names:
+            if ratio_mode and k == "mu_kinetic":
+                lo_r, hi_r = KINETIC_RATIO
+                r = (vals["mu_kinetic"] / vals["mu_static"] - lo_r) / (hi_r - lo_r)
+                r = min(max(r, 1e-3), 1 - 1e-3)
+                out.append(math.log(r / (1 - r)))
+                continue
+            lo, hi = bounds[k]
+            s = (math.log(vals[k]) - math.log(lo)) / (math.log(hi) - math.log(lo))
+            s = min(max(s, 1e-6), 1 - 1e-6)
+            out.append(math.log(s / (1 - s)))
+        return np.array(out)
+
+    count = 0
+    t0 = time.perf_counter()
+
+    # the tip motion depends on the drive only (not on the friction or the body): kept for the
+    # drive of the last evaluation, so a fit of device parameters computes it once per point
+    tips_memo: dict[tuple[float, str], MotorTips] = {}
+    memo_drive: Drive | None = None
+
+    def simulate_all(vals: dict[str, float]) -> list[float]:
+        nonlocal memo_drive
+        dev, drv = set_parameters(start, drive, vals)
+        if drv != memo_drive:  # a freed drive parameter moved: the old tips are of no use
+            tips_memo.clear()
+            memo_drive = drv
+        speeds = []
+        for f, m in zip(data.frequency_hz, data.method, strict=True):
+            key = (float(f), str(m))
+            if key not in tips_memo:
+                tips_memo[key] = motor_tips(dev, model, float(f), m, drv)
+            speeds.append(motor_speed(dev, model, float(f), m, drv, tips=tips_memo[key]).speed)
+        return speeds
+
+    def cost(theta: NDArray[np.float64]) -> float:
+        nonlocal count
+        count += 1
+        try:
+            sims = simulate_all(unpack(theta))
+        except StickslipError:
+            return 1e9
+        r = [
+            math.sqrt(w) * _residual(float(meas), s, threshold, rel)
+            for meas, s, w, rel in zip(data.speed, sims, data.weight, data.relation, strict=True)
+        ]
+        if progress is not None and count % 25 == 0:
+            progress(f"evaluation {count}: cost {float(np.sum(np.square(r))):.4g}")
+        return float(np.sum(np.square(r)))
+
+    # A global look first (a scrambled Sobol sample of the bounded parameter box, fixed seed so
+    # the fit is reproducible), then Nelder-Mead from the best few points.
+    theta0 = pack(initial)
+    dim = len(names)
+    sample = scipy.stats.qmc.Sobol(dim, scramble=True, seed=20260613).random(n_global)
+    candidates = [theta0, *list(-3.0 + 6.0 * sample)]
+    scored = sorted(((cost(t), i) for i, t in enumerate(candidates)), key=lambda c: c[0])
+    budget = max(max_evaluations - count, 20)
+    best = None
+    for _, i in scored[:n_local]:
+        t_start = candidates[i]
+        simplex = t_start + np.vstack([np.zeros(dim), 0.5 * np.eye(dim)])
+        res = scipy.optimize.minimize(
+            cost,
+            t_start,
+            method="Nelder-Mead",
+            options={
+                "maxfev": budget // n_local,
+                "xatol": 1e-3,
+                "fatol": 1e-7,
+                "initial_simplex": simplex,
+            },
+        )
+        if best is None or res.fun < best.fun:
+            best = res
+    assert best is not None
+    res = best
+    fitted = unpack(res.x)
+    device, drv = set_parameters(start, drive, fitted)
+    sims = simulate_all(fitted)
+    points = tuple(
+        {
+            "frequency_hz": float(f),
+            "method": m,
+            "relation": rel,
+            "measured": float(meas),
+            "fitted": apply_threshold(s, threshold),
+            "fitted_raw": s,
+            "residual": _residual(float(meas), s, threshold, rel),
+        }
+        for f, m, meas, s, rel in zip(
+            data.frequency_hz, data.method, data.speed, sims, data.relation, strict=True
+        )
+    )
+    rms = float(np.sqrt(np.mean([float(p["residual"]) ** 2 for p in points])))  # type: ignore[arg-type]
+    return CalibrationResult(
+        device=device,
+        drive=drv,
+        initial=initial,
+        fitted=fitted,
+        points=points,
+        rms_residual=rms,
+        evaluations=count,
+        elapsed_s=time.perf_counter() - t0,
+        threshold=threshold,
+    )

@@ -1,0 +1,3 @@
+"""Driving waveforms: one-cycle shapes, smoothing and trajectories with exact derivatives
+(waveform), their Fourier series (spectral).
+"""
