@@ -64,81 +64,216 @@ Units: input in V, output in um (as the model file says), frequency in Hz, time 
 
 from __future__ import annotations
 
+import importlib
+from typing import TYPE_CHECKING, Any
+
 __version__ = "0.1.0"
 
-from ._actuator.hysteresis import PrandtlIshlinskii, hysteresis_inverse
-from ._actuator.simulate import ActuatorResponse, simulate
-from ._actuator.true_actuator import TrueActuator, paper_true_actuator
-from ._control.iterative import IterationSettings, iterate_step, run_iterations, start_iteration
-from ._device.friction import Coulomb, LuGre
-from ._device.simulate import DeviceResult, LinearSlider, RotaryDisk, simulate_device
-from ._errors import InputLimitError, ModelError, StickslipError, WaveformError
-from ._feedforward.core import (
-    DCGain,
-    ExactInverse,
-    Feedforward,
-    InputLimits,
-    InversePlan,
-    NormalForm,
-    PeriodicInverse,
-    StickslipWarning,
-    exact_inverse_blocks,
-    feedforward,
-)
-from ._feedforward.shaping import InputShaping, ei, zv, zvd
-from ._feedforward.stable import (
-    BandLimitedInverse,
-    NoncausalInverse,
-    OptimalInverse,
-    PreviewInverse,
-    preview_needed_s,
-)
-from ._feedforward.zpetc import ZPETC
-from ._identify.excite import Excitation, band_limited_noise, chirp, multisine
-from ._identify.fit import FitResult, OrderScan, bode_figure, fit_errors, fit_model, order_scan
-from ._identify.measure import (
-    FrequencyResponseData,
-    estimate_frequency_response,
-    read_frequency_response,
-    read_time_records,
-    write_frequency_response,
-)
-from ._identify.uncertainty import ModelUncertainty, model_uncertainty
-from ._identify.workflow import Identification, identify
-from ._model.model import S_UNITS, ActuatorModel, DiscreteModel, StateSpace
-from ._model.modelfile import load_model, paper_model_path, save_model
-from ._model.paper import paper_lower_order_model, paper_model, paper_state_space_model
-from ._motor.devicefile import load_device, paper_device_path, paper_speeds_path, save_device
-from ._motor.motor import (
-    Device,
-    Drive,
-    MotorTips,
-    SpeedPoint,
-    motor_speed,
-    motor_tips,
-    simulate_motor,
-)
-from ._motor.steady import PeriodicOrbit, block_cycles, periodic_orbit
-from ._report.reproduce import ReproduceSettings, reproduce
-from ._studies.calibrate import CalibrationResult, SpeedData, calibrate, read_speeds
-from ._studies.compare import compare
-from ._studies.design import DesignResult, design
-from ._studies.montecarlo import MonteCarloResult, monte_carlo
-from ._studies.speedsweep import SpeedCurve, fig8_findings, speed_sweep
-from ._sweep.engine import SweepInterrupted, SweepResult, grid, run_tasks
-from ._waveform.spectral import Spectrum
-from ._waveform.waveform import (
-    Cycloidal,
-    Hybrid,
-    Parabolic,
-    Samples,
-    Sawtooth,
-    Smoothing,
-    Trajectory,
-    finite_move,
-    periodic_trajectory,
-    required_sample_rate_hz,
-)
+# The public names load on first use (PEP 562), so ``import stickslip`` and ``stickslip --help``
+# do not pay for scipy.signal and numba until something needs them.
+_EXPORTS: dict[str, str] = {
+    "PrandtlIshlinskii": "._actuator.hysteresis",
+    "hysteresis_inverse": "._actuator.hysteresis",
+    "ActuatorResponse": "._actuator.simulate",
+    "simulate": "._actuator.simulate",
+    "TrueActuator": "._actuator.true_actuator",
+    "paper_true_actuator": "._actuator.true_actuator",
+    "IterationSettings": "._control.iterative",
+    "iterate_step": "._control.iterative",
+    "run_iterations": "._control.iterative",
+    "start_iteration": "._control.iterative",
+    "Coulomb": "._device.friction",
+    "LuGre": "._device.friction",
+    "DeviceResult": "._device.simulate",
+    "LinearSlider": "._device.simulate",
+    "RotaryDisk": "._device.simulate",
+    "simulate_device": "._device.simulate",
+    "InputLimitError": "._errors",
+    "ModelError": "._errors",
+    "StickslipError": "._errors",
+    "WaveformError": "._errors",
+    "DCGain": "._feedforward.core",
+    "ExactInverse": "._feedforward.core",
+    "Feedforward": "._feedforward.core",
+    "InputLimits": "._feedforward.core",
+    "InversePlan": "._feedforward.core",
+    "NormalForm": "._feedforward.core",
+    "PeriodicInverse": "._feedforward.core",
+    "StickslipWarning": "._feedforward.core",
+    "exact_inverse_blocks": "._feedforward.core",
+    "feedforward": "._feedforward.core",
+    "InputShaping": "._feedforward.shaping",
+    "ei": "._feedforward.shaping",
+    "zv": "._feedforward.shaping",
+    "zvd": "._feedforward.shaping",
+    "BandLimitedInverse": "._feedforward.stable",
+    "NoncausalInverse": "._feedforward.stable",
+    "OptimalInverse": "._feedforward.stable",
+    "PreviewInverse": "._feedforward.stable",
+    "preview_needed_s": "._feedforward.stable",
+    "ZPETC": "._feedforward.zpetc",
+    "Excitation": "._identify.excite",
+    "band_limited_noise": "._identify.excite",
+    "chirp": "._identify.excite",
+    "multisine": "._identify.excite",
+    "FitResult": "._identify.fit",
+    "OrderScan": "._identify.fit",
+    "bode_figure": "._identify.fit",
+    "fit_errors": "._identify.fit",
+    "fit_model": "._identify.fit",
+    "order_scan": "._identify.fit",
+    "FrequencyResponseData": "._identify.measure",
+    "estimate_frequency_response": "._identify.measure",
+    "read_frequency_response": "._identify.measure",
+    "read_time_records": "._identify.measure",
+    "write_frequency_response": "._identify.measure",
+    "ModelUncertainty": "._identify.uncertainty",
+    "model_uncertainty": "._identify.uncertainty",
+    "Identification": "._identify.workflow",
+    "identify": "._identify.workflow",
+    "ActuatorModel": "._model.model",
+    "DiscreteModel": "._model.model",
+    "S_UNITS": "._model.model",
+    "StateSpace": "._model.model",
+    "load_model": "._model.modelfile",
+    "paper_model_path": "._model.modelfile",
+    "save_model": "._model.modelfile",
+    "paper_lower_order_model": "._model.paper",
+    "paper_model": "._model.paper",
+    "paper_state_space_model": "._model.paper",
+    "load_device": "._motor.devicefile",
+    "paper_device_path": "._motor.devicefile",
+    "paper_speeds_path": "._motor.devicefile",
+    "save_device": "._motor.devicefile",
+    "Device": "._motor.motor",
+    "Drive": "._motor.motor",
+    "MotorTips": "._motor.motor",
+    "SpeedPoint": "._motor.motor",
+    "motor_speed": "._motor.motor",
+    "motor_tips": "._motor.motor",
+    "simulate_motor": "._motor.motor",
+    "PeriodicOrbit": "._motor.steady",
+    "block_cycles": "._motor.steady",
+    "periodic_orbit": "._motor.steady",
+    "ReproduceSettings": "._report.reproduce",
+    "reproduce": "._report.reproduce",
+    "CalibrationResult": "._studies.calibrate",
+    "SpeedData": "._studies.calibrate",
+    "calibrate": "._studies.calibrate",
+    "read_speeds": "._studies.calibrate",
+    "compare": "._studies.compare",
+    "DesignResult": "._studies.design",
+    "design": "._studies.design",
+    "MonteCarloResult": "._studies.montecarlo",
+    "monte_carlo": "._studies.montecarlo",
+    "SpeedCurve": "._studies.speedsweep",
+    "fig8_findings": "._studies.speedsweep",
+    "speed_sweep": "._studies.speedsweep",
+    "SweepInterrupted": "._sweep.engine",
+    "SweepResult": "._sweep.engine",
+    "grid": "._sweep.engine",
+    "run_tasks": "._sweep.engine",
+    "Spectrum": "._waveform.spectral",
+    "Cycloidal": "._waveform.waveform",
+    "Hybrid": "._waveform.waveform",
+    "Parabolic": "._waveform.waveform",
+    "Samples": "._waveform.waveform",
+    "Sawtooth": "._waveform.waveform",
+    "Smoothing": "._waveform.waveform",
+    "Trajectory": "._waveform.waveform",
+    "finite_move": "._waveform.waveform",
+    "periodic_trajectory": "._waveform.waveform",
+    "required_sample_rate_hz": "._waveform.waveform",
+}
+
+if TYPE_CHECKING:
+    from ._actuator.hysteresis import PrandtlIshlinskii, hysteresis_inverse
+    from ._actuator.simulate import ActuatorResponse, simulate
+    from ._actuator.true_actuator import TrueActuator, paper_true_actuator
+    from ._control.iterative import IterationSettings, iterate_step, run_iterations, start_iteration
+    from ._device.friction import Coulomb, LuGre
+    from ._device.simulate import DeviceResult, LinearSlider, RotaryDisk, simulate_device
+    from ._errors import InputLimitError, ModelError, StickslipError, WaveformError
+    from ._feedforward.core import (
+        DCGain,
+        ExactInverse,
+        Feedforward,
+        InputLimits,
+        InversePlan,
+        NormalForm,
+        PeriodicInverse,
+        StickslipWarning,
+        exact_inverse_blocks,
+        feedforward,
+    )
+    from ._feedforward.shaping import InputShaping, ei, zv, zvd
+    from ._feedforward.stable import (
+        BandLimitedInverse,
+        NoncausalInverse,
+        OptimalInverse,
+        PreviewInverse,
+        preview_needed_s,
+    )
+    from ._feedforward.zpetc import ZPETC
+    from ._identify.excite import Excitation, band_limited_noise, chirp, multisine
+    from ._identify.fit import FitResult, OrderScan, bode_figure, fit_errors, fit_model, order_scan
+    from ._identify.measure import (
+        FrequencyResponseData,
+        estimate_frequency_response,
+        read_frequency_response,
+        read_time_records,
+        write_frequency_response,
+    )
+    from ._identify.uncertainty import ModelUncertainty, model_uncertainty
+    from ._identify.workflow import Identification, identify
+    from ._model.model import S_UNITS, ActuatorModel, DiscreteModel, StateSpace
+    from ._model.modelfile import load_model, paper_model_path, save_model
+    from ._model.paper import paper_lower_order_model, paper_model, paper_state_space_model
+    from ._motor.devicefile import load_device, paper_device_path, paper_speeds_path, save_device
+    from ._motor.motor import (
+        Device,
+        Drive,
+        MotorTips,
+        SpeedPoint,
+        motor_speed,
+        motor_tips,
+        simulate_motor,
+    )
+    from ._motor.steady import PeriodicOrbit, block_cycles, periodic_orbit
+    from ._report.reproduce import ReproduceSettings, reproduce
+    from ._studies.calibrate import CalibrationResult, SpeedData, calibrate, read_speeds
+    from ._studies.compare import compare
+    from ._studies.design import DesignResult, design
+    from ._studies.montecarlo import MonteCarloResult, monte_carlo
+    from ._studies.speedsweep import SpeedCurve, fig8_findings, speed_sweep
+    from ._sweep.engine import SweepInterrupted, SweepResult, grid, run_tasks
+    from ._waveform.spectral import Spectrum
+    from ._waveform.waveform import (
+        Cycloidal,
+        Hybrid,
+        Parabolic,
+        Samples,
+        Sawtooth,
+        Smoothing,
+        Trajectory,
+        finite_move,
+        periodic_trajectory,
+        required_sample_rate_hz,
+    )
+
+
+def __getattr__(name: str) -> Any:
+    module = _EXPORTS.get(name)
+    if module is None:
+        raise AttributeError(f"module 'stickslip' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module, __name__), name)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_EXPORTS])
+
 
 __all__ = [
     "S_UNITS",

@@ -1,0 +1,186 @@
+"""What the commands share: argument types, option groups, the model, the input limits, the
+sweep engine settings and the output folder."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any, NoReturn
+
+from .._errors import StickslipError
+
+__all__ = [
+    "Parser",
+    "axis_option",
+    "cycles",
+    "device_and_drive",
+    "device_options",
+    "duty",
+    "engine_from",
+    "engine_options",
+    "input_range",
+    "limit_options",
+    "limits_from",
+    "load_model_arg",
+    "parse_band",
+    "positive",
+    "prepare_out",
+]
+
+
+class Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def positive(name: str) -> Any:
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(v) or v <= 0:
+            raise argparse.ArgumentTypeError(f"{name} must be positive and finite, got {text!r}")
+        return v
+
+    return parse
+
+
+def duty(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"duty must be a number, got {text!r}") from None
+    if not (math.isfinite(v) and 0 < v <= 1):
+        raise argparse.ArgumentTypeError(f"duty must be in (0, 1], got {text!r}")
+    return v
+
+
+def cycles(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"cycles must be a whole number, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"cycles must be at least 1, got {text!r}")
+    return v
+
+
+def input_range(text: str) -> tuple[float, float] | None:
+    if text.lower() == "none":
+        return None
+    try:
+        lo, hi = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"input range must be LOW:HIGH (e.g. -150:150) or none, got {text!r}"
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise argparse.ArgumentTypeError(f"input range needs LOW < HIGH, got {text!r}")
+    return lo, hi
+
+
+def limit_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--input-range",
+        type=input_range,
+        default=(-150.0, 150.0),
+        help="amplifier range LOW:HIGH in the input unit (default -150:150), or none",
+    )
+    p.add_argument(
+        "--slew-rate",
+        type=positive("slew rate"),
+        help="amplifier slew-rate limit, input unit per s",
+    )
+
+
+def axis_option(axis: str) -> str:
+    """CLI name of a sweep axis (plural where the CLI lists values)."""
+    return {"amplitude": "amplitudes", "cutoff_hz": "cutoffs_hz"}.get(axis, axis)
+
+
+def device_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--device", type=Path, help="device file (TOML); default: the calibrated paper device"
+    )
+    p.add_argument("--model", type=Path, help="actuator model file; default: the paper's model")
+    limit_options(p)
+
+
+def engine_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786")
+    p.add_argument("--workers", type=cycles, help="local worker processes (default: all cores)")
+    p.add_argument("--serial", action="store_true", help="run in this process, one by one")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def load_model_arg(path: Path | None, lower: bool = False) -> Any:
+    from .._model.modelfile import load_model
+    from .._model.paper import paper_lower_order_model, paper_model
+
+    if path is None:
+        return paper_lower_order_model() if lower else paper_model()
+    if lower:
+        raise StickslipError("--lower-order applies to the built-in paper model only")
+    return load_model(path)
+
+
+def limits_from(args: argparse.Namespace, *, clip: bool = False) -> Any:
+    from .._feedforward.core import InputLimits
+
+    if args.input_range is None and args.slew_rate is None:
+        return None
+    lo, hi = args.input_range if args.input_range is not None else (-math.inf, math.inf)
+    return InputLimits(lo, hi, args.slew_rate, clip)
+
+
+def engine_from(args: argparse.Namespace) -> dict[str, Any]:
+    if args.serial and args.scheduler:
+        raise StickslipError("--serial and --scheduler exclude each other; choose one")
+    return {
+        "executor": "serial" if args.serial else ("dask" if args.scheduler else "processes"),
+        "scheduler": args.scheduler,
+        "workers": args.workers,
+        "progress": not args.no_progress,
+    }
+
+
+def device_and_drive(args: argparse.Namespace) -> tuple[Any, Any, Any]:
+    from .._motor.devicefile import load_device, paper_device_path
+    from .._motor.motor import Drive
+
+    device, drive = load_device(args.device or paper_device_path())
+    return device, (Drive() if drive is None else drive), load_model_arg(args.model)
+
+
+def prepare_out(out: Path, *, force: bool, resume: bool) -> None:
+    from .._sweep.engine import JOURNAL_NAME
+
+    if resume:
+        if not (out / JOURNAL_NAME).is_file():
+            raise StickslipError(f"{out} holds no sweep to resume ({JOURNAL_NAME} is missing)")
+        return
+    if out.exists() and not out.is_dir():
+        raise StickslipError(f"{out} exists and is not a folder; choose another --out")
+    if out.exists() and any(out.iterdir()):
+        if not force:
+            raise StickslipError(
+                f"{out} already holds results; pass --force to start afresh or --resume {out}"
+            )
+        (out / JOURNAL_NAME).unlink(missing_ok=True)
+    if not out.absolute().parent.exists():
+        raise StickslipError(f"folder {out.absolute().parent} does not exist; create it first")
+    out.mkdir(exist_ok=True)
+
+
+def parse_band(text: str | None) -> tuple[float, float] | None:
+    if text is None:
+        return None
+    try:
+        lo, hi = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise StickslipError(f"band must be LOW:HIGH in Hz (e.g. 10:1000), got {text!r}") from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+        raise StickslipError(f"band needs 0 <= LOW < HIGH, got {text!r}")
+    return lo, hi

@@ -1,0 +1,90 @@
+"""``stickslip excite``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from .._errors import StickslipError
+from .common import cycles, input_range, parse_band, positive
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    ex = sub.add_parser("excite", help="excitation signals for an analyzer or DAQ (CSV)")
+    ex.add_argument(
+        "--kind",
+        required=True,
+        choices=["chirp", "log-chirp", "multisine", "log-multisine", "noise"],
+    )
+    ex.add_argument("--band-hz", required=True, help="LOW:HIGH excited band in Hz, e.g. 10:2000")
+    ex.add_argument(
+        "--duration-s",
+        type=positive("duration"),
+        default=1.0,
+        help="length (chirp, noise) or one period (multisine), s",
+    )
+    ex.add_argument("--periods", type=cycles, default=1, help="multisine periods to write")
+    ex.add_argument("--lines", type=cycles, help="multisine: number of lines (log spacing)")
+    ex.add_argument(
+        "--crest-factor",
+        type=positive("crest factor"),
+        help="multisine: target crest factor (reported if it cannot be met)",
+    )
+    ex.add_argument("--sample-rate-hz", type=positive("sample rate"), default=20_000.0)
+    ex.add_argument(
+        "--input-range",
+        type=input_range,
+        default=(-150.0, 150.0),
+        help="amplifier range LOW:HIGH the signal fills (default -150:150)",
+    )
+    ex.add_argument("--margin", type=float, default=0.0, help="stay this far inside the range")
+    ex.add_argument("--fade-s", type=float, default=0.0, help="fade in/out (chirp, noise), s")
+    ex.add_argument("--seed", type=int, default=0, help="noise: random seed")
+    ex.add_argument("-o", "--output", required=True, type=Path, help="CSV: time_s,input")
+    ex.add_argument("--force", action="store_true")
+    return ex
+
+
+def run(args: argparse.Namespace) -> int:
+    from .._identify.excite import band_limited_noise, chirp, multisine, write_excitation_csv
+
+    band = parse_band(args.band_hz)
+    assert band is not None
+    if args.input_range is None:
+        raise StickslipError("excite needs an amplifier range (--input-range LOW:HIGH)")
+    if args.output.exists() and not args.force:
+        raise StickslipError(f"{args.output} already exists; pass --force to overwrite it")
+    common = dict(input_range=args.input_range, margin=args.margin)
+    fs = args.sample_rate_hz
+    if args.kind in ("chirp", "log-chirp"):
+        exc = chirp(
+            *band,
+            args.duration_s,
+            fs,
+            fade_s=args.fade_s,
+            method="logarithmic" if args.kind == "log-chirp" else "linear",
+            **common,
+        )
+    elif args.kind in ("multisine", "log-multisine"):
+        exc = multisine(
+            *band,
+            args.duration_s,
+            fs,
+            periods=args.periods,
+            spacing="log" if args.kind == "log-multisine" else "linear",
+            n_lines=args.lines,
+            crest_factor=args.crest_factor,
+            **common,
+        )
+    else:
+        exc = band_limited_noise(
+            *band, args.duration_s, fs, seed=args.seed, fade_s=args.fade_s, **common
+        )
+    write_excitation_csv(exc, args.output, force=args.force)
+    print(
+        f"wrote {args.output}: {exc.kind}, {exc.u.size} samples at {fs:g} Hz, band "
+        f"{exc.band_hz[0]:g}-{exc.band_hz[1]:g} Hz, range [{exc.u.min():.4g}, "
+        f"{exc.u.max():.4g}], crest factor {exc.crest_factor:.3f}"
+    )
+    return 0

@@ -1,0 +1,119 @@
+"""``stickslip fit``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from .._errors import StickslipError
+from .common import cycles, parse_band
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    fi = sub.add_parser("fit", help="fit a model to a measured frequency response")
+    fi.add_argument(
+        "data",
+        type=Path,
+        nargs="+",
+        help="frequency-response CSV(s) (analyzer export); several measurements on "
+        "one frequency grid are averaged and their spread enters the uncertainty",
+    )
+    fi.add_argument("--poles", required=True, type=cycles, help="total poles (with fixed ones)")
+    fi.add_argument("--zeros", required=True, type=int, help="total zeros (with fixed ones)")
+    fi.add_argument("--band-hz", help="fit only LOW:HIGH")
+    fi.add_argument("--fixed-zeros", help="zeros kept fixed, in --s-unit, e.g. -94.248,-94.248")
+    fi.add_argument("--fixed-poles", help="poles kept fixed, in --s-unit, e.g. -11.938,-11.938")
+    fi.add_argument("--s-unit", choices=["rad/s", "rad/ms", "rad/us"], default="rad/ms")
+    fi.add_argument(
+        "--method",
+        choices=["vf", "sk"],
+        default="vf",
+        help="vector fitting (default) or Sanathanan-Koerner iterations",
+    )
+    fi.add_argument("--weight", choices=["coherence", "none"], default="coherence")
+    fi.add_argument("--columns", help="column map, e.g. frequency_hz=Freq,magnitude_db=Mag")
+    fi.add_argument("--phase-unit", choices=["deg", "rad"], help="unit of a plain phase column")
+    fi.add_argument(
+        "--order-scan",
+        metavar="P1:P2",
+        help="also print the residual against orders from P1 to P2 poles",
+    )
+    fi.add_argument("-o", "--output", required=True, type=Path, help="model file to write")
+    fi.add_argument("--report", type=Path, help="folder for fit.json and bode.png")
+    fi.add_argument("--force", action="store_true")
+    return fi
+
+
+def run(args: argparse.Namespace) -> int:
+    from .._identify.fit import order_scan
+    from .._identify.measure import parse_column_map, read_frequency_response
+    from .._identify.workflow import identify, parse_roots, write_report
+    from .._io import staged_directory
+    from .._model.modelfile import save_model
+
+    for p in (args.output,):
+        if p.exists() and not args.force:
+            raise StickslipError(f"{p} already exists; pass --force to overwrite it")
+    if args.report is not None and args.report.exists() and not args.force:
+        raise StickslipError(f"{args.report} already exists; pass --force to replace it")
+    columns = parse_column_map(args.columns) if args.columns else None
+    records = [
+        read_frequency_response(p, columns=columns, phase_unit=args.phase_unit) for p in args.data
+    ]
+    data = records[0]
+    ident = identify(
+        records,
+        n_poles=args.poles,
+        n_zeros=args.zeros,
+        band_hz=parse_band(args.band_hz),
+        fixed_zeros=parse_roots(args.fixed_zeros, "--fixed-zeros"),
+        fixed_poles=parse_roots(args.fixed_poles, "--fixed-poles"),
+        s_unit=args.s_unit,
+        method=args.method,
+        weight=args.weight,
+        name=f"fit of {args.data[0].name}"
+        + (f" (+{len(args.data) - 1})" if len(args.data) > 1 else ""),
+    )
+    e = ident.errors
+    print(
+        f"fitted {args.poles} poles, {args.zeros} zeros over {ident.band_hz[0]:g}-"
+        f"{ident.band_hz[1]:g} Hz ({ident.fit.n_points} points)"
+    )
+    print(
+        f"  magnitude error max {e['magnitude_db_max']:.3g} dB, rms {e['magnitude_db_rms']:.3g} "
+        f"dB; phase error max {e['phase_deg_max']:.3g} deg, rms {e['phase_deg_rms']:.3g} deg"
+    )
+    if ident.lower_order_errors is not None:
+        lo = ident.lower_order_errors
+        print(
+            f"  lower-order fit (without the fixed pairs): magnitude max "
+            f"{lo['magnitude_db_max']:.3g} dB, phase max {lo['phase_deg_max']:.3g} deg"
+        )
+    for f, zeta in ident.model.resonances():
+        print(f"  resonance {f:.1f} Hz, damping ratio {zeta:.4f}")
+    u = ident.uncertainty
+    print(
+        f"  inversion expected to help up to {u.inversion_band_hz[1]:.0f} Hz; "
+        f"recommended smoothing cutoff {u.recommended_cutoff_hz:.0f} Hz ({u.reason})"
+    )
+    if not ident.model.is_minimum_phase:
+        print("  note: the fit has right-half-plane zeros; use the periodic inverse")
+    if args.order_scan:
+        lo_p, hi_p = (int(x) for x in args.order_scan.split(":"))
+        scan = order_scan(
+            data.frequency_hz,
+            data.response,
+            poles=range(lo_p, hi_p + 1),
+            band_hz=parse_band(args.band_hz),
+            s_unit=args.s_unit,
+            method=args.method,
+        )
+        print(scan.table())
+    save_model(ident.model, args.output, force=args.force)
+    print(f"wrote {args.output}")
+    if args.report is not None:
+        with staged_directory(args.report, force=args.force) as tmp:
+            write_report(ident, tmp)
+        print(f"wrote {args.report / 'fit.json'} and {args.report / 'bode.png'}")
+    return 0

@@ -1,0 +1,274 @@
+"""``stickslip invert``."""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import math
+import sys
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._errors import StickslipError
+from .._feedforward.core import METHODS
+from .common import cycles, duty, limit_options, limits_from, load_model_arg, parse_band, positive
+
+
+def _invert_method(args: argparse.Namespace, model: Any) -> Any:
+    from .._feedforward.stable import (
+        BandLimitedInverse,
+        OptimalInverse,
+        PreviewInverse,
+        preview_needed_s,
+    )
+
+    if args.method == "preview":
+        t = args.preview_s if args.preview_s is not None else preview_needed_s(model, 1e-6)
+        if not (math.isfinite(t) and t >= 0):
+            raise StickslipError(f"--preview-s must be a non-negative time, got {t}")
+        return PreviewInverse(t)
+    if args.method == "band-limited":
+        band = parse_band(args.band_hz)
+        if band is None:
+            raise StickslipError("--method band-limited needs --band-hz LOW:HIGH")
+        return BandLimitedInverse(band)
+    if args.method == "optimal":
+        if not (math.isfinite(args.input_weight) and args.input_weight >= 0):
+            raise StickslipError(f"--input-weight must be >= 0, got {args.input_weight}")
+        return OptimalInverse(input_weight=args.input_weight * model.dc_gain**2)
+    return METHODS[args.method]
+
+
+#: Methods whose input starts before or goes on after the motion (frequency domain, noncausal,
+#: or inverting slow internal dynamics like ZPETC): finite moves get rest for them.
+_NONCAUSAL = ("periodic", "noncausal", "preview", "optimal", "band-limited", "zpetc")
+
+
+def _finite_move_for(method: str, model: Any, waveform: Any, common: dict[str, Any]) -> Any:
+    """A finite move with enough rest for the method: post-actuation rest after the motion and,
+    for models with right-half-plane zeros, pre-actuation rest before it."""
+    from .._feedforward.stable import actuation_times, with_lead_in
+    from .._waveform.waveform import finite_move
+
+    if method not in _NONCAUSAL:
+        return finite_move(waveform, **common)
+    times = actuation_times(model)
+    post = max(times.post_s, 14 * model.internal_time_constant_s())
+    if method == "band-limited":  # the band edge's taper rings on in time: give it as long again
+        post *= 2
+    pre = times.pre_s if not model.is_minimum_phase else 0.0
+    move = finite_move(waveform, settle_s=post + pre, **common)
+    return with_lead_in(move, pre) if pre > 0 else move
+
+
+def _with_hysteresis_inverse(
+    args: argparse.Namespace, model: Any, traj: Any, ff: Any
+) -> tuple[Any, Any]:
+    """The linear inverse followed by the true actuator's hysteresis inverse, and the true
+    actuator's noise-free periodic response to it."""
+    from .._actuator.true_actuator import paper_true_actuator
+
+    if not traj.periodic:
+        raise StickslipError("--hysteresis-inverse needs --start periodic (a periodic drive)")
+    n = round(args.sample_rate_hz / args.frequency_hz)
+    if abs(n - args.sample_rate_hz / args.frequency_hz) > 1e-9 * n:
+        raise StickslipError("--hysteresis-inverse needs a whole number of samples per period")
+    true = paper_true_actuator(model, noise_rms=0.0)
+    u_period = true.hysteresis_compensation(np.asarray(ff.input[:n]))
+    y_period = true.respond(u_period, args.sample_rate_hz, periods=1, noise=False)
+    reps = -(-traj.n_samples // n)
+    return (
+        np.tile(u_period, reps)[: traj.n_samples],
+        np.tile(np.asarray(y_period), reps)[: traj.n_samples],
+    )
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    inv = sub.add_parser("invert", help="compute a feedforward input for a driving waveform")
+    inv.add_argument("--model", type=Path, help="model file (TOML); default: the paper's model")
+    inv.add_argument(
+        "--waveform", required=True, choices=["sawtooth", "parabolic", "cycloidal", "hybrid", "csv"]
+    )
+    inv.add_argument(
+        "--waveform-file",
+        type=Path,
+        help="with --waveform csv: one period of positions (header row)",
+    )
+    inv.add_argument("--frequency-hz", required=True, type=positive("frequency"))
+    inv.add_argument(
+        "--amplitude",
+        required=True,
+        type=positive("amplitude"),
+        help="peak-to-peak of the ramp, in the model's output unit (um)",
+    )
+    inv.add_argument(
+        "--duty",
+        type=duty,
+        default=1.0,
+        help="ramp fraction of the period, in (0, 1]; 1.0 = instant retrace",
+    )
+    inv.add_argument("--blend", type=float, default=0.5, help="hybrid: parabolic share in [0, 1]")
+    inv.add_argument("--direction", choices=["forward", "backward"], default="forward")
+    inv.add_argument(
+        "--cutoff-hz",
+        type=positive("cutoff"),
+        default=500.0,
+        help="smoothing cutoff (Remark 2), default 500 Hz",
+    )
+    inv.add_argument(
+        "--filter",
+        choices=["butterworth", "bessel", "gaussian", "none"],
+        default="butterworth",
+        help="zero-phase smoothing filter",
+    )
+    inv.add_argument("--filter-order", type=int, default=4)
+    inv.add_argument("--sample-rate-hz", type=positive("sample rate"), default=100_000.0)
+    inv.add_argument("--cycles", type=cycles, default=10)
+    inv.add_argument(
+        "--start",
+        choices=["rest", "periodic"],
+        default="rest",
+        help="rest: a finite move from and to rest (default); periodic: periodic steady state",
+    )
+    inv.add_argument("--method", choices=[*METHODS, "preview", "band-limited"], default="inverse")
+    inv.add_argument(
+        "--preview-s",
+        type=float,
+        help="preview: preview time in s (default: what 1e-6 accuracy needs)",
+    )
+    inv.add_argument("--band-hz", help="band-limited: invert within LOW:HIGH, DC-gain outside")
+    inv.add_argument(
+        "--hysteresis-inverse",
+        choices=["paper"],
+        help="put the Prandtl-Ishlinskii inverse of the simulated true actuator in "
+        "series with the linear inverse (with --start periodic); 'simulated' is "
+        "then the true actuator's noise-free response",
+    )
+    inv.add_argument(
+        "--input-weight",
+        type=float,
+        default=0.0,
+        help="optimal: input weight relative to |G(0)|^2 (0: exact inversion)",
+    )
+    limit_options(inv)
+    inv.add_argument(
+        "--clip",
+        action="store_true",
+        help="clip an input beyond the limits (with a warning) instead of failing",
+    )
+    inv.add_argument("-o", "--output", required=True, type=Path, help="OUT.csv (+ OUT.json)")
+    inv.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    return inv
+
+
+def run(args: argparse.Namespace) -> int:
+    from .._actuator.simulate import simulate
+    from .._feedforward.core import feedforward
+    from .._io import write_files_atomically
+    from .._model.modelfile import model_to_toml
+    from .._waveform.waveform import (
+        WAVEFORMS,
+        Hybrid,
+        Samples,
+        Smoothing,
+        periodic_trajectory,
+    )
+
+    out_csv = args.output
+    out_json = out_csv.with_suffix(".json")
+    if out_csv.suffix.lower() != ".csv":
+        raise StickslipError(f"output {out_csv} should end in .csv")
+    for p in (out_csv, out_json):
+        if p.exists() and not args.force:
+            raise StickslipError(f"{p} already exists; pass --force to overwrite it")
+    model = load_model_arg(args.model)
+    if args.waveform == "csv":
+        if args.waveform_file is None:
+            raise StickslipError("--waveform csv needs --waveform-file FILE.csv")
+        wf: Any = Samples.from_csv(args.waveform_file)
+    elif args.waveform == "hybrid":
+        wf = Hybrid(args.duty, args.blend)
+    else:
+        wf = WAVEFORMS[args.waveform](args.duty)
+    smoothing = Smoothing(args.cutoff_hz, args.filter, args.filter_order)
+    method = _invert_method(args, model)
+    common: dict[str, Any] = dict(
+        frequency_hz=args.frequency_hz,
+        amplitude=args.amplitude,
+        sample_rate_hz=args.sample_rate_hz,
+        cycles=args.cycles,
+        direction=args.direction,
+        smoothing=smoothing,
+        derivatives=model.relative_degree + 1,
+        unit=model.output_unit,
+    )
+    if args.start == "periodic":
+        traj = periodic_trajectory(wf, **common)
+    else:
+        traj = _finite_move_for(args.method, model, wf, common)
+    limits = limits_from(args, clip=args.clip)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ff = feedforward(model, traj, method, limits=limits)
+    for w in caught:
+        print(f"stickslip: warning: {w.message}", file=sys.stderr)
+    u_out = np.asarray(ff.input)
+    if args.hysteresis_inverse:
+        u_out, sim_y = _with_hysteresis_inverse(args, model, traj, ff)
+    else:
+        # "simulated" is the model's response to the input from rest, as the file promises.
+        sim_y = simulate(model, ff.input, args.sample_rate_hz, hold=ff.hold).y
+    buf = io.StringIO()
+    buf.write("time_s,desired,input,simulated\n")
+    np.savetxt(buf, np.column_stack([traj.t_s, traj.y, u_out, sim_y]), delimiter=",", fmt="%.10g")
+    err = sim_y - traj.y
+    sidecar: dict[str, Any] = {
+        "command": "invert",
+        "columns": {
+            "time_s": "s",
+            "desired": model.output_unit,
+            "input": model.input_unit,
+            "simulated": model.output_unit,
+        },
+        "method": ff.method,
+        "settings": traj.settings,
+        "input_limits": None
+        if limits is None
+        else {
+            "low": limits.low,
+            "high": limits.high,
+            "slew_per_s": limits.slew_per_s,
+            "clip": limits.clip,
+        },
+        "clipped": ff.clipped,
+        "hold": ff.hold,
+        "hysteresis_inverse": args.hysteresis_inverse,
+        "model": {
+            "file": None if args.model is None else str(args.model),
+            "toml": model_to_toml(model),
+        },
+        "results": {
+            "max_abs_input": float(np.max(np.abs(u_out))),
+            "max_tracking_error": float(np.max(np.abs(err))),
+            "rms_tracking_error": float(np.sqrt(np.mean(err**2))),
+        },
+    }
+    write_files_atomically(
+        {
+            out_csv: buf.getvalue().encode(),
+            out_json: (json.dumps(sidecar, indent=2) + "\n").encode(),
+        },
+        force=args.force,
+    )
+    r = sidecar["results"]
+    print(
+        f"wrote {out_csv} ({traj.n_samples} samples) and {out_json}; max |input| "
+        f"{r['max_abs_input']:.4g} {model.input_unit}, max tracking error ("
+        f"{'true actuator, periodic' if args.hysteresis_inverse else 'simulated from rest'}) "
+        f"{r['max_tracking_error']:.3g} {model.output_unit}"
+    )
+    return 0

@@ -1,0 +1,61 @@
+"""``stickslip iterate``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from .._errors import StickslipError
+from .common import duty, load_model_arg, positive
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    it = sub.add_parser("iterate", help="one iteration of inversion-based iterative control")
+    it.add_argument("--state", required=True, type=Path, help="folder holding the iteration")
+    it.add_argument(
+        "--measured", type=Path, help="CSV time_s,output: the response measured to the last input"
+    )
+    it.add_argument(
+        "--init", action="store_true", help="start: write input_0.csv for the drive given below"
+    )
+    it.add_argument("--model", type=Path, help="model file; default: the paper's model")
+    it.add_argument(
+        "--waveform", default="sawtooth", choices=["sawtooth", "parabolic", "cycloidal", "hybrid"]
+    )
+    it.add_argument("--frequency-hz", type=positive("frequency"), default=200.0)
+    it.add_argument("--amplitude", type=positive("amplitude"), default=50.0)
+    it.add_argument("--duty", type=duty, default=0.8)
+    it.add_argument("--cutoff-hz", type=positive("cutoff"), default=500.0)
+    it.add_argument("--sample-rate-hz", type=positive("sample rate"), default=100_000.0)
+    it.add_argument("--law", choices=["model", "model-free"], default="model")
+    it.add_argument("--gain", type=positive("gain"), default=1.0, help="learning gain rho")
+    return it
+
+
+def run(args: argparse.Namespace) -> int:
+    from .._control.iterative import IterationSettings, IterationSetup, iterate_step
+    from .._waveform.waveform import WAVEFORMS, Smoothing, periodic_trajectory
+
+    if args.init == (args.measured is not None):
+        raise StickslipError("give either --init (first call) or --measured FILE (each next call)")
+    setup = None
+    if args.init:
+        model = load_model_arg(args.model)
+        traj = periodic_trajectory(
+            WAVEFORMS[args.waveform](args.duty),
+            frequency_hz=args.frequency_hz,
+            amplitude=args.amplitude,
+            sample_rate_hz=args.sample_rate_hz,
+            cycles=1,
+            smoothing=Smoothing(args.cutoff_hz),
+            derivatives=model.relative_degree + 1,
+            unit=model.output_unit,
+        )
+        text = None if args.model is None else args.model.read_text(encoding="utf-8")
+        setup = IterationSetup(
+            model, traj, IterationSettings(law=args.law, gain=args.gain), model_text=text
+        )
+    report = iterate_step(args.state, args.measured, init=setup)
+    print(report.summary())
+    return 0
