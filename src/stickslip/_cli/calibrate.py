@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import StickslipError
+from .._io import check_new
 from .common import cycles, load_model_arg, positive
 
 DEFAULT_FREE_CLI = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_m")
@@ -71,8 +72,7 @@ def run(args: argparse.Namespace) -> int:
     from .._motor.devicefile import save_device
     from .._studies.calibrate import calibrate, read_speeds
 
-    if args.output.exists() and not args.force:
-        raise StickslipError(f"{args.output} already exists; pass --force to overwrite it")
+    check_new([args.output], force=args.force)
     if not args.output.absolute().parent.exists():
         raise StickslipError(f"folder {args.output.parent} does not exist; create it first")
     data = read_speeds(args.speeds)

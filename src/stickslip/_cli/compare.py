@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .._errors import StickslipError
+from .._io import check_output_folder
 from .._studies.compare import COMPARE_METHODS
 from .common import device_and_drive, device_options, limits_from, positive
 
@@ -36,8 +36,7 @@ def run(args: argparse.Namespace) -> int:
     from .._studies.compare import compare, plot_compare
     from .._studies.speedsweep import parse_range
 
-    if args.out.exists() and not args.force:
-        raise StickslipError(f"{args.out} already exists; pass --force to replace it")
+    check_output_folder(args.out, force=args.force)
     device, drive, model = device_and_drive(args)
     rows = compare(
         model,

@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from .._errors import StickslipError
+from .._io import check_output_folder
 from .common import device_and_drive, device_options, engine_from, engine_options, limits_from
 
 
@@ -31,8 +31,8 @@ def run(args: argparse.Namespace) -> int:
     from .._studies.speedsweep import parse_range
 
     device, drive, model = device_and_drive(args)
-    if args.out is not None and args.out.exists() and not args.force:
-        raise StickslipError(f"{args.out} already exists; pass --force to replace it")
+    if args.out is not None:
+        check_output_folder(args.out, force=args.force)
     res = design(
         device,
         model,

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import StickslipError
+from .._io import check_new
 from .common import cycles, parse_band
 
 
@@ -44,8 +45,7 @@ def run(args: argparse.Namespace) -> int:
         write_frequency_response,
     )
 
-    if args.output.exists() and not args.force:
-        raise StickslipError(f"{args.output} already exists; pass --force to overwrite it")
+    check_new([args.output], force=args.force)
     columns = None
     if args.columns:
         columns = parse_column_map(args.columns, allowed=("time_s", "input", "output"))

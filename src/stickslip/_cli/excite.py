@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import StickslipError
+from .._io import check_new
 from .common import cycles, input_range, parse_band, positive
 
 
@@ -53,8 +54,7 @@ def run(args: argparse.Namespace) -> int:
     assert band is not None
     if args.input_range is None:
         raise StickslipError("excite needs an amplifier range (--input-range LOW:HIGH)")
-    if args.output.exists() and not args.force:
-        raise StickslipError(f"{args.output} already exists; pass --force to overwrite it")
+    check_new([args.output], force=args.force)
     common = dict(input_range=args.input_range, margin=args.margin)
     fs = args.sample_rate_hz
     if args.kind in ("chirp", "log-chirp"):

@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from .._errors import StickslipError
+from .._io import check_new, check_output_folder
 from .common import cycles, parse_band
 
 
@@ -52,11 +52,9 @@ def run(args: argparse.Namespace) -> int:
     from .._io import staged_directory
     from .._model.modelfile import save_model
 
-    for p in (args.output,):
-        if p.exists() and not args.force:
-            raise StickslipError(f"{p} already exists; pass --force to overwrite it")
-    if args.report is not None and args.report.exists() and not args.force:
-        raise StickslipError(f"{args.report} already exists; pass --force to replace it")
+    check_new([args.output], force=args.force)
+    if args.report is not None:
+        check_output_folder(args.report, force=args.force)
     columns = parse_column_map(args.columns) if args.columns else None
     records = [
         read_frequency_response(p, columns=columns, phase_unit=args.phase_unit) for p in args.data

@@ -15,6 +15,7 @@ import numpy as np
 
 from .._errors import StickslipError
 from .._feedforward.core import METHODS
+from .._io import check_new
 from .common import cycles, duty, limit_options, limits_from, load_model_arg, parse_band, positive
 
 
@@ -182,9 +183,7 @@ def run(args: argparse.Namespace) -> int:
     out_json = out_csv.with_suffix(".json")
     if out_csv.suffix.lower() != ".csv":
         raise StickslipError(f"output {out_csv} should end in .csv")
-    for p in (out_csv, out_json):
-        if p.exists() and not args.force:
-            raise StickslipError(f"{p} already exists; pass --force to overwrite it")
+    check_new([out_csv, out_json], force=args.force)
     model = load_model_arg(args.model)
     if args.waveform == "csv":
         if args.waveform_file is None:

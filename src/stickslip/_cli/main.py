@@ -7,8 +7,10 @@ when a run fails.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 
 from .. import __version__
 from .._errors import StickslipError
@@ -60,6 +62,29 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised as an exception so that every ``finally`` and cleanup runs (temporary
+    files removed, journals closed), as for Ctrl-C."""
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated
+
+
+@contextlib.contextmanager
+def sigterm_as_exception() -> Iterator[None]:
+    """Turn SIGTERM into :class:`Terminated` while the block runs (main thread only)."""
+    try:
+        old = signal.signal(signal.SIGTERM, _raise_terminated)
+    except ValueError:  # not the main thread: leave the default
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     try:
@@ -67,10 +92,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SystemExit as exc:  # usage errors (code 2), --help and --version (code 0)
         return int(exc.code) if isinstance(exc.code, int) else 2
     try:
-        return int(COMMANDS[args.command].run(args))
+        with sigterm_as_exception():
+            return int(COMMANDS[args.command].run(args))
     except StickslipError as exc:
         print(f"stickslip {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except Terminated:
+        print("stickslip: terminated; nothing was written", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("stickslip: interrupted; nothing was written", file=sys.stderr)
         return 130

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .._errors import StickslipError
+from .._io import check_new
 from .common import cycles, load_model_arg
 
 
@@ -48,8 +49,7 @@ def run(args: argparse.Namespace) -> int:
     from .._identify.measure import read_time_records
     from .._io import atomic_write_text
 
-    if args.output.exists() and not args.force:
-        raise StickslipError(f"{args.output} already exists; pass --force to overwrite it")
+    check_new([args.output], force=args.force)
     if not (math.isfinite(args.noise) and args.noise >= 0):
         raise StickslipError(f"--noise must be a non-negative rms, got {args.noise}")
     model = load_model_arg(args.model)
