@@ -231,9 +231,7 @@ def _manifest(out: Path) -> set[str]:
 
 
 def _entries(out: Path) -> list[str]:
-    return sorted(
-        p.name for p in out.iterdir() if p.name != MANIFEST and not _TMP_RE.match(p.name)
-    )
+    return sorted(p.name for p in out.iterdir() if p.name != MANIFEST and not _TMP_RE.match(p.name))
 
 
 def check_output_folder(out: str | os.PathLike[str], *, force: bool) -> None:
