@@ -6,6 +6,7 @@ import pytest
 import scipy.signal
 
 import stickslip as ss
+from stickslip import ActuatorModel, ModelError
 from stickslip._model.paper import PAPER_A, PAPER_B, PAPER_C
 
 F_2K = np.linspace(1.0, 2000.0, 4000)
@@ -190,3 +191,64 @@ def test_repeated_pole_pairs_keep_the_cascade():
     u = np.ones(20000)
     y = ss.simulate(m, u, 100_000.0, hold="zoh").y
     assert y[-1] == pytest.approx(m.dc_gain, rel=1e-6)
+
+
+# ---------------------------------------------------------------- numbers a model may not have
+PAIR = [-0.1209 + 2.8495j, -0.1209 - 2.8495j]
+
+
+@pytest.mark.parametrize(
+    ("zeros", "poles", "gain", "message"),
+    [
+        ([], PAIR, 1e300, "gain is 1.45e\\+300 at 453.9 Hz, outside"),
+        ([], PAIR, 1e-300, "gain is 1.45e-300 at 453.9 Hz, outside"),
+        ([], [-1e200, *PAIR], 0.2, "pole -1e\\+200 rad/ms is 1e\\+203 rad/s, outside"),
+        ([], [-1e-200, *PAIR], 0.2, "pole -1e-200 rad/ms is 1e-197 rad/s, outside"),
+        ([-1e-15], [-1.0, *PAIR], 0.2, "zero -1e-15 rad/ms"),
+        ([], [-1.0] * 101, 1.0, "101 poles, more than the 100"),
+    ],
+)
+def test_numbers_that_overflow_are_refused_when_the_model_is_built(zeros, poles, gain, message):
+    with pytest.raises(ModelError, match=message) as info:
+        ActuatorModel(zeros, poles, gain, s_unit="rad/ms")
+    assert "\n" not in str(info.value)
+
+
+def test_zero_at_the_origin_is_allowed():
+    m = ActuatorModel([0.0], [-1.0, -2.0], 2.0, s_unit="rad/ms")
+    assert m.dc_gain == 0.0
+
+
+def test_high_order_response_does_not_overflow():
+    # 50 lightly damped pairs up to ~8 MHz: a plain product of the 100 denominator terms
+    # overflows at 10 MHz
+    wn = np.linspace(1.0, 50.0, 50) * 1e3  # rad/ms
+    poles = np.concatenate([-0.01 * wn + 1j * wn, -0.01 * wn - 1j * wn])
+    zeros = np.concatenate([-0.01 * wn[:-1] * 1.01 + 1j * wn[:-1] * 1.01,
+                            -0.01 * wn[:-1] * 1.01 - 1j * wn[:-1] * 1.01])  # fmt: skip
+    gain = 1.0
+    m = ActuatorModel(zeros, poles, gain, s_unit="rad/ms")
+    f = np.array([10.0, 1e5, 1e7])
+    g = m.frequency_response(f)
+    assert np.all(np.isfinite(g))
+    # against a log-domain evaluation
+    s = 1j * 2 * np.pi * f / 1e3
+    logg = np.sum(np.log(s[:, None] - zeros[None]), axis=1) - np.sum(
+        np.log(s[:, None] - poles[None]), axis=1
+    )
+    np.testing.assert_allclose(g, gain * np.exp(logg), rtol=1e-9)
+
+
+def test_model_file_with_overflowing_gain_is_one_line_on_the_cli(tmp_path, capsys):
+    from stickslip._cli.main import main
+
+    path = tmp_path / "m.toml"
+    path.write_text('[model]\ns_unit = "rad/ms"\ngain = 1e300\nzeros = []\n'
+                    'poles = [[-0.1209, 2.8495], [-0.1209, -2.8495]]\n')  # fmt: skip
+    for argv in (["model", str(path)],
+                 ["invert", "--model", str(path), "--waveform", "sawtooth", "--frequency-hz",
+                  "200", "--amplitude", "50", "-o", str(tmp_path / "o.csv")]):  # fmt: skip
+        assert main(argv) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "outside 1e-30-1e+30" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.toml"]

@@ -125,14 +125,18 @@ class DiscreteModel:
 def _eval_zpk(
     s: NDArray[Any], zeros: NDArray[np.complex128], poles: NDArray[np.complex128], gain: float
 ) -> NDArray[np.complex128]:
+    """gain * prod(s - z) / prod(s - p), as a product of (s - z_k)/(s - p_k) factors (zeros and
+    poles paired by size), so that a high order neither overflows nor underflows."""
     s = np.asarray(s, dtype=complex)
-    num = np.ones_like(s)
-    for z in zeros:
-        num = num * (s - z)
-    den = np.ones_like(s)
-    for p in poles:
-        den = den * (s - p)
-    return gain * num / den
+    zs = zeros[np.argsort(np.abs(zeros), kind="stable")]
+    ps = poles[np.argsort(np.abs(poles), kind="stable")]
+    out = np.full_like(s, gain)
+    for k in range(max(zs.size, ps.size)):
+        if k < zs.size:
+            out = out * (s - zs[k])
+        if k < ps.size:
+            out = out / (s - ps[k])
+    return out
 
 
 def invariant_zeros(
@@ -154,6 +158,80 @@ def invariant_zeros(
     # Infinite eigenvalues can show up as huge finite ones; drop anything absurdly large.
     zeros = zeros[np.abs(zeros) < 1e8 * scale]
     return _sort_roots(zeros)
+
+
+#: The most poles a model may have (realization and inversion cost grow as the cube or worse).
+MAX_ORDER = 100
+#: Root magnitudes a model may have, in rad/s (0.16 uHz to 160 GHz); a zero may also be 0.
+ROOT_RANGE_RAD_S = (1e-6, 1e12)
+#: |G| a model may have at its poles' geometric-mean frequency, in output/input units.
+GAIN_RANGE = (1e-30, 1e30)
+
+
+def _check_scale(
+    zeros: NDArray[np.complex128], poles: NDArray[np.complex128], gain: float, s_unit: str
+) -> None:
+    """Refuse numbers that overflow or underflow once scaled to rad/s and seconds."""
+    scale = S_UNITS[s_unit]
+    lo, hi = ROOT_RANGE_RAD_S
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        for kind, roots in (("pole", poles), ("zero", zeros)):
+            mag = np.abs(roots) * scale
+            bad = ~np.isfinite(mag) | (mag > hi) | ((mag < lo) & ((mag > 0) | (kind == "pole")))
+            if np.any(bad):
+                r = roots[bad][0]
+                text = f"{r.real:.4g}" if r.imag == 0 else f"{r:.4g}"
+                raise ModelError(
+                    f"{kind} {text} {s_unit} is {abs(r) * scale:.3g} rad/s, outside the "
+                    f"{lo:g}-{hi:g} rad/s stickslip handles; check the {kind}s and the s unit"
+                )
+        k = gain * scale ** float(poles.size - zeros.size)
+        w = float(np.exp(np.mean(np.log(np.abs(poles)))))  # in units of s
+        g = abs(_eval_zpk(np.array([1j * w]), zeros, poles, gain)[0])
+    if not (math.isfinite(k) and k != 0.0):
+        raise ModelError(
+            f"gain {gain:.4g} in {s_unit} is {k:.3g} with s in rad/s: it overflows or vanishes; "
+            "check the gain and the s unit"
+        )
+    if not (GAIN_RANGE[0] <= g <= GAIN_RANGE[1]):
+        raise ModelError(
+            f"the model's gain is {g:.3g} at {w * scale / (2 * np.pi):.4g} Hz, outside "
+            f"{GAIN_RANGE[0]:g}-{GAIN_RANGE[1]:g}; check the gain (K, not the DC gain) and the "
+            "units"
+        )
+
+
+def _check_realization(
+    ss: StateSpace,
+    zeros: NDArray[np.complex128],
+    poles: NDArray[np.complex128],
+    gain: float,
+    s_scale: float,
+) -> None:
+    """Refuse a realization that does not reproduce the zeros/poles/gain response (it would be
+    too ill-conditioned to simulate or invert)."""
+    mags = np.abs(poles) * s_scale
+    w = np.array([0.0, mags.min(), float(np.exp(np.mean(np.log(mags)))), mags.max()])
+    want = _eval_zpk(1j * w / s_scale, zeros, poles, gain)
+    n = ss.order
+    with np.errstate(all="ignore"):
+        try:
+            got = np.array(
+                [
+                    (ss.c @ np.linalg.solve(1j * wk * np.eye(n) - ss.a, ss.b))[0, 0] + ss.d
+                    for wk in w
+                ]
+            )
+        except np.linalg.LinAlgError:
+            got = np.full(w.size, np.nan)
+        err = np.abs(got - want) / np.maximum(np.abs(want), 1e-300)
+    if not np.all(np.isfinite(got)) or np.max(err) > 1e-6:
+        k = int(np.nanargmax(np.where(np.isfinite(err), err, np.inf)))
+        raise ModelError(
+            "the model's state-space realization is ill-conditioned (it misses the zeros/poles "
+            f"response by {err[k]:.2g} relative at {w[k] / (2 * np.pi):.4g} Hz); spread out "
+            "nearly coincident poles and zeros or use a lower order"
+        )
 
 
 @dataclass(frozen=True, eq=False)
@@ -216,10 +294,18 @@ class ActuatorModel:
                 f"unstable model: pole {bad:.6g} {self.s_unit} is not in the left half plane; "
                 "an actuator model must be stable (all poles with negative real part)"
             )
+        if poles.size > MAX_ORDER:
+            raise ModelError(
+                f"the model has {poles.size} poles, more than the {MAX_ORDER} stickslip handles; "
+                "use a model of lower order (e.g. stickslip fit --poles N with N <= "
+                f"{MAX_ORDER})"
+            )
+        _check_scale(zeros, poles, gain, self.s_unit)
         object.__setattr__(self, "zeros", _readonly(zeros))
         object.__setattr__(self, "poles", _readonly(poles))
         object.__setattr__(self, "gain", gain)
         ss, sizes = _cascade_realization(zeros, poles, gain, S_UNITS[self.s_unit])
+        _check_realization(ss, zeros, poles, gain, S_UNITS[self.s_unit])
         object.__setattr__(self, "_ss", ss)
         object.__setattr__(self, "_modal", _block_diagonalize(ss, sizes))
 
