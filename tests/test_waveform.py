@@ -254,3 +254,55 @@ def test_non_integer_samples_per_period(f, cycles):
     slope = 2 * np.real(e @ (1j * w[1:] * c[1:]))
     np.testing.assert_allclose(tr.y[idx], direct, atol=1e-11)
     np.testing.assert_allclose(tr.derivatives[1][idx], slope, atol=1e-11 * np.max(np.abs(slope)))
+
+
+# ---------------------------------------------------------------- sampled cycles, fast path
+@pytest.mark.parametrize("n", [4, 7, 64])
+def test_samples_transform_equals_the_segment_sum(n):
+    from stickslip._waveform.waveform import Samples, segment_transform
+
+    rng = np.random.default_rng(n)
+    s = Samples(rng.normal(size=n))
+
+    def by_segments(nu):
+        out = np.zeros(nu.shape, dtype=complex)
+        for seg in s.segments():
+            out += segment_transform(seg, 2 * np.pi * nu)
+        return out
+
+    grids = [
+        np.arange(0.0, 300.0),  # whole harmonics: FFT
+        0.37 + 0.173 * np.arange(400),  # evenly spaced: chirp-z
+        np.array([0.0, 1e-7, 3.3, 1000.5, 2.2e4]),  # anything else: direct sum
+    ]
+    for nu in grids:
+        ref = by_segments(nu)
+        np.testing.assert_allclose(s.transform(nu), ref, atol=1e-13 * np.max(np.abs(ref)))
+    tau = rng.uniform(-1.0, 2.0, 200)
+    from stickslip._waveform.waveform import cycle_values
+
+    ref = np.zeros(tau.size)
+    x = np.mod(tau, 1.0)
+    for seg in s.segments():
+        inside = (x >= seg.t0) & (x < seg.t1)
+        ref[inside] = seg.value(x[inside])
+    np.testing.assert_allclose(cycle_values(s, tau), ref, atol=1e-14)
+
+
+def test_headerless_waveform_csv_keeps_its_first_sample(tmp_path):
+    from stickslip._waveform.waveform import Samples
+
+    (tmp_path / "h.csv").write_text("position\n0\n1\n2\n1\n")
+    (tmp_path / "n.csv").write_text("0\n1\n2\n1\n")
+    a, b = Samples.from_csv(tmp_path / "h.csv"), Samples.from_csv(tmp_path / "n.csv")
+    np.testing.assert_array_equal(a.values, b.values)
+    assert a.values.size == 4
+
+
+def test_binary_waveform_csv_is_one_line(tmp_path):
+    from stickslip._errors import WaveformError
+    from stickslip._waveform.waveform import Samples
+
+    (tmp_path / "b.csv").write_bytes(b"\xff\xfe\x00garbage\x89PNG")
+    with pytest.raises(WaveformError, match="is not UTF-8 text"):
+        Samples.from_csv(tmp_path / "b.csv")

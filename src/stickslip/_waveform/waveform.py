@@ -22,6 +22,7 @@ import numpy as np
 import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
+from .._budget import check_size
 from .._errors import WaveformError
 from .._waveform.spectral import Spectrum, harmonic_count
 
@@ -239,25 +240,46 @@ class Samples:
 
     @classmethod
     def from_csv(cls, path: str | os.PathLike[str], column: str | None = None) -> Samples:
-        """Read one period of positions from a CSV with a header row.
+        """Read one period of positions from a CSV, with or without a header row.
 
-        The column is ``column`` if given, else ``position``, ``desired`` or the last column.
+        The column is ``column`` if given, else ``position``, ``desired`` or the last column. A
+        first row of numbers is data (a file without a header: its last column is used).
         """
         p = Path(path)
         if not p.is_file():
             raise WaveformError(f"waveform file {p} not found; give a CSV with a header row")
-        with p.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-        if len(rows) < 2:
+        try:
+            with p.open(newline="", encoding="utf-8") as fh:
+                lines = [
+                    (k, r)
+                    for k, r in enumerate(csv.reader(fh), start=1)
+                    if any(x.strip() for x in r)
+                ]
+        except UnicodeDecodeError:
+            raise WaveformError(
+                f"waveform file {p} is not UTF-8 text; give a CSV of positions"
+            ) from None
+        if not lines:
+            raise WaveformError(f"waveform file {p} is empty; give a CSV of positions")
+        if _all_numbers(lines[0][1]):  # no header row: every row is data
+            if column is not None:
+                raise WaveformError(
+                    f"waveform file {p} has no header row, so it has no column {column!r}"
+                )
+            header = [f"column {i + 1}" for i in range(len(lines[0][1]))]
+            data = lines
+        else:
+            header = [h.strip() for h in lines[0][1]]
+            data = lines[1:]
+        if not data:
             raise WaveformError(f"waveform file {p} has no data rows after the header")
-        header = [h.strip() for h in rows[0]]
         if column is None:
             column = next((c for c in ("position", "desired") if c in header), header[-1])
         if column not in header:
             raise WaveformError(f"waveform file {p} has no column {column!r}; columns: {header}")
         i = header.index(column)
         vals = []
-        for lineno, row in enumerate(rows[1:], start=2):
+        for lineno, row in data:
             try:
                 vals.append(float(row[i]))
             except (ValueError, IndexError):
@@ -274,9 +296,79 @@ class Samples:
             Segment(i / n, (i + 1) / n, (float(v[i]), float((nxt[i] - v[i]) * n))) for i in range(n)
         )
 
+    def values_at(self, tau: ArrayLike) -> NDArray[np.float64]:
+        """The linear interpolant at normalized times tau (wrapped into [0, 1))."""
+        v = self.values
+        x = np.mod(np.asarray(tau, dtype=float), 1.0) * v.size
+        return np.asarray(np.interp(x, np.arange(v.size + 1), np.append(v, v[0])))
+
+    def transform(self, nu: ArrayLike) -> NDArray[np.complex128]:
+        """Exact transform of one cycle (as :func:`cycle_transform`) in O(n log n).
+
+        The interpolant is a sum of hat functions: interior ones transform to
+        ``e^{-j w i/n} sinc^2(nu/n) / n`` and the two half hats at the ends in closed form, so
+        the transform is a discrete Fourier sum of the samples: an FFT for whole harmonics, a
+        chirp-z transform for any other evenly spaced ``nu``, and a direct sum otherwise.
+        """
+        nu = np.asarray(nu, dtype=float)
+        flat = nu.ravel()
+        v = self.values
+        n = v.size
+        h = 1.0 / n
+        omega = 2 * np.pi * flat
+        s = _sample_sum(v, flat)  # sum_{i<n} v_i e^{-j w i/n}
+        hat = h * np.sinc(flat * h) ** 2
+        half = _half_hat(omega, h)  # int_0^h (1 - t/h) e^{-j w t} dt
+        half_neg = _half_hat(-omega, h)
+        # the full hat at i = 0 is replaced by its right half and a right-end half at tau = 1
+        out = (s - v[0]) * hat + v[0] * (half + np.exp(-1j * omega) * half_neg)
+        return np.asarray(out.reshape(nu.shape))
+
     @property
     def decay_order(self) -> int:
         return 2
+
+
+def _all_numbers(row: list[str]) -> bool:
+    try:
+        [float(x) for x in row]
+    except ValueError:
+        return False
+    return True
+
+
+def _half_hat(omega: NDArray[np.float64], h: float) -> NDArray[np.complex128]:
+    """int_0^h (1 - t/h) exp(-j omega t) dt = h (z - 1 + e^-z) / z^2 with z = j omega h."""
+    z = 1j * omega * h
+    out = np.empty(z.shape, dtype=complex)
+    small = np.abs(z) < 1e-2
+    zs = z[small]
+    out[small] = h * (0.5 - zs / 6 + zs**2 / 24 - zs**3 / 120 + zs**4 / 720)
+    zb = z[~small]
+    out[~small] = h * (zb - 1 + np.exp(-zb)) / zb**2
+    return out
+
+
+def _sample_sum(v: NDArray[np.float64], nu: NDArray[np.float64]) -> NDArray[np.complex128]:
+    """sum_i v_i exp(-j 2 pi nu i / n) at each nu: FFT, chirp-z or a direct sum."""
+    n = v.size
+    if nu.size == 0:
+        return np.zeros(0, dtype=complex)
+    whole = np.round(nu)
+    if np.all(np.abs(nu - whole) <= 1e-12 * np.maximum(1.0, np.abs(nu))):
+        return np.asarray(np.fft.fft(v)[np.mod(whole.astype(np.int64), n)])
+    if nu.size > 2:
+        step = (nu[-1] - nu[0]) / (nu.size - 1)
+        if step != 0 and np.allclose(np.diff(nu), step, rtol=1e-9, atol=0):
+            w = np.exp(-2j * np.pi * step / n)
+            a = np.exp(2j * np.pi * nu[0] / n)
+            return np.asarray(scipy.signal.czt(v, nu.size, w, a))
+    out = np.empty(nu.size, dtype=complex)
+    i = np.arange(n)
+    for start in range(0, nu.size, 256):
+        chunk = nu[start : start + 256]
+        out[start : start + 256] = np.exp(-2j * np.pi * np.outer(chunk, i) / n) @ v
+    return out
 
 
 WAVEFORMS: dict[str, type] = {
@@ -289,6 +381,9 @@ WAVEFORMS: dict[str, type] = {
 
 def cycle_transform(waveform: Waveform, nu: NDArray[np.float64]) -> NDArray[np.complex128]:
     """int_0^1 w(tau) exp(-j 2 pi nu tau) dtau at normalized frequencies nu (cycles per period)."""
+    fast = getattr(waveform, "transform", None)
+    if fast is not None:
+        return np.asarray(fast(nu))
     omega = 2 * np.pi * np.asarray(nu, dtype=float)
     out = np.zeros(omega.shape, dtype=complex)
     for seg in waveform.segments():
@@ -298,6 +393,9 @@ def cycle_transform(waveform: Waveform, nu: NDArray[np.float64]) -> NDArray[np.c
 
 def cycle_values(waveform: Waveform, tau: ArrayLike) -> NDArray[np.float64]:
     """The unsmoothed shape at normalized times tau (wrapped into [0, 1))."""
+    fast = getattr(waveform, "values_at", None)
+    if fast is not None:
+        return np.asarray(fast(tau))
     x: NDArray[np.float64] = np.mod(np.asarray(tau, dtype=float), 1.0)
     out = np.zeros(x.shape)
     for seg in waveform.segments():
@@ -453,6 +551,8 @@ def required_sample_rate_hz(
 
     Also at least 2.5 times the smoothing cutoff and 20 samples per period.
     """
+    if not math.isfinite(20 * frequency_hz):
+        return math.inf
     # Cap the search with the bound |c_k| <= V / (2 pi k), V the total variation of the cycle:
     # harmonics 1..k up to the first k where that bound falls below the tolerance (of at most
     # _MAX_HARMONICS), found in chunks that grow geometrically, so that the cost follows k
@@ -486,6 +586,16 @@ def _sample_rate_check(
     waveform: Waveform, frequency_hz: float, smoothing: Smoothing, sample_rate_hz: float
 ) -> None:
     need = required_sample_rate_hz(waveform, frequency_hz, smoothing)
+    if not math.isfinite(need):
+        if smoothing.kind != "none" and not math.isfinite(2.5 * smoothing.cutoff_hz):
+            raise WaveformError(
+                f"a {smoothing.cutoff_hz:g} Hz smoothing cutoff needs an unbounded sample rate; "
+                "lower the cutoff (--cutoff-hz)"
+            )
+        raise WaveformError(
+            f"a {frequency_hz:g} Hz {waveform.name} cannot be sampled at any finite rate; "
+            "lower the frequency (--frequency-hz)"
+        )
     if sample_rate_hz < need:
         why = (
             f"the {smoothing.cutoff_hz:g} Hz smoothing cutoff"
@@ -497,6 +607,22 @@ def _sample_rate_check(
             f"{waveform.name} with {why}; raise the sample rate to at least "
             f"{math.ceil(need / 1000) * 1000:g} Hz"
         )
+
+
+def _check_record_size(
+    frequency_hz: float, sample_rate_hz: float, cycles: int, derivatives: int, extra_s: float = 0.0
+) -> None:
+    """Refuse a record that would not fit in the memory budget (before any work)."""
+    n = (cycles / frequency_hz + extra_s) * sample_rate_hz
+    # the samples and their derivatives, and about six arrays of that length downstream (time,
+    # input, simulated response, ...)
+    check_size(
+        n,
+        8.0 * (derivatives + 7),
+        what="this trajectory needs",
+        fix="lower the sample rate or the number of cycles, or raise the frequency "
+        "(--sample-rate-hz, --cycles, --frequency-hz)",
+    )
 
 
 def periodic_trajectory(
@@ -518,6 +644,7 @@ def periodic_trajectory(
     """
     smoothing = Smoothing() if smoothing is None else smoothing
     _validate_common(frequency_hz, amplitude, sample_rate_hz, cycles, direction)
+    _check_record_size(frequency_hz, sample_rate_hz, cycles, derivatives)
     _check_smoothness(waveform, smoothing, derivatives)
     _sample_rate_check(waveform, frequency_hz, smoothing, sample_rate_hz)
     period = 1.0 / frequency_hz
@@ -568,9 +695,12 @@ def finite_move(
     smoothing = Smoothing() if smoothing is None else smoothing
     _validate_common(frequency_hz, amplitude, sample_rate_hz, cycles, direction)
     _check_smoothness(waveform, smoothing, derivatives)
-    _sample_rate_check(waveform, frequency_hz, smoothing, sample_rate_hz)
     if not (math.isfinite(settle_s) and settle_s >= 0):
         raise WaveformError(f"settle_s must be a non-negative number of seconds, got {settle_s!r}")
+    _check_record_size(
+        frequency_hz, sample_rate_hz, cycles, derivatives, settle_s + 2 * smoothing.tail_s()
+    )
+    _sample_rate_check(waveform, frequency_hz, smoothing, sample_rate_hz)
     period = 1.0 / frequency_hz
     pre = math.ceil(smoothing.tail_s() * sample_rate_hz) / sample_rate_hz  # whole samples
     n = math.ceil((cycles * period + 2 * pre + settle_s) * sample_rate_hz)
