@@ -255,3 +255,87 @@ def test_a_record_starting_mid_period_is_aligned(tmp_path):
     yb, mb = read_measured(late, n, fs)
     assert ma == mb == 3
     np.testing.assert_allclose(yb, ya, atol=1e-11)
+
+
+# ---------------------------------------------------------------- damaged states, reused files
+def _started(tmp_path, paper):
+    d = tmp_path / "run"
+    iterate_step(d, init=IterationSetup(paper, _traj()))
+    return d, json.loads((d / "state.json").read_text())
+
+
+def _nan_input(s):
+    s["inputs"][0]["re"][3] = float("nan")
+
+
+@pytest.mark.parametrize(
+    ("damage", "message"),
+    [
+        (lambda s: s.update(n_samples=0), "n_samples must be a whole number >= 8"),
+        (lambda s: s.update(n_samples=-5), "n_samples must be a whole number >= 8"),
+        (lambda s: s.update(sample_rate_hz=0), "sample_rate_hz must be positive"),
+        (lambda s: s.update(sample_rate_hz=float("nan")), "sample_rate_hz is not a finite"),
+        (lambda s: s.update(inputs=[]), "inputs is empty"),
+        (lambda s: s["inputs"][0]["re"].pop(), "re and im of different lengths"),
+        (lambda s: s["inputs"][0].update(re=[1.0], im=[0.0]), "inputs\\[0\\] has 1 harmonics"),
+        (_nan_input, "inputs\\[0\\] holds a non-finite number"),
+        (lambda s: s.update(model_text="gain = ]]"), "model_text is not a TOML model file"),
+        (lambda s: s.update(band=10**6), "band must be a harmonic index"),
+        (lambda s: s.pop("desired"), "key 'desired' is missing"),
+        (lambda s: s.update(step_scales=[2.0]), "step_scales needs 1 numbers in \\[0, 1\\]"),
+        (lambda s: s.update(measured=[s["inputs"][0]]), "1 measurements for 1 inputs"),
+    ],
+)
+def test_damaged_state_is_refused_in_one_line(tmp_path, paper, damage, message):
+    d, state = _started(tmp_path, paper)
+    damage(state)
+    (d / "state.json").write_text(json.dumps(state))
+    with pytest.raises(ss.StickslipError, match=message) as info:
+        load_state(d)
+    assert "\n" not in str(info.value) and "start a new run" in str(info.value)
+
+
+def test_state_that_is_not_json_is_refused(tmp_path, paper):
+    d, _ = _started(tmp_path, paper)
+    (d / "state.json").write_text('{"version": 1, "inputs": [')
+    with pytest.raises(ss.StickslipError, match="it is not JSON"):
+        load_state(d)
+
+
+def test_a_measurement_saved_again_is_recognised(tmp_path, paper):
+    d, _ = _started(tmp_path, paper)
+    true = paper_true_actuator(seed=5)
+    _, u = _read_input(d / "input_0.csv")
+    meas = tmp_path / "y.csv"
+    _write_measured(meas, true.respond(u, FS, periods=2), FS)
+    iterate_step(d, meas)
+    again = tmp_path / "y_resaved.csv"
+    again.write_text(meas.read_text().replace("\n", "\r\n") + "\n")  # other line ends, a blank
+    with pytest.raises(ss.StickslipError, match="already used"):
+        iterate_step(d, again)
+    assert load_state(d).iteration == 1
+
+
+def test_init_keeps_an_existing_first_input_without_force(tmp_path, paper, capsys):
+    from stickslip._cli.main import main
+
+    d = tmp_path / "run"
+    d.mkdir()
+    (d / "input_0.csv").write_text("mine\n")
+    argv = ["iterate", "--state", str(d), "--init"]
+    assert main(argv) == 2
+    assert "already exists; pass --force" in capsys.readouterr().err
+    assert (d / "input_0.csv").read_text() == "mine\n"
+    assert main([*argv, "--force"]) == 0
+    state = json.loads((d / "state.json").read_text())
+    assert state["settings"]["limits"]["low"] == -150.0  # the amplifier range is recorded
+
+
+def test_init_refuses_an_input_beyond_the_amplifier_range(tmp_path, capsys):
+    from stickslip._cli.main import main
+
+    d = tmp_path / "run"
+    assert main(["iterate", "--state", str(d), "--init", "--amplitude", "1e6"]) == 2
+    err = capsys.readouterr().err
+    assert "outside the amplifier range [-150, 150]" in err and err.count("\n") == 1
+    assert not d.exists() or list(d.iterdir()) == []

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import StickslipError
-from .common import duty, load_model_arg, positive
+from .common import duty, limit_options, limits_from, load_model_arg, positive
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -30,6 +30,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     it.add_argument("--sample-rate-hz", type=positive("sample rate"), default=100_000.0)
     it.add_argument("--law", choices=["model", "model-free"], default="model")
     it.add_argument("--gain", type=positive("gain"), default=1.0, help="learning gain rho")
+    limit_options(it)
+    it.add_argument(
+        "--force", action="store_true", help="with --init: overwrite an input_0.csv in --state"
+    )
     return it
 
 
@@ -53,9 +57,8 @@ def run(args: argparse.Namespace) -> int:
             unit=model.output_unit,
         )
         text = None if args.model is None else args.model.read_text(encoding="utf-8")
-        setup = IterationSetup(
-            model, traj, IterationSettings(law=args.law, gain=args.gain), model_text=text
-        )
-    report = iterate_step(args.state, args.measured, init=setup)
+        settings = IterationSettings(law=args.law, gain=args.gain, limits=limits_from(args))
+        setup = IterationSetup(model, traj, settings, model_text=text)
+    report = iterate_step(args.state, args.measured, init=setup, force=args.force)
     print(report.summary())
     return 0

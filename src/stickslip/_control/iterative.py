@@ -213,6 +213,25 @@ def _j2c(d: dict[str, list[float]]) -> NDArray[np.complex128]:
     return np.asarray(d["re"], dtype=float) + 1j * np.asarray(d["im"], dtype=float)
 
 
+def _bad_state(source: str, what: str) -> StickslipError:
+    return StickslipError(
+        f"{source} is not a valid iteration state: {what}; restore the file or start a new run "
+        "in an empty folder"
+    )
+
+
+def _coefficients(d: Any, source: str, key: str) -> NDArray[np.complex128]:
+    """Fourier coefficients from ``{"re": [...], "im": [...]}``: equal lengths, finite."""
+    if not isinstance(d, dict):
+        raise _bad_state(source, f"{key} is not an object with re and im")
+    re, im = np.asarray(d["re"], dtype=float), np.asarray(d["im"], dtype=float)
+    if re.ndim != 1 or re.shape != im.shape:
+        raise _bad_state(source, f"{key} has re and im of different lengths")
+    if not (np.all(np.isfinite(re)) and np.all(np.isfinite(im))):
+        raise _bad_state(source, f"{key} holds a non-finite number")
+    return re + 1j * im
+
+
 @dataclass(eq=False)
 class IterationState:
     """The whole history of an iterative-control run (serializable to JSON).
@@ -309,41 +328,120 @@ class IterationState:
 
     @classmethod
     def from_json(cls, text: str, *, source: str = "iteration state") -> IterationState:
+        """Read a state written by :meth:`to_json`, checked as a whole (types, lengths,
+        finiteness, the model text) so that a damaged file is refused in one line naming what
+        is wrong, never used."""
         try:
             d = json.loads(text)
-            if d.get("version") != _STATE_VERSION:
-                raise StickslipError(
-                    f"{source} has version {d.get('version')!r}, not {_STATE_VERSION}; "
-                    "start a new run in an empty folder"
-                )
-            return cls(
-                settings=IterationSettings.from_dict(d["settings"]),
-                model_text=d["model_text"],
-                period_s=float(d["period_s"]),
-                sample_rate_hz=float(d["sample_rate_hz"]),
-                n_samples=int(d["n_samples"]),
-                desired=_j2c(d["desired"]),
-                band=int(d["band"]),
-                condition=np.array(
-                    [math.nan if x is None else float(x) for x in d["condition"]["factor"]]
-                ),
-                condition_source=str(d["condition"]["source"]),
-                trajectory_settings=dict(d.get("trajectory", {})),
-                inputs=[_j2c(u) for u in d["inputs"]],
-                measured=[_j2c(y) for y in d["measured"]],
-                noise=[np.asarray(s, dtype=float) for s in d["noise"]],
-                errors=list(d["errors"]),
-                frozen={int(k): dict(v) for k, v in d["frozen"].items()},
-                step_scales=[float(x) for x in d["step_scales"]],
-                measured_files=list(d.get("measured_files", [])),
-            )
-        except (KeyError, TypeError, ValueError, json.JSONDecodeError) as exc:
-            if isinstance(exc, StickslipError):
-                raise
+        except (ValueError, RecursionError) as exc:
+            raise _bad_state(source, f"it is not JSON ({exc})") from None
+        if not isinstance(d, dict):
+            raise _bad_state(source, "it is not a JSON object")
+        if d.get("version") != _STATE_VERSION:
             raise StickslipError(
-                f"{source} is not a valid iteration state ({exc}); start a new run in an empty "
-                "folder"
-            ) from None
+                f"{source} has version {d.get('version')!r}, not {_STATE_VERSION}; "
+                "start a new run in an empty folder"
+            )
+        try:
+            state = cls._from_dict(d, source)
+        except StickslipError:
+            raise
+        except (KeyError, TypeError, ValueError, AttributeError, OverflowError) as exc:
+            what = f"key {exc.args[0]!r} is missing" if isinstance(exc, KeyError) else str(exc)
+            raise _bad_state(source, what) from None
+        return state
+
+    @classmethod
+    def _from_dict(cls, d: dict[str, Any], source: str) -> IterationState:
+        def number(key: str, *, positive: bool = True) -> float:
+            v = d[key]
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+                raise _bad_state(source, f"{key} is not a finite number ({v!r})")
+            if positive and v <= 0:
+                raise _bad_state(source, f"{key} must be positive, got {v!r}")
+            return float(v)
+
+        period, fs = number("period_s"), number("sample_rate_hz")
+        n = d["n_samples"]
+        if isinstance(n, bool) or not isinstance(n, int) or n < 8:
+            raise _bad_state(source, f"n_samples must be a whole number >= 8, got {n!r}")
+        if abs(n - period * fs) > 1e-6 * period * fs:
+            raise _bad_state(
+                source, f"n_samples {n} does not match period_s x sample_rate_hz {period * fs:.6g}"
+            )
+        desired = _coefficients(d["desired"], source, "desired")
+        kk = desired.size
+        if kk < 2 or kk > n // 2 + 1:
+            raise _bad_state(source, f"desired has {kk} harmonics, not 2..{n // 2 + 1}")
+        band = d["band"]
+        if isinstance(band, bool) or not isinstance(band, int) or not (0 <= band < kk):
+            raise _bad_state(source, f"band must be a harmonic index in 0..{kk - 1}, got {band!r}")
+
+        def series(key: str) -> list[NDArray[np.complex128]]:
+            items = d[key]
+            if not isinstance(items, list):
+                raise _bad_state(source, f"{key} is not a list")
+            out = [_coefficients(x, source, f"{key}[{i}]") for i, x in enumerate(items)]
+            for i, x in enumerate(out):
+                if x.size != kk:
+                    raise _bad_state(source, f"{key}[{i}] has {x.size} harmonics, not {kk}")
+            return out
+
+        inputs, measured = series("inputs"), series("measured")
+        if not inputs:
+            raise _bad_state(source, "inputs is empty (a run has at least its first input)")
+        if len(measured) != len(inputs) - 1:
+            raise _bad_state(
+                source, f"{len(measured)} measurements for {len(inputs)} inputs (need one fewer)"
+            )
+        noise = [np.asarray(s, dtype=float) for s in d["noise"]]
+        if len(noise) != len(measured) or any(
+            s.shape != (kk,) or not np.all(np.isfinite(s)) or np.any(s < 0) for s in noise
+        ):
+            raise _bad_state(source, f"noise needs {len(measured)} lists of {kk} numbers >= 0")
+        factor = d["condition"]["factor"]
+        condition = np.array([math.nan if x is None else float(x) for x in factor])
+        if condition.size != band + 1:
+            raise _bad_state(source, f"condition has {condition.size} factors, not {band + 1}")
+        scales = [float(x) for x in d["step_scales"]]
+        if len(scales) != len(inputs) or not all(0.0 <= x <= 1.0 for x in scales):
+            raise _bad_state(source, f"step_scales needs {len(inputs)} numbers in [0, 1]")
+        frozen = {int(k): dict(v) for k, v in d["frozen"].items()}
+        if any(not (0 <= k <= band) for k in frozen):
+            raise _bad_state(source, f"frozen names a harmonic outside 0..{band}")
+        errors = list(d["errors"])
+        if len(errors) != len(measured) or not all(isinstance(e, dict) for e in errors):
+            raise _bad_state(source, f"errors needs {len(measured)} entries")
+        model_text = d["model_text"]
+        if not isinstance(model_text, str):
+            raise _bad_state(source, "model_text is not text")
+        try:
+            model = model_from_dict(tomllib.loads(model_text), source=f"{source} model_text")
+        except tomllib.TOMLDecodeError as exc:
+            raise _bad_state(source, f"model_text is not a TOML model file ({exc})") from None
+        files = d.get("measured_files", [])
+        if not isinstance(files, list) or not all(isinstance(f, dict) for f in files):
+            raise _bad_state(source, "measured_files is not a list of records")
+        return cls(
+            settings=IterationSettings.from_dict(d["settings"]),
+            model_text=model_text,
+            period_s=period,
+            sample_rate_hz=fs,
+            n_samples=n,
+            desired=desired,
+            band=band,
+            condition=condition,
+            condition_source=str(d["condition"]["source"]),
+            trajectory_settings=dict(d.get("trajectory", {})),
+            inputs=inputs,
+            measured=measured,
+            noise=noise,
+            errors=errors,
+            frozen=frozen,
+            step_scales=scales,
+            measured_files=files,
+            _model=model,
+        )
 
     # ------------------------------------------------------------------ one iteration
     def update(self, y_period: ArrayLike, noise_std: ArrayLike | None = None) -> IterationReport:
@@ -770,11 +868,13 @@ def iterate_step(
     measured_csv: str | os.PathLike[str] | None = None,
     *,
     init: IterationSetup | None = None,
+    force: bool = False,
 ) -> IterationReport:
     """One iteration through files (the ``stickslip iterate`` command).
 
     With ``init`` (and no measured file): start a run in ``state_dir`` (created if missing, must
-    not hold a run), write ``input_0.csv`` and ``state.json``. With ``measured_csv``: read the
+    not hold a run; an ``input_0.csv`` there is replaced only with ``force``), write
+    ``input_0.csv`` and ``state.json``. With ``measured_csv``: read the
     response measured to the latest input, write ``input_{K+1}.csv`` and update the state.
     Files are written atomically; the state is written last, so an interrupted call can simply
     be repeated.
@@ -795,6 +895,11 @@ def iterate_step(
             raise StickslipError(f"{d} is not a folder; choose a folder for --state")
         if not d.absolute().parent.exists():
             raise StickslipError(f"folder {d.absolute().parent} does not exist; create it first")
+        if (d / "input_0.csv").exists() and not force:
+            raise StickslipError(
+                f"{d / 'input_0.csv'} already exists; pass --force to overwrite it, or choose an "
+                "empty --state folder"
+            )
         state, rep = start_iteration(
             init.model,
             init.trajectory,
@@ -821,11 +926,20 @@ def iterate_step(
     state = IterationState.from_json(sp.read_text(encoding="utf-8"), source=str(sp))
     y, m = read_measured(measured_csv, state.n_samples, state.sample_rate_hz)
     y_avg, sig = average_periods(y, state.n_samples, len(state.desired))
-    digest = hashlib.sha256(Path(measured_csv).read_bytes()).hexdigest()
-    if any(f.get("sha256") == digest for f in state.measured_files):
+    # a measurement is recognised by its numbers, not its bytes (a file saved again with other
+    # line ends or number formats is the same measurement)
+    digest = hashlib.sha256(np.ascontiguousarray(y, dtype="<f8").tobytes()).hexdigest()
+    coeffs = np.fft.rfft(y_avg)[: len(state.desired)] / state.n_samples
+    scale = max(float(np.max(np.abs(state.desired))), 1e-300)
+    used = [
+        i
+        for i, old in enumerate(state.measured)
+        if float(np.max(np.abs(old - coeffs))) <= 1e-9 * scale
+    ]
+    if any(f.get("sha256") == digest for f in state.measured_files) or used:
         raise StickslipError(
-            f"{measured_csv} was already used for an earlier iteration; measure the response to "
-            f"input_{state.iteration}.csv and pass that file"
+            f"{measured_csv} holds a measurement already used for an earlier iteration; measure "
+            f"the response to input_{state.iteration}.csv and pass that file"
         )
     rep = state.update(y_avg, sig)
     state.measured_files.append(
