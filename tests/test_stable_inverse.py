@@ -18,17 +18,19 @@ import pytest
 
 import stickslip as ss
 from stickslip._errors import StickslipError
-from stickslip._feedforward.stable import (
+from stickslip._feedforward.optimal import (
     BandLimitedInverse,
+    OptimalInverse,
+    band_weight,
+    optimal_inverse,
+)
+from stickslip._feedforward.stable import (
     InternalSplit,
     NoncausalInverse,
-    OptimalInverse,
     PreviewInverse,
     actuation_times,
-    band_weight,
     inverse_input,
     noncausal_inverse,
-    optimal_inverse,
     preview_error_bound,
     preview_inverse,
     preview_needed_s,

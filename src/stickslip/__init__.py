@@ -16,9 +16,10 @@ Waveforms (``_waveform``)
     periodic_trajectory, finite_move -> Trajectory   samples with exact derivatives
     required_sample_rate_hz
 
-Feedforward (``_feedforward``)
+Feedforward (``_feedforward``: one module per method, a base and a registry of names)
     feedforward(model, trajectory, method) -> Feedforward
     DCGain (Eq. 1), ExactInverse (Eqs. 6-9), PeriodicInverse (frequency domain)
+    FeedforwardMethod, SampledMethod -> MethodOutput   the base of every method (own methods)
     exact_inverse_blocks     streaming exact inverse with carried state
     InputLimits              amplifier range and slew rate
     NormalForm, InversePlan
@@ -47,8 +48,8 @@ Identification (``_measure``, ``_excite``, ``_fit``, ``_uncertainty``, ``_identi
     model_uncertainty -> ModelUncertainty   |dG/G|, inversion band, recommended cutoff
     identify -> Identification   the Fig. 3 workflow in one call
 
-Beyond exact inversion (``_stable_inverse``, ``_zpetc``, ``_shaping``, ``_iterative``,
-``_hysteresis``, ``_trueactuator``, ``_montecarlo``, ``_compare``)
+Beyond exact inversion (``_feedforward``: ``stable``, ``optimal``, ``zpetc``, ``shaping``;
+``_control``, ``_actuator``, ``_studies``)
     NoncausalInverse, PreviewInverse, OptimalInverse, BandLimitedInverse   feedforward methods
     ZPETC, InputShaping (zv, zvd, ei shapers)                               the usual rivals
     start_iteration, IterationSettings, iterate_step   inversion-based iterative control
@@ -92,23 +93,26 @@ _EXPORTS: dict[str, str] = {
     "ModelError": "._errors",
     "StickslipError": "._errors",
     "WaveformError": "._errors",
-    "DCGain": "._feedforward.core",
-    "ExactInverse": "._feedforward.core",
+    "FeedforwardMethod": "._feedforward.base",
+    "MethodOutput": "._feedforward.base",
+    "SampledMethod": "._feedforward.base",
     "Feedforward": "._feedforward.core",
-    "InputLimits": "._feedforward.core",
-    "InversePlan": "._feedforward.core",
-    "NormalForm": "._feedforward.core",
-    "PeriodicInverse": "._feedforward.core",
-    "StickslipWarning": "._feedforward.core",
-    "exact_inverse_blocks": "._feedforward.core",
     "feedforward": "._feedforward.core",
+    "DCGain": "._feedforward.dcgain",
+    "ExactInverse": "._feedforward.exact",
+    "exact_inverse_blocks": "._feedforward.exact",
+    "InputLimits": "._feedforward.limits",
+    "StickslipWarning": "._feedforward.limits",
+    "InversePlan": "._feedforward.normalform",
+    "NormalForm": "._feedforward.normalform",
+    "BandLimitedInverse": "._feedforward.optimal",
+    "OptimalInverse": "._feedforward.optimal",
+    "PeriodicInverse": "._feedforward.periodic",
     "InputShaping": "._feedforward.shaping",
     "ei": "._feedforward.shaping",
     "zv": "._feedforward.shaping",
     "zvd": "._feedforward.shaping",
-    "BandLimitedInverse": "._feedforward.stable",
     "NoncausalInverse": "._feedforward.stable",
-    "OptimalInverse": "._feedforward.stable",
     "PreviewInverse": "._feedforward.stable",
     "preview_needed_s": "._feedforward.stable",
     "ZPETC": "._feedforward.zpetc",
@@ -194,26 +198,16 @@ if TYPE_CHECKING:
     from ._device.friction import Coulomb, LuGre
     from ._device.simulate import DeviceResult, LinearSlider, RotaryDisk, simulate_device
     from ._errors import InputLimitError, ModelError, StickslipError, WaveformError
-    from ._feedforward.core import (
-        DCGain,
-        ExactInverse,
-        Feedforward,
-        InputLimits,
-        InversePlan,
-        NormalForm,
-        PeriodicInverse,
-        StickslipWarning,
-        exact_inverse_blocks,
-        feedforward,
-    )
+    from ._feedforward.base import FeedforwardMethod, MethodOutput, SampledMethod
+    from ._feedforward.core import Feedforward, feedforward
+    from ._feedforward.dcgain import DCGain
+    from ._feedforward.exact import ExactInverse, exact_inverse_blocks
+    from ._feedforward.limits import InputLimits, StickslipWarning
+    from ._feedforward.normalform import InversePlan, NormalForm
+    from ._feedforward.optimal import BandLimitedInverse, OptimalInverse
+    from ._feedforward.periodic import PeriodicInverse
     from ._feedforward.shaping import InputShaping, ei, zv, zvd
-    from ._feedforward.stable import (
-        BandLimitedInverse,
-        NoncausalInverse,
-        OptimalInverse,
-        PreviewInverse,
-        preview_needed_s,
-    )
+    from ._feedforward.stable import NoncausalInverse, PreviewInverse, preview_needed_s
     from ._feedforward.zpetc import ZPETC
     from ._identify.excite import Excitation, band_limited_noise, chirp, multisine
     from ._identify.fit import FitResult, OrderScan, bode_figure, fit_errors, fit_model, order_scan
@@ -293,6 +287,7 @@ __all__ = [
     "ExactInverse",
     "Excitation",
     "Feedforward",
+    "FeedforwardMethod",
     "FitResult",
     "FrequencyResponseData",
     "Hybrid",
@@ -304,6 +299,7 @@ __all__ = [
     "IterationSettings",
     "LinearSlider",
     "LuGre",
+    "MethodOutput",
     "ModelError",
     "ModelUncertainty",
     "MonteCarloResult",
@@ -319,6 +315,7 @@ __all__ = [
     "PreviewInverse",
     "ReproduceSettings",
     "RotaryDisk",
+    "SampledMethod",
     "Samples",
     "Sawtooth",
     "Smoothing",

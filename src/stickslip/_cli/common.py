@@ -23,6 +23,8 @@ __all__ = [
     "limit_options",
     "limits_from",
     "load_model_arg",
+    "method_options",
+    "method_settings",
     "parse_band",
     "positive",
     "prepare_out",
@@ -93,6 +95,29 @@ def limit_options(p: argparse.ArgumentParser) -> None:
         type=positive("slew rate"),
         help="amplifier slew-rate limit, input unit per s",
     )
+
+
+def method_options(p: argparse.ArgumentParser, *, skip: tuple[str, ...] = ()) -> None:
+    """The feedforward methods' settings (from the method registry) as options, each once;
+    ``skip`` leaves out settings a command gives its own way."""
+    from .._feedforward.registry import METHOD_ENTRIES
+
+    seen = set(skip)
+    for entry in METHOD_ENTRIES:
+        for o in entry.options:
+            if o.name not in seen:
+                seen.add(o.name)
+                p.add_argument(
+                    o.flag, type=o.type, metavar=o.metavar, help=f"{entry.name}: {o.help}"
+                )
+
+
+def method_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The methods' settings given on the command line, by option name."""
+    from .._feedforward.registry import METHOD_ENTRIES
+
+    names = {o.name for e in METHOD_ENTRIES for o in e.options}
+    return {k: getattr(args, k) for k in sorted(names) if getattr(args, k, None) is not None}
 
 
 def axis_option(axis: str) -> str:

@@ -8,21 +8,33 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import StickslipError
-from .._studies.compare import COMPARE_METHODS
-from .common import device_and_drive, device_options, limits_from, positive
+from .._feedforward.registry import COMPARE_METHODS, NAMES
+from .common import (
+    device_and_drive,
+    device_options,
+    limits_from,
+    method_options,
+    method_settings,
+    positive,
+)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     co = sub.add_parser("compare", help="DC-gain, shaping, ZPETC, exact, optimal, iterative")
     device_options(co)
     co.add_argument("--frequencies-hz", default="50,100,200", help="a list or START:STOP:STEP")
-    co.add_argument("--methods", default=",".join(COMPARE_METHODS))
+    co.add_argument(
+        "--methods",
+        default=",".join(COMPARE_METHODS),
+        help=f"comma-separated, any of: {', '.join(NAMES)}, iterative",
+    )
     co.add_argument(
         "--optimal-weight",
         type=positive("optimal weight"),
         default=1e-2,
         help="input weight of the optimal inverse, relative to |G(0)|^2",
     )
+    method_options(co, skip=("input_weight",))
     co.add_argument(
         "--out", required=True, type=Path, help="folder for compare.csv, compare.json, compare.png"
     )
@@ -47,6 +59,7 @@ def run(args: argparse.Namespace) -> int:
         methods=[m.strip() for m in args.methods.split(",") if m.strip()],
         limits=limits_from(args),
         optimal_weight=args.optimal_weight,
+        settings=method_settings(args),
     )
     print(
         f"{'method':>14} {'Hz':>6} {'max err':>10} {'rms err':>10} {'peak in':>9} "

@@ -5,64 +5,42 @@ from __future__ import annotations
 import argparse
 import io
 import json
-import math
 import sys
 import warnings
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .._errors import StickslipError
-from .._feedforward.core import METHODS
-from .common import cycles, duty, limit_options, limits_from, load_model_arg, parse_band, positive
+from .._feedforward.registry import DEFAULT_METHOD, NAMES
+from .common import (
+    cycles,
+    duty,
+    limit_options,
+    limits_from,
+    load_model_arg,
+    method_options,
+    method_settings,
+    positive,
+)
 
 
 def _invert_method(args: argparse.Namespace, model: Any) -> Any:
-    from .._feedforward.stable import (
-        BandLimitedInverse,
-        OptimalInverse,
-        PreviewInverse,
-        preview_needed_s,
-    )
+    """The method named by ``--method``, built from its settings (the registry's options);
+    a setting the method does not take is refused."""
+    from .._feedforward.registry import method_for
 
-    if args.method == "preview":
-        t = args.preview_s if args.preview_s is not None else preview_needed_s(model, 1e-6)
-        if not (math.isfinite(t) and t >= 0):
-            raise StickslipError(f"--preview-s must be a non-negative time, got {t}")
-        return PreviewInverse(t)
-    if args.method == "band-limited":
-        band = parse_band(args.band_hz)
-        if band is None:
-            raise StickslipError("--method band-limited needs --band-hz LOW:HIGH")
-        return BandLimitedInverse(band)
-    if args.method == "optimal":
-        if not (math.isfinite(args.input_weight) and args.input_weight >= 0):
-            raise StickslipError(f"--input-weight must be >= 0, got {args.input_weight}")
-        return OptimalInverse(input_weight=args.input_weight * model.dc_gain**2)
-    return METHODS[args.method]
+    return method_for(args.method, model, method_settings(args))
 
 
-#: Methods whose input starts before or goes on after the motion (frequency domain, noncausal,
-#: or inverting slow internal dynamics like ZPETC): finite moves get rest for them.
-_NONCAUSAL = ("periodic", "noncausal", "preview", "optimal", "band-limited", "zpetc")
-
-
-def _finite_move_for(method: str, model: Any, waveform: Any, common: dict[str, Any]) -> Any:
-    """A finite move with enough rest for the method: post-actuation rest after the motion and,
-    for models with right-half-plane zeros, pre-actuation rest before it."""
-    from .._feedforward.stable import actuation_times, with_lead_in
+def _finite_move_for(method: Any, model: Any, waveform: Any, common: dict[str, Any]) -> Any:
+    """A finite move with the rest the method needs (``method.finite_move_rest``): rest after
+    the motion and, before it (moved ahead with ``with_lead_in``), pre-actuation room."""
+    from .._feedforward.stable import with_lead_in
     from .._waveform.waveform import finite_move
 
-    if method not in _NONCAUSAL:
-        return finite_move(waveform, **common)
-    times = actuation_times(model)
-    post = max(times.post_s, 14 * model.internal_time_constant_s())
-    if method == "band-limited":  # the band edge's taper rings on in time: give it as long again
-        post *= 2
-    pre = times.pre_s if not model.is_minimum_phase else 0.0
-    move = finite_move(waveform, settle_s=post + pre, **common)
-    return with_lead_in(move, pre) if pre > 0 else move
+    rest = method.finite_move_rest(model)
+    move = finite_move(waveform, settle_s=rest.after_s + rest.before_s, **common)
+    return with_lead_in(move, rest.before_s) if rest.before_s > 0 else move
 
 
 def _with_hysteresis_inverse(
@@ -70,6 +48,8 @@ def _with_hysteresis_inverse(
 ) -> tuple[Any, Any]:
     """The linear inverse followed by the true actuator's hysteresis inverse, and the true
     actuator's noise-free periodic response to it."""
+    import numpy as np
+
     from .._actuator.true_actuator import paper_true_actuator
 
     if not traj.periodic:
@@ -134,25 +114,14 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         default="rest",
         help="rest: a finite move from and to rest (default); periodic: periodic steady state",
     )
-    inv.add_argument("--method", choices=[*METHODS, "preview", "band-limited"], default="inverse")
-    inv.add_argument(
-        "--preview-s",
-        type=float,
-        help="preview: preview time in s (default: what 1e-6 accuracy needs)",
-    )
-    inv.add_argument("--band-hz", help="band-limited: invert within LOW:HIGH, DC-gain outside")
+    inv.add_argument("--method", choices=NAMES, default=DEFAULT_METHOD)
+    method_options(inv)
     inv.add_argument(
         "--hysteresis-inverse",
         choices=["paper"],
         help="put the Prandtl-Ishlinskii inverse of the simulated true actuator in "
         "series with the linear inverse (with --start periodic); 'simulated' is "
         "then the true actuator's noise-free response",
-    )
-    inv.add_argument(
-        "--input-weight",
-        type=float,
-        default=0.0,
-        help="optimal: input weight relative to |G(0)|^2 (0: exact inversion)",
     )
     limit_options(inv)
     inv.add_argument(
@@ -166,6 +135,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from .._actuator.simulate import simulate
     from .._feedforward.core import feedforward
     from .._io import write_files_atomically
@@ -209,7 +180,7 @@ def run(args: argparse.Namespace) -> int:
     if args.start == "periodic":
         traj = periodic_trajectory(wf, **common)
     else:
-        traj = _finite_move_for(args.method, model, wf, common)
+        traj = _finite_move_for(method, model, wf, common)
     limits = limits_from(args, clip=args.clip)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

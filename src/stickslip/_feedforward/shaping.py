@@ -43,6 +43,23 @@ from numpy.typing import ArrayLike, NDArray
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.waveform import Trajectory
+from .base import SampledMethod
+
+__all__ = [
+    "InputShaping",
+    "Mode",
+    "Shaper",
+    "convolve",
+    "dominant_modes",
+    "ei",
+    "ei_zero_frequencies_hz",
+    "input_shaping_input",
+    "residual_vibration",
+    "shape",
+    "shapers_for",
+    "zv",
+    "zvd",
+]
 
 ShaperKind = Literal["zv", "zvd", "ei"]
 
@@ -349,12 +366,23 @@ def shapers_for(
 
 # ---------------------------------------------------------------------------- strategy
 @dataclass(frozen=True)
-class InputShaping:
+class InputShaping(SampledMethod):
     """The DC-gain drive ``y_d / K_dc`` convolved with shapers for the model's dominant modes.
 
-    ``centered``: advance the shaped command by the shaper's centroid (noncausal, uses the
-    known future of the trajectory) so that the shaper adds no mean delay; otherwise the
-    shaped drive lags the trajectory by ``shaper.centroid_s`` (the usual causal shaper).
+    Parameters
+    ----------
+    kind
+        ``"zv"``, ``"zvd"`` (default) or ``"ei"``.
+    tolerance
+        The EI shaper's residual vibration at the design frequency, in (0, 1).
+    min_weight
+        Modes whose step-response share is below this are not shaped (:func:`dominant_modes`).
+    centered
+        Advance the shaped command by the shaper's centroid (noncausal, uses the known future
+        of the trajectory) so that the shaper adds no mean delay; otherwise the shaped drive
+        lags the trajectory by ``shaper.centroid_s`` (the usual causal shaper).
+    name
+        The method's name in results (default ``"input-shaping"``).
     """
 
     kind: ShaperKind = "zvd"

@@ -1,9 +1,12 @@
-"""Inverses beyond the causal exact inverse: noncausal, preview, optimal and band-limited.
+"""Stable inversion: noncausal (Devasia, Chen and Paden 1996) and preview-based (Zou and Devasia
+1999), and the base of the methods solved into an :class:`InverseInput`.
 
-Four strategies, each a small frozen dataclass, solved by :func:`inverse_input` (or the function
-named after it) into an :class:`InverseInput`: the input samples at ``trajectory.t_s``, the model
-state (of ``model.state_space()``) at t = 0 under which that input does what the method promises,
-and, for the frequency-domain methods, the input's Fourier series.
+:class:`StableMethod` is the base of these two methods and of the frequency-domain ones of
+:mod:`~stickslip._feedforward.optimal`: each is a small frozen dataclass, solved by its
+:meth:`~StableMethod.inverse` (or :func:`inverse_input`, or the function named after it) into an
+:class:`InverseInput`: the input samples at ``trajectory.t_s``, the model state (of
+``model.state_space()``) at t = 0 under which that input does what the method promises, and,
+for the frequency-domain methods, the input's Fourier series.
 
 ``NoncausalInverse()`` -- stable inversion (Devasia, Chen and Paden, IEEE TAC 41(7), 1996)
     In the normal form of :class:`NormalForm` (time scaled by ``time_scale``), the internal
@@ -32,72 +35,50 @@ and, for the frequency-domain methods, the input's Fourier series.
     rounded to whole samples. The truncation error decays as exp(-Re(z_u) T_p):
     :func:`preview_needed_s` and :func:`preview_error_bound`.
 
-``OptimalInverse(input_weight=Q, error_weight=R)`` -- Dewey, Leang and Devasia (1998); Devasia
-    (2002). Per harmonic of the trajectory's Fourier series it minimizes
-
-        J = int R(f) |Y_d(f) - G(j 2 pi f) U(f)|^2 + Q(f) |U(f)|^2 df
-
-    whose minimizer is ``U = conj(G) R / (R |G|^2 + Q) Y_d``. Q and R are constants or callables
-    of frequency in Hz (Q in (input unit)^-2 relative to R in (output unit)^-2, i.e. Q is
-    compared with R |G|^2). Q -> 0 gives the exact (periodic, noncausal) inverse Y_d / G.
-
-``BandLimitedInverse(band_hz=(f_lo, f_hi))`` or ``BandLimitedInverse.from_uncertainty(...)``
-    ``U = [w(f) / G + (1 - w(f)) / K_dc] Y_d`` (``outside="dc-gain"``) or ``w(f) Y_d / G``
-    (``outside="zero"``), with ``w = 1`` inside the band, 0 outside, and raised-cosine tapers of
-    width ``transition_hz`` *inside* the band edges (``w = 0.5 (1 - cos(pi (f - f_lo) / df))``
-    over [f_lo, f_lo + df], ``w = 0.5 (1 + cos(pi (f - (f_hi - df)) / df))`` over
-    [f_hi - df, f_hi]; no taper at f_lo = 0), so the model is never inverted where it is not
-    trusted. From an uncertainty curve (``frequency_hz``, ``|dG/G|``, or a
-    :class:`ModelUncertainty`) the band is [0, f_1], f_1 the first frequency where |dG/G|
-    reaches 1 (interpolated; the end of the data if it stays below 1) -- the inversion band of
-    Devasia (IEEE TAC 47(11), 2002), trusting the model's DC gain below the data.
-
-Frequency-domain methods treat a finite move as one period of its record, so the record must
-end with enough rest for the (noncausal) input to settle; it is refused otherwise.
+The frequency-domain methods treat a finite move as one period of its record, so the record
+must end with enough rest for the (noncausal) input to settle; it is refused otherwise. How much
+rest a finite move needs for these methods: :func:`noncausal_rest`.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from abc import abstractmethod
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import Any
 
 import numba
 import numpy as np
 import scipy.linalg
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from .._actuator.simulate import polynomial_hold, quintic_hermite_weights, simulate
 from .._errors import ModelError, StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.spectral import Spectrum, sample_series
 from .._waveform.waveform import Trajectory
-from . import core as _ff
+from .base import FeedforwardMethod, MethodOutput, MoveRest, check_trajectory
+from .normalform import NormalForm, periodic_internal_state
 
 __all__ = [
     "ActuationTimes",
-    "BandLimitedInverse",
     "InternalSplit",
     "InverseInput",
     "NoncausalInverse",
-    "OptimalInverse",
     "PreviewError",
     "PreviewInverse",
     "StableMethod",
     "actuation_times",
-    "band_limited_inverse",
-    "band_weight",
+    "impulse_response_l1",
     "inverse_input",
     "noncausal_inverse",
-    "optimal_inverse",
+    "noncausal_rest",
     "preview_error_bound",
     "preview_inverse",
     "preview_needed_s",
     "with_lead_in",
 ]
-
-Weight = float | Callable[[NDArray[np.float64]], ArrayLike]
 
 #: relative size of the input at a finite move's record ends above which it is refused
 _EDGE_TOL = 1e-6
@@ -106,20 +87,65 @@ _REST_TOL = 1e-9
 
 
 # ---------------------------------------------------------------------------- strategies
+class StableMethod(FeedforwardMethod):
+    """A method solved into an :class:`InverseInput` (noncausal, preview, optimal,
+    band-limited). Its input may start before the motion and go on after it: a finite move gets
+    the rest of :func:`noncausal_rest`."""
+
+    @abstractmethod
+    def inverse(self, model: ActuatorModel, trajectory: Trajectory) -> InverseInput:
+        """The method's :class:`InverseInput` for ``trajectory``."""
+
+    def compute(self, model: ActuatorModel, trajectory: Trajectory) -> MethodOutput:
+        """The input, initial state and spectrum of :meth:`inverse`."""
+        inv = self.inverse(model, trajectory)
+        return MethodOutput(inv.input, inv.initial_state, inv.spectrum)
+
+    def finite_move_rest(self, model: ActuatorModel) -> MoveRest:
+        """Pre- and post-actuation rest (:func:`noncausal_rest`)."""
+        return noncausal_rest(model)
+
+
 @dataclass(frozen=True)
-class NoncausalInverse:
+class NoncausalInverse(StableMethod):
     """Noncausal stable inversion (Devasia, Chen, Paden 1996): bounded for any zeros off the
-    imaginary axis. ``tolerance``: a finite move is refused when the input at either end of its
-    record exceeds this fraction of its peak (not enough rest for pre-/post-actuation)."""
+    imaginary axis.
+
+    Parameters
+    ----------
+    tolerance
+        A finite move is refused when the input at either end of its record exceeds this
+        fraction of its peak (not enough rest for pre-/post-actuation).
+    name
+        The method's name in results (default ``"noncausal"``).
+    """
 
     tolerance: float = _EDGE_TOL
     name: str = "noncausal"
 
+    def derivatives_needed(self, model: ActuatorModel) -> int:
+        """r + 1, as the exact inverse."""
+        return model.relative_degree + 1
+
+    def inverse(self, model: ActuatorModel, trajectory: Trajectory) -> InverseInput:
+        """:func:`noncausal_inverse` with this method."""
+        return noncausal_inverse(model, trajectory, self)
+
 
 @dataclass(frozen=True)
-class PreviewInverse:
-    """Preview-based stable inversion (Zou and Devasia 1999) with ``preview_s`` seconds of
-    preview (rounded to whole samples)."""
+class PreviewInverse(StableMethod):
+    """Preview-based stable inversion (Zou and Devasia 1999).
+
+    Parameters
+    ----------
+    preview_s
+        Preview time in seconds (rounded to whole samples); :func:`preview_needed_s` gives
+        what an accuracy needs.
+    tolerance
+        As for :class:`NoncausalInverse`.
+    name
+        The method's name in results (default ``"preview"``).
+    """
 
     preview_s: float
     tolerance: float = _EDGE_TOL
@@ -131,85 +157,22 @@ class PreviewInverse:
                 f"preview_s must be a non-negative number of seconds, got {self.preview_s!r}"
             )
 
+    def derivatives_needed(self, model: ActuatorModel) -> int:
+        """r + 1, as the exact inverse."""
+        return model.relative_degree + 1
 
-@dataclass(frozen=True)
-class OptimalInverse:
-    """Optimal inversion: minimizes J = int R |Y_d - G U|^2 + Q |U|^2 df per frequency, so
-    U = conj(G) R / (R |G|^2 + Q) Y_d. ``input_weight`` Q and ``error_weight`` R are
-    non-negative constants or callables ``f(frequency_hz) -> array``."""
-
-    input_weight: Weight = 0.0
-    error_weight: Weight = 1.0
-    name: str = "optimal"
-
-
-@dataclass(frozen=True)
-class BandLimitedInverse:
-    """Exact inversion inside ``band_hz``, the DC-gain drive (or nothing) outside, with a
-    raised-cosine transition of ``transition_hz`` inside each band edge (default: 20 % of the
-    band's width)."""
-
-    band_hz: tuple[float, float]
-    transition_hz: float | None = None
-    outside: Literal["dc-gain", "zero"] = "dc-gain"
-    name: str = "band-limited"
-
-    def __post_init__(self) -> None:
-        lo, hi = (float(v) for v in self.band_hz)
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
-            raise StickslipError(f"band_hz must be (low, high) with 0 <= low <= high, got {lo, hi}")
-        object.__setattr__(self, "band_hz", (lo, hi))
-        if self.transition_hz is not None and not (
-            math.isfinite(self.transition_hz) and self.transition_hz >= 0
-        ):
-            raise StickslipError(
-                f"transition_hz must be a non-negative number of Hz, got {self.transition_hz!r}"
-            )
-        if self.outside not in ("dc-gain", "zero"):
-            raise StickslipError(f"outside must be 'dc-gain' or 'zero', got {self.outside!r}")
+    def inverse(self, model: ActuatorModel, trajectory: Trajectory) -> InverseInput:
+        """:func:`preview_inverse` with this method."""
+        return preview_inverse(model, trajectory, self)
 
     @classmethod
-    def from_uncertainty(
-        cls,
-        uncertainty: Any,
-        relative_uncertainty: ArrayLike | None = None,
-        *,
-        transition_hz: float | None = None,
-        outside: Literal["dc-gain", "zero"] = "dc-gain",
-    ) -> BandLimitedInverse:
-        """The band [0, f_1] where ``|dG/G| < 1`` (Devasia 2002).
-
-        Give a :class:`ModelUncertainty` (its ``frequency_hz`` and ``relative_uncertainty``) or
-        the two arrays ``(frequency_hz, relative_uncertainty)``. f_1 is the first frequency where
-        the curve reaches 1, linearly interpolated; the last frequency if it stays below 1; 0
-        (no inversion) if it starts at or above 1.
-        """
-        if relative_uncertainty is None:
-            f = np.asarray(uncertainty.frequency_hz, dtype=float)
-            du = np.asarray(uncertainty.relative_uncertainty, dtype=float)
-        else:
-            f = np.asarray(uncertainty, dtype=float)
-            du = np.asarray(relative_uncertainty, dtype=float)
-        if f.ndim != 1 or f.shape != du.shape or f.size < 1:
-            raise StickslipError(
-                "give the uncertainty as two 1-D arrays of equal length: frequency_hz and |dG/G|"
-            )
-        order = np.argsort(f)
-        f, du = f[order], du[order]
-        if not (np.all(np.isfinite(f)) and np.all(np.isfinite(du)) and np.all(f >= 0)):
-            raise StickslipError("the uncertainty curve must be finite with frequencies >= 0 Hz")
-        above = np.nonzero(du >= 1.0)[0]
-        if above.size == 0:
-            f1 = float(f[-1])
-        elif above[0] == 0:
-            f1 = 0.0
-        else:
-            i = int(above[0])
-            f1 = float(np.interp(1.0, [du[i - 1], du[i]], [f[i - 1], f[i]]))
-        return cls((0.0, f1), transition_hz=transition_hz, outside=outside)
-
-
-StableMethod = NoncausalInverse | PreviewInverse | OptimalInverse | BandLimitedInverse
+    def from_settings(cls, model: ActuatorModel, settings: Mapping[str, Any]) -> PreviewInverse:
+        """``preview_s`` as given, else what an accuracy of 1e-6 needs on ``model``."""
+        t = settings.get("preview_s")
+        t = preview_needed_s(model, 1e-6) if t is None else t
+        if not (math.isfinite(t) and t >= 0):
+            raise StickslipError(f"--preview-s must be a non-negative time, got {t}")
+        return cls(t)
 
 
 # ---------------------------------------------------------------------------- results
@@ -266,7 +229,7 @@ class InternalSplit:
     ``u = (y^(r) - k_xi xi - k_s z_s - k_u z_u) / form.cab``. ``condition`` is cond(v).
     """
 
-    form: _ff.NormalForm
+    form: NormalForm
     v: NDArray[np.float64]
     v_inv: NDArray[np.float64]
     a_s: NDArray[np.float64]
@@ -280,7 +243,7 @@ class InternalSplit:
 
     @classmethod
     def of(cls, model: ActuatorModel) -> InternalSplit:
-        form = _ff.NormalForm.of(model)
+        form = NormalForm.of(model)
         r, ni = form.r, form.n_internal
         k = (form.ca_r[0] @ form.t_inv).astype(float)
         if ni == 0:
@@ -391,13 +354,13 @@ def _periodic_z(split: InternalSplit, spectrum: Spectrum, t: float) -> NDArray[n
     """[z_s; z_u] at time t on the periodic steady state driven by the series."""
     f = spectrum.frequencies_hz
     shifted = spectrum.scaled(np.exp(2j * np.pi * f * t))
-    eta = _ff.periodic_internal_state(split.form, shifted)
+    eta = periodic_internal_state(split.form, shifted)
     return np.asarray(split.v_inv @ eta)
 
 
 # ---------------------------------------------------------------------------- time domain
 def _check(model: ActuatorModel, trajectory: Trajectory, need: int) -> None:
-    _ff._check_trajectory(model, trajectory, need)
+    check_trajectory(model, trajectory, need)
 
 
 def _rest_s(trajectory: Trajectory) -> tuple[float, float]:
@@ -447,6 +410,19 @@ def actuation_times(model: ActuatorModel, tolerance: float = _EDGE_TOL) -> Actua
         post_s=_decay_time(split.a_s, w0, tolerance),
         tolerance=tolerance,
     )
+
+
+def noncausal_rest(model: ActuatorModel, *, post_factor: float = 1.0) -> MoveRest:
+    """The rest a finite move needs for a noncausal input (periodic, noncausal, preview,
+    optimal, band-limited inverses; ZPETC): after the motion, the post-actuation time of
+    :func:`actuation_times` but at least 14 internal time constants (times ``post_factor``);
+    before it, the pre-actuation time for a model with right-half-plane zeros (else none)."""
+    times = actuation_times(model)
+    post = max(times.post_s, 14 * model.internal_time_constant_s())
+    if post_factor != 1.0:
+        post *= post_factor
+    pre = times.pre_s if not model.is_minimum_phase else 0.0
+    return MoveRest(before_s=pre, after_s=post)
 
 
 def _scaled_series(trajectory: Trajectory, split: InternalSplit, extra: int) -> NDArray[np.float64]:
@@ -618,96 +594,6 @@ def preview_error_bound(
     )
 
 
-# ---------------------------------------------------------------------------- frequency domain
-def _weight(w: Weight, f: NDArray[np.float64], what: str) -> NDArray[np.float64]:
-    val = np.asarray(w(f) if callable(w) else w, dtype=float)
-    val = np.broadcast_to(val, f.shape).astype(float)
-    if not np.all(np.isfinite(val)) or np.any(val < 0):
-        raise StickslipError(f"the {what} must be finite and non-negative at every frequency")
-    return val
-
-
-def _spectral_result(
-    model: ActuatorModel,
-    trajectory: Trajectory,
-    factor: NDArray[np.complex128],
-    name: str,
-    tolerance: float = _EDGE_TOL,
-) -> InverseInput:
-    spec = trajectory.spectrum.scaled(factor)
-    u = sample_series(spec, trajectory.sample_rate_hz, trajectory.n_samples)[0]
-    x0 = _ff.periodic_state(model, spec)
-    if not trajectory.periodic:
-        edge = max(abs(u[0]), abs(u[-1]))
-        if edge > tolerance * max(float(np.max(np.abs(u))), 1e-300):
-            times = actuation_times(model, tolerance)
-            rest = times.pre_s + times.post_s
-            raise StickslipError(
-                f"the finite move is too short for the {name} inverse to settle (input "
-                f"{edge:.3g} {model.input_unit} at the ends); add rest: finite_move(..., "
-                f"settle_s >= {math.ceil(max(rest, 1e-4) * 1e4) / 1e4:g})"
-            )
-    return _result(trajectory, u, x0, spec, name)
-
-
-def optimal_inverse(
-    model: ActuatorModel, trajectory: Trajectory, method: OptimalInverse
-) -> InverseInput:
-    """U = conj(G) R / (R |G|^2 + Q) Y_d per harmonic of the trajectory's series."""
-    _check(model, trajectory, 0)
-    f = trajectory.spectrum.frequencies_hz
-    g = model.frequency_response(f)
-    q = _weight(method.input_weight, f, "input weight")
-    r = _weight(method.error_weight, f, "error weight")
-    den = r * np.abs(g) ** 2 + q
-    if np.any(den == 0):
-        bad = f[np.nonzero(den == 0)[0][0]]
-        raise StickslipError(
-            f"R |G|^2 + Q is zero at {bad:g} Hz: give a positive error or input weight there"
-        )
-    return _spectral_result(model, trajectory, np.conj(g) * r / den, method.name)
-
-
-def band_weight(
-    frequency_hz: ArrayLike, band_hz: tuple[float, float], transition_hz: float | None = None
-) -> NDArray[np.float64]:
-    """The inversion weight w(f) of :class:`BandLimitedInverse` (1 inside, 0 outside,
-    raised-cosine tapers inside the band edges)."""
-    f = np.asarray(frequency_hz, dtype=float)
-    lo, hi = band_hz
-    df = 0.2 * (hi - lo) if transition_hz is None else float(transition_hz)
-    df = min(df, hi - lo) if lo > 0 else min(df, hi)
-    w = ((f >= lo) & (f <= hi)).astype(float)
-    if df > 0:
-        top = (f > hi - df) & (f <= hi)
-        w[top] = 0.5 * (1 + np.cos(np.pi * (f[top] - (hi - df)) / df))
-        if lo > 0:
-            bottom = (f >= lo) & (f < lo + df)
-            w[bottom] = np.minimum(w[bottom], 0.5 * (1 - np.cos(np.pi * (f[bottom] - lo) / df)))
-    if hi <= lo:
-        w[:] = 0.0
-    return w
-
-
-def band_limited_inverse(
-    model: ActuatorModel, trajectory: Trajectory, method: BandLimitedInverse
-) -> InverseInput:
-    """Exact inversion in the band, DC-gain drive (or no input) outside; see the module doc."""
-    _check(model, trajectory, 0)
-    f = trajectory.spectrum.frequencies_hz
-    g = model.frequency_response(f)
-    w = band_weight(f, method.band_hz, method.transition_hz)
-    inv = np.zeros_like(g)
-    use = w > 0
-    if np.any(np.abs(g[use]) == 0):
-        raise ModelError("the model has a zero on the imaginary axis inside the band")
-    inv[use] = 1.0 / g[use]
-    rest = (1.0 - w) / model.dc_gain if method.outside == "dc-gain" else 0.0
-    # the band edge's raised-cosine taper has a time kernel that decays only algebraically
-    # (~1/t^3), so the record ends hold ~1e-6 of the input: allow 1e-5 there
-    return _spectral_result(model, trajectory, w * inv + rest, method.name, tolerance=1e-5)
-
-
 # ---------------------------------------------------------------------------- helpers
 def _result(
     trajectory: Trajectory,
@@ -727,16 +613,10 @@ def _result(
 def inverse_input(
     model: ActuatorModel, trajectory: Trajectory, method: StableMethod
 ) -> InverseInput:
-    """Dispatch to the function of ``method``."""
-    if isinstance(method, NoncausalInverse):
-        return noncausal_inverse(model, trajectory, method)
-    if isinstance(method, PreviewInverse):
-        return preview_inverse(model, trajectory, method)
-    if isinstance(method, OptimalInverse):
-        return optimal_inverse(model, trajectory, method)
-    if isinstance(method, BandLimitedInverse):
-        return band_limited_inverse(model, trajectory, method)
-    raise StickslipError(f"unknown inversion method {method!r}")
+    """The :class:`InverseInput` of ``method`` (its :meth:`~StableMethod.inverse`)."""
+    if not isinstance(method, StableMethod):
+        raise StickslipError(f"unknown inversion method {method!r}")
+    return method.inverse(model, trajectory)
 
 
 def with_lead_in(trajectory: Trajectory, lead_in_s: float) -> Trajectory:

@@ -46,15 +46,39 @@ from .._errors import ModelError, StickslipError
 from .._model.model import ActuatorModel, DiscreteModel
 from .._waveform.spectral import sample_series
 from .._waveform.waveform import Trajectory
+from .base import MoveRest, SampledMethod
+from .stable import noncausal_rest
+
+__all__ = [
+    "ZPETC",
+    "ComparisonRow",
+    "ZPETCFilter",
+    "compare_methods",
+    "split_zeros",
+    "steady_state_output",
+    "zpetc_filter",
+    "zpetc_input",
+]
 
 
 @dataclass(frozen=True)
-class ZPETC:
+class ZPETC(SampledMethod):
     """ZPETC strategy on the ZOH model at the trajectory's sample rate.
 
     A zero ``z`` of G(z) is acceptable (inverted exactly) when ``|z| < max_radius`` and
     ``|z + 1| > minus_one_distance`` (zeros close to -1 would make the input ring at the
     Nyquist frequency); all others get the zero-phase treatment.
+
+    Parameters
+    ----------
+    max_radius
+        Zeros of G(z) at or beyond this radius are unacceptable, in (0, 1].
+    minus_one_distance
+        Zeros within this distance of -1 are unacceptable, in [0, 2).
+    name
+        The method's name in results (default ``"zpetc"``).
+    hold
+        The reconstruction the input is played with (default ``"zoh"``: a DAC).
     """
 
     max_radius: float = 1.0
@@ -73,6 +97,11 @@ class ZPETC:
     def input_for(self, model: ActuatorModel, trajectory: Trajectory) -> NDArray[np.float64]:
         """The ZPETC input at the trajectory's samples (see :func:`zpetc_input`)."""
         return zpetc_input(model, trajectory, self)
+
+    def finite_move_rest(self, model: ActuatorModel) -> MoveRest:
+        """The noncausal inverse's rest: ZPETC inverts the slow internal dynamics too, and
+        starts ahead of the motion by its preview."""
+        return noncausal_rest(model)
 
 
 @dataclass(frozen=True, eq=False)

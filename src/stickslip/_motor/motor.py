@@ -24,13 +24,12 @@ from .._actuator.simulate import periodic_initial_state, simulate
 from .._device.device import Device
 from .._device.simulate import DeviceResult, simulate_device
 from .._errors import StickslipError
-from .._feedforward.core import (
-    METHODS,
-    InputLimits,
-    Method,
-    feedforward,
-    periodic_state,
-)
+from .._feedforward.base import FeedforwardMethod
+from .._feedforward.core import feedforward
+from .._feedforward.limits import InputLimits
+from .._feedforward.normalform import periodic_state
+from .._feedforward.periodic import PeriodicInverse
+from .._feedforward.registry import method_for
 from .._model.model import ActuatorModel
 from .._motor.steady import block_cycles, periodic_orbit
 from .._waveform.waveform import Sawtooth, Smoothing, Waveform, periodic_trajectory
@@ -121,7 +120,7 @@ class SpeedPoint:
 def tip_motion(
     model: ActuatorModel,
     frequency_hz: float,
-    method: Method,
+    method: FeedforwardMethod,
     drive: Drive,
     *,
     limits: InputLimits | None = None,
@@ -142,7 +141,7 @@ def tip_motion(
 def tip_motions(
     model: ActuatorModel,
     frequency_hz: float,
-    method: Method,
+    method: FeedforwardMethod,
     drive: Drive,
     *,
     limits: InputLimits | None = None,
@@ -176,7 +175,7 @@ def tip_motions(
             x0 = periodic_initial_state(plant, ff.input[:per], drive.sample_rate_hz, hold=ff.hold)
         else:  # the periodic state of the plant under this input
             if spec is None:  # the exact inverse on a periodic trajectory equals the periodic one
-                spec = feedforward(model, traj, METHODS["periodic"]).spectrum
+                spec = feedforward(model, traj, PeriodicInverse()).spectrum
             assert spec is not None
             x0 = periodic_state(plant, spec)
         resp = simulate(plant, ff.input, drive.sample_rate_hz, x0=x0, hold=ff.hold)
@@ -212,7 +211,7 @@ def motor_tips(
     device: Device,
     model: ActuatorModel,
     frequency_hz: float,
-    method: Method | str,
+    method: FeedforwardMethod | str,
     drive: Drive | None = None,
     *,
     limits: InputLimits | None = None,
@@ -220,7 +219,7 @@ def motor_tips(
 ) -> MotorTips:
     """The tip motion of :func:`simulate_motor` (uses the device's actuators and gains only)."""
     drive = Drive() if drive is None else drive
-    meth = METHODS[method] if isinstance(method, str) else method
+    meth = method_for(method, model) if isinstance(method, str) else method
     if model.output_unit != "um":
         raise StickslipError(
             f"the device simulation needs the model's output in um, got {model.output_unit!r}"
@@ -269,7 +268,7 @@ def simulate_motor(
     device: Device,
     model: ActuatorModel,
     frequency_hz: float,
-    method: Method | str,
+    method: FeedforwardMethod | str,
     drive: Drive | None = None,
     *,
     limits: InputLimits | None = None,
@@ -285,7 +284,7 @@ def simulate_motor(
     (computed here when None); a fit of the body or the friction computes it once.
     """
     drive = Drive() if drive is None else drive
-    meth = METHODS[method] if isinstance(method, str) else method
+    meth = method_for(method, model) if isinstance(method, str) else method
     if tips is None:
         tips = motor_tips(
             device, model, frequency_hz, meth, drive, limits=limits, actuator=actuator
@@ -376,7 +375,7 @@ def motor_speed(
     device: Device,
     model: ActuatorModel,
     frequency_hz: float,
-    method: Method | str,
+    method: FeedforwardMethod | str,
     drive: Drive | None = None,
     *,
     limits: InputLimits | None = None,

@@ -133,7 +133,7 @@ def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
     it drives (model error). An input beyond the limits gives ``feasible = False``.
     """
     from .._errors import InputLimitError
-    from .._feedforward.core import InputLimits
+    from .._feedforward.limits import InputLimits
     from .._motor.devicefile import device_from_dict, drive_from_dict
     from .._motor.motor import motor_speed, motor_tips
     from .parameters import apply_threshold, set_parameters

@@ -28,7 +28,7 @@ import scipy.stats
 from numpy.typing import NDArray
 
 from .._errors import StickslipError
-from .._feedforward.core import METHODS
+from .._feedforward.registry import METHOD_ENTRIES
 from .._io import atomic_write_text
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive, MotorTips, motor_speed, motor_tips
@@ -39,7 +39,8 @@ from .._motor.parameters import (
     set_parameters,
 )
 
-METHOD_NAMES = tuple(METHODS)
+#: The methods a speed file may name: every registry method that needs no setting.
+METHOD_NAMES = tuple(e.name for e in METHOD_ENTRIES if e.standalone)
 #: Bounds of mu_kinetic / mu_static when both are fitted (handbook dry friction: 0.3-0.9).
 KINETIC_RATIO = (0.3, 1.0)
 DEFAULT_FREE = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_m")

@@ -20,7 +20,7 @@ smoothing). Methods:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,13 +28,27 @@ import numpy as np
 
 from .._actuator.simulate import simulate
 from .._errors import StickslipError
-from .._feedforward.core import METHODS, InputLimits, Method, feedforward
-from .._feedforward.stable import OptimalInverse
+from .._feedforward.base import FeedforwardMethod, SampledMethod
+from .._feedforward.core import feedforward
+from .._feedforward.limits import InputLimits
+from .._feedforward.optimal import OptimalInverse
+from .._feedforward.registry import COMPARE_METHODS, NAMES, method_entry, method_for
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive, motor_speed
 from .._waveform.waveform import periodic_trajectory
 
-COMPARE_METHODS = ("dc-gain", "input-shaping", "zpetc", "inverse", "optimal", "iterative")
+__all__ = [
+    "COMPARE_METHODS",
+    "CompareRow",
+    "GivenInput",
+    "compare",
+    "iterative_input",
+    "optimal_method",
+    "plot_compare",
+]
+
+#: compare's own method: model-based iterations from the exact inverse (not a registry method).
+ITERATIVE = "iterative"
 
 
 def optimal_method(model: ActuatorModel, weight: float = 1e-2) -> OptimalInverse:
@@ -61,20 +75,26 @@ class CompareRow:
         return dict(self.__dict__)
 
 
-def _method(name: str, model: ActuatorModel, optimal_weight: float) -> Method:
-    if name == "optimal":
-        return optimal_method(model, optimal_weight)
-    if name not in METHODS:
-        raise StickslipError(f"unknown method {name!r}; use any of {', '.join(COMPARE_METHODS)}")
-    return METHODS[name]
+def _method(
+    name: str, model: ActuatorModel, optimal_weight: float, settings: Mapping[str, Any]
+) -> FeedforwardMethod:
+    """The registry's method ``name`` with the settings it takes (``optimal_weight`` is the
+    optimal inverse's ``input_weight``)."""
+    if name not in NAMES:
+        raise StickslipError(
+            f"unknown method {name!r}; use any of {', '.join([*NAMES, ITERATIVE])}"
+        )
+    given = {"input_weight": optimal_weight, **settings}
+    takes = {o.name for o in method_entry(name).options}
+    return method_for(name, model, {k: v for k, v in given.items() if k in takes})
 
 
 @dataclass(frozen=True)
-class GivenInput:
+class GivenInput(SampledMethod):
     """A feedforward 'method' that plays a fixed one-period input (the result of iterations)."""
 
     period_input: tuple[float, ...]
-    name: str = "iterative"
+    name: str = ITERATIVE
 
     def input_for(self, model: ActuatorModel, trajectory: Any) -> Any:
         u = np.asarray(self.period_input)
@@ -85,7 +105,8 @@ class GivenInput:
 def iterative_input(model: ActuatorModel, trajectory: Any, iterations: int = 5) -> GivenInput:
     """Model-based iterative control on the model itself, from the exact inverse."""
     from .._control.iterative import run_iterations, start_iteration
-    from .._feedforward.core import period_spectrum, periodic_state
+    from .._feedforward.base import period_spectrum
+    from .._feedforward.normalform import periodic_state
 
     state, _ = start_iteration(model, trajectory)
     fs = trajectory.sample_rate_hz
@@ -107,9 +128,38 @@ def compare(
     methods: Sequence[str] = COMPARE_METHODS,
     limits: InputLimits | None = None,
     optimal_weight: float = 1e-2,
+    settings: Mapping[str, Any] | None = None,
     speed: bool = True,
 ) -> list[CompareRow]:
-    """Tracking error, peak input and device speed per method and frequency."""
+    """Tracking error, peak input and device speed per method and frequency.
+
+    Parameters
+    ----------
+    model
+        The actuator model the inputs are computed for and played into.
+    device, drive
+        The stick-slip device and its drive (waveform, amplitude, smoothing, sample rate).
+    frequencies_hz
+        Driving frequencies.
+    methods
+        Names of the registry's methods (``stickslip._feedforward.registry.NAMES``) and
+        ``"iterative"``.
+    limits
+        Amplifier limits for every input.
+    optimal_weight
+        The optimal inverse's input weight relative to |G(0)|^2 (:func:`optimal_method`).
+    settings
+        The other methods' settings by option name (e.g. ``{"band_hz": (0.0, 800.0)}`` for
+        ``"band-limited"``, ``{"preview_s": 1e-3}``); each method takes the ones it has.
+    speed
+        Also simulate the device's mean speed (slower).
+
+    Returns
+    -------
+    list of CompareRow
+        One row per method and frequency, methods in the order given.
+    """
+    settings = {} if settings is None else settings
     rows = []
     for name in methods:
         for f in frequencies_hz:
@@ -124,11 +174,11 @@ def compare(
                 unit=model.output_unit,
             )
             note = ""
-            if name == "iterative":
-                method: Method = iterative_input(model, traj)
+            if name == ITERATIVE:
+                method: FeedforwardMethod = iterative_input(model, traj)
                 note = "5 model-based iterations on the model, started from the exact inverse"
             else:
-                method = _method(name, model, optimal_weight)
+                method = _method(name, model, optimal_weight, settings)
             ff = feedforward(model, traj, method, limits=limits)
             y = simulate(model, ff.input, drive.sample_rate_hz, x0=ff.initial_state, hold=ff.hold).y
             err = y - traj.y
