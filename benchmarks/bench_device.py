@@ -10,8 +10,9 @@ import time
 
 import numpy as np
 
+from stickslip._device.bodies import RotaryDisk
 from stickslip._device.friction import Coulomb, LuGre
-from stickslip._device.simulate import RotaryDisk, simulate_device
+from stickslip._device.simulate import simulate_device
 
 
 def smoothed_sawtooth(freq_hz, fs_hz, duration_s, amp=50e-6, rho=0.8, fc=500.0, order=4):

@@ -53,8 +53,9 @@ from numpy.typing import NDArray
 from scipy.integrate import solve_ivp
 
 import stickslip
+from stickslip._device.bodies import RotaryDisk
 from stickslip._device.friction import LuGre
-from stickslip._device.simulate import RotaryDisk, simulate_device
+from stickslip._device.simulate import simulate_device
 from stickslip._feedforward.core import METHODS
 from stickslip._model.model import ActuatorModel
 from stickslip._motor.motor import UM, Device, Drive, motor_speed, tip_motion

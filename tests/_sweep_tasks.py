@@ -10,8 +10,8 @@ import time
 from typing import Any
 
 import stickslip
+from stickslip._device.bodies import RotaryDisk
 from stickslip._device.friction import Coulomb
-from stickslip._device.simulate import RotaryDisk
 from stickslip._motor.motor import Device, Drive, motor_speed
 
 

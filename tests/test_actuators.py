@@ -8,8 +8,9 @@ import pytest
 
 import stickslip as ss
 from _helpers import run
+from stickslip._device.bodies import RotaryDisk
 from stickslip._device.friction import Coulomb
-from stickslip._device.simulate import RotaryDisk, simulate_device
+from stickslip._device.simulate import simulate_device
 from stickslip._errors import StickslipError
 from stickslip._feedforward.core import METHODS
 from stickslip._model.modelfile import save_model

@@ -1,4 +1,5 @@
-"""Tests of the stick-slip device simulator (stickslip._device: simulate, friction).
+"""Tests of the stick-slip device simulator (stickslip._device: simulate, bodies, result, coulomb,
+lugre, friction).
 
 Reference solutions are independent of the simulator: the tip motion is an exact Fourier series
 (not the Hermite interpolant of samples), Coulomb is integrated by solve_ivp (DOP853) with event
@@ -21,9 +22,11 @@ from hypothesis import strategies as st
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from stickslip._device import simulate as _device
+from stickslip._device import lugre, numerics, result
+from stickslip._device import simulate as _simulate
+from stickslip._device.bodies import G_M_PER_S2, LinearSlider, RotaryDisk
 from stickslip._device.friction import Coulomb, LuGre
-from stickslip._device.simulate import G_M_PER_S2, LinearSlider, RotaryDisk, simulate_device
+from stickslip._device.simulate import simulate_device
 
 DISK = RotaryDisk.paper_like()
 R = DISK.contact_radius_m
@@ -557,7 +560,7 @@ def test_lugre_expmid_single_contact_kernel_matches_general_kernel(freq):
     cap = max(64, n // 2 + 64)
     ev_t, ev_stick = np.empty(cap), np.empty(cap, dtype=np.bool_)
     scratch = [np.empty(1) for _ in range(6)]
-    nrec = _device._expmid_kernel(
+    nrec = lugre.expmid_kernel(
         x[None, :], v[None, :], h, 1, M_EFF, fc, fs, s0, s1, s2, fr.stribeck_velocity_m_per_s,
         0.0, 0.0, z, *out, stick, ev_t, ev_stick, *scratch, np.zeros(2, dtype=np.int64),
     )  # fmt: skip
@@ -575,7 +578,7 @@ def test_lugre_expmid_single_contact_kernel_matches_general_kernel(freq):
 @numba.njit
 def _exp_neg_all(x, out):
     for i in range(x.size):
-        out[i] = _device._exp_neg(x[i])
+        out[i] = lugre._exp_neg(x[i])
 
 
 def test_inline_exponential_is_within_two_ulp_of_libm():
@@ -608,12 +611,12 @@ def test_finite_check_of_the_tips(bad):
     """Every sample is checked (the largest finite ones pass), at any place in the record."""
     top = np.finfo(float).max
     ok = np.array([[top, -top, 0.0, 5e-324, -1e308]])
-    _device._check_finite(ok, "tip_position_m")
+    _simulate._check_finite(ok, "tip_position_m")
     for i in range(5):
         x = ok.copy()
         x[0, i] = bad
         with pytest.raises(ValueError, match="tip_position_m contains NaN or inf"):
-            _device._check_finite(x, "tip_position_m")
+            _simulate._check_finite(x, "tip_position_m")
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
@@ -750,7 +753,7 @@ def test_cycle_metrics_against_merging(steps, period_samples, on_grid):
     period = (round(period_samples) or 1) * h if on_grid else period_samples * h
     n_cycles = math.floor((t[-1] - t[0]) / period * (1.0 + 1e-12) + 1e-9)
     assume(n_cycles >= 1)
-    start, step, back = _device._cycle_metrics(t, x, v, period)
+    start, step, back = result.cycle_metrics(t, x, v, period)
     r_start, r_step, r_back = _cycle_metrics_by_merging(t, x, v, period)
     np.testing.assert_allclose(start, r_start, rtol=0, atol=1e-18)
     np.testing.assert_allclose(step, r_step, rtol=1e-12, atol=1e-12)
@@ -761,7 +764,7 @@ def test_cycle_metrics_against_merging(steps, period_samples, on_grid):
 @numba.njit
 def _rate_fast_all(w, fc, dfs, s0, ivs, lam, dlam):
     for i in range(w.size):
-        lam[i], dlam[i] = _device._lugre_rate_fast(w[i], fc, dfs, s0, ivs)
+        lam[i], dlam[i] = lugre._lugre_rate_fast(w[i], fc, dfs, s0, ivs)
 
 
 def test_kernels_lugre_rate_against_the_friction_module():
@@ -797,7 +800,7 @@ def test_kernels_lugre_rate_against_the_friction_module():
 @numba.njit
 def _tip_midpoint_all(p0, p1, v0, v1, ih, out):
     for i in range(p0.size):
-        out[i] = _device._tip_midpoint(p0[i], p1[i], v0[i], v1[i], ih)
+        out[i] = numerics.tip_midpoint(p0[i], p1[i], v0[i], v1[i], ih)
 
 
 def test_tip_midpoint_is_the_hermite_velocity_halfway():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import stickslip as ss
+from stickslip._device.bodies import LinearSlider, RotaryDisk
 from stickslip._device.friction import Coulomb, LuGre
-from stickslip._device.simulate import LinearSlider, RotaryDisk
 from stickslip._motor.devicefile import (
     load_device,
     paper_device_path,

@@ -8,8 +8,8 @@ import pytest
 
 import stickslip as ss
 from _helpers import run
+from stickslip._device.bodies import RotaryDisk
 from stickslip._device.friction import Coulomb
-from stickslip._device.simulate import RotaryDisk
 from stickslip._motor.devicefile import load_device, paper_device_path, paper_speeds_path
 from stickslip._motor.motor import Device, Drive, motor_speed, motor_tips, simulate_motor
 from stickslip._studies.calibrate import SpeedData, calibrate, read_speeds

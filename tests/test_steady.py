@@ -9,8 +9,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import stickslip as ss
+from stickslip._device.bodies import RotaryDisk
 from stickslip._device.friction import Coulomb, LuGre
-from stickslip._device.simulate import RotaryDisk, simulate_device
+from stickslip._device.simulate import simulate_device
 from stickslip._errors import StickslipError
 from stickslip._feedforward.core import METHODS
 from stickslip._motor.devicefile import drive_from_dict, drive_to_dict

@@ -456,7 +456,7 @@ def test_sigint_held_blocks_in_any_thread_and_always_restores():
 def test_resume_refuses_results_of_an_older_simulator(tmp_path, monkeypatch):
     import stickslip as ss
     import stickslip._motor.tasks as sweep_mod
-    from stickslip._device.simulate import RotaryDisk
+    from stickslip._device.bodies import RotaryDisk
     from stickslip._motor.motor import Device, Drive
     from stickslip._studies.speedsweep import speed_sweep
 

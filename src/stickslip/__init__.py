@@ -84,9 +84,9 @@ _EXPORTS: dict[str, str] = {
     "start_iteration": "._control.iterative",
     "Coulomb": "._device.friction",
     "LuGre": "._device.friction",
-    "DeviceResult": "._device.simulate",
-    "LinearSlider": "._device.simulate",
-    "RotaryDisk": "._device.simulate",
+    "DeviceResult": "._device.result",
+    "LinearSlider": "._device.bodies",
+    "RotaryDisk": "._device.bodies",
     "simulate_device": "._device.simulate",
     "InputLimitError": "._errors",
     "ModelError": "._errors",
@@ -191,8 +191,10 @@ if TYPE_CHECKING:
     from ._actuator.simulate import ActuatorResponse, simulate
     from ._actuator.true_actuator import TrueActuator, paper_true_actuator
     from ._control.iterative import IterationSettings, iterate_step, run_iterations, start_iteration
+    from ._device.bodies import LinearSlider, RotaryDisk
     from ._device.friction import Coulomb, LuGre
-    from ._device.simulate import DeviceResult, LinearSlider, RotaryDisk, simulate_device
+    from ._device.result import DeviceResult
+    from ._device.simulate import simulate_device
     from ._errors import InputLimitError, ModelError, StickslipError, WaveformError
     from ._feedforward.core import (
         DCGain,

@@ -15,8 +15,8 @@ DEFAULT_FREE_CLI = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_
 
 
 def _start_device(path: Path | None, friction: str | None) -> tuple[Any, Any]:
+    from .._device.bodies import RotaryDisk
     from .._device.friction import Coulomb, LuGre
-    from .._device.simulate import RotaryDisk
     from .._motor.devicefile import load_device
     from .._motor.motor import Device, Drive
 

@@ -7,8 +7,8 @@ from dataclasses import dataclass, field
 
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
+from .bodies import LinearSlider, RotaryDisk
 from .friction import Coulomb, FrictionModel
-from .simulate import LinearSlider, RotaryDisk
 
 __all__ = ["Device"]
 

@@ -154,7 +154,7 @@ class LuGre:
 
 
 # ---------------------------------------------------------------------------------------------
-# Compiled scalar laws (used by the device kernels in _device.py)
+# Compiled scalar laws (used by the device kernels in lugre.py)
 # ---------------------------------------------------------------------------------------------
 
 

@@ -58,8 +58,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .._device.bodies import LinearSlider, RotaryDisk
 from .._device.friction import Coulomb, LuGre
-from .._device.simulate import LinearSlider, RotaryDisk
 from .._errors import StickslipError
 from .._io import atomic_write_text
 from .._model.model import ActuatorModel

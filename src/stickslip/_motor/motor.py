@@ -22,7 +22,8 @@ from numpy.typing import NDArray
 
 from .._actuator.simulate import periodic_initial_state, simulate
 from .._device.device import Device
-from .._device.simulate import DeviceResult, simulate_device
+from .._device.result import DeviceResult
+from .._device.simulate import simulate_device
 from .._errors import StickslipError
 from .._feedforward.core import (
     METHODS,

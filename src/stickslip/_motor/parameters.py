@@ -10,8 +10,8 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+from .._device.bodies import RotaryDisk
 from .._device.friction import Coulomb, LuGre
-from .._device.simulate import RotaryDisk
 from .._errors import StickslipError
 from .._waveform.waveform import Smoothing
 from .motor import Device, Drive

@@ -38,8 +38,10 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
+from .._device.bodies import LinearSlider, RotaryDisk
 from .._device.friction import Coulomb, FrictionModel
-from .._device.simulate import DeviceResult, LinearSlider, RotaryDisk, simulate_device
+from .._device.result import DeviceResult
+from .._device.simulate import simulate_device
 from .._errors import StickslipError
 
 __all__ = ["PeriodicOrbit", "block_cycles", "periodic_orbit"]

@@ -35,8 +35,8 @@ def speed_task(task: Mapping[str, Any]) -> dict[str, Any]:
     ``step_per_cycle``, ``back_slip_per_cycle``, ``stick_fraction``, ``peak_input``,
     ``max_tracking_error``.
     """
+    from .._device.bodies import RotaryDisk
     from .._device.friction import Coulomb, LuGre
-    from .._device.simulate import RotaryDisk
     from .._model.paper import paper_model
     from .._motor.motor import Device, Drive
 

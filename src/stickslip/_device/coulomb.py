@@ -1,0 +1,376 @@
+"""Coulomb friction: the device kernels of the two Coulomb schemes.
+
+* ``"event"`` -- Coulomb friction, identical actuators. Within a tip sample interval the tip
+  motion is the cubic Hermite interpolant of the sampled position and velocity, so the tip
+  acceleration is linear in time and every phase is solved in closed form: while stuck the
+  body follows the tip (``s'' = a_tip``) as long as ``m_eff |a_tip| <= mu_s N_total``
+  (breakaway located exactly, it is a linear equation); while slipping
+  ``m_eff s'' = -mu_k N_total sign(v_rel) - c_total v_rel`` is integrated exactly (phi-functions
+  for the viscous term) and the zero crossing of ``v_rel`` is located to machine precision by a
+  safeguarded Newton iteration (``v_rel`` is convex or concave on each interval, so every
+  crossing is found). At a crossing the body re-sticks if ``m_eff |a_tip| <= mu_s N_total``,
+  otherwise it slips the other way. The scheme is exact for the interpolated tip motion; the
+  only discretisation error is the Hermite interpolation of the tip (acceleration error
+  ``O(H²)``), which makes positions converge with order 2 in the sample interval ``H``.
+* ``"timestep"`` -- Coulomb friction, actuators that may differ (a Karnopp-type treatment of
+  stiction, written as an implicit Moreau-Jean time-stepping): each substep solves, exactly,
+  the one-dimensional inclusion ``m_eff (v+ - v)/h in sum_i F_i(v+ - v_tip,i)`` with each
+  contact's force set-valued at zero relative velocity (``|F_i| <= mu_s N_i``) and
+  ``-mu_k N_i sign - c v_rel`` otherwise; sticking solutions are preferred (stiction).
+  Position uses the trapezoidal rule. First order in the substep ``h``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+from .numerics import hermite
+
+__all__ = ["coulomb_event_kernel", "coulomb_step_kernel"]
+
+_MAX_EVENTS_PER_INTERVAL = 16
+
+
+@numba.njit(cache=True)
+def _phi123(z: float) -> tuple[float, float, float]:
+    """phi_1, phi_2, phi_3 of ``z`` (z <= 0): ``phi_k(z) = sum_i z^i / (i + k)!``."""
+    if abs(z) < 0.5:
+        acc = 1.0
+        for k in range(19, 3, -1):
+            acc = 1.0 + z * acc / k
+        p3 = acc / 6.0
+        p2 = 0.5 + z * p3
+        p1 = 1.0 + z * p2
+        return p1, p2, p3
+    e = math.expm1(z)
+    return e / z, (e - z) / (z * z), (e - z - 0.5 * z * z) / (z * z * z)
+
+
+@numba.njit(cache=True)
+def _seg(r: float, ua: float, b: float, jk: float, lam: float) -> tuple[float, float, float, float]:
+    """Relative velocity in a slip phase ``r`` seconds after its start.
+
+    Solves ``u' = -lam u - b - jk r`` from ``u(0) = ua``; returns ``(u, u', u'', int_0^r u)``.
+    """
+    p1, p2, p3 = _phi123(-lam * r)
+    u = ua * math.exp(-lam * r) - b * r * p1 - jk * r * r * p2
+    iu = ua * r * p1 - b * r * r * p2 - jk * r * r * r * p3
+    du = -lam * u - b - jk * r
+    ddu = -lam * du - jk
+    return u, du, ddu, iu
+
+
+@numba.njit(cache=True)
+def _root(ua: float, b: float, jk: float, lam: float, lo: float, hi: float, deriv: bool) -> float:
+    """Root of ``u`` (or of ``u'`` if ``deriv``) on a sign-changing bracket ``[lo, hi]``."""
+    u, du, ddu, _ = _seg(lo, ua, b, jk, lam)
+    flo = du if deriv else u
+    u, du, ddu, _ = _seg(hi, ua, b, jk, lam)
+    fhi = du if deriv else u
+    if flo == 0.0:
+        return lo
+    if fhi == 0.0:
+        return hi
+    if flo > 0.0:  # orient so that f(lo) < 0 < f(hi)
+        sgn = -1.0
+    else:
+        sgn = 1.0
+    x = 0.5 * (lo + hi)
+    for _ in range(200):
+        u, du, ddu, _ = _seg(x, ua, b, jk, lam)
+        f = sgn * (du if deriv else u)
+        df = sgn * (ddu if deriv else du)
+        if f == 0.0:
+            return x
+        if f < 0.0:
+            lo = x
+        else:
+            hi = x
+        if hi - lo <= 4e-16 * hi:
+            break
+        xn = x - f / df if df != 0.0 else 0.5 * (lo + hi)
+        if not (lo < xn < hi):
+            xn = 0.5 * (lo + hi)
+        if abs(xn - x) <= 1e-16 * hi:
+            x = xn
+            break
+        x = xn
+    return x
+
+
+@numba.njit(cache=True)
+def _first_crossing(ua: float, b: float, jk: float, lam: float, sig: float, rmax: float) -> float:
+    """First ``r`` in ``[0, rmax]`` where ``w = sig * u`` (>= 0 at r = 0) reaches zero; -1 if none.
+
+    ``u'`` is monotone on the interval (``u''`` has a constant sign), so ``w`` is convex or
+    concave and has at most two roots; both shapes are handled.
+    """
+    w0 = sig * ua
+    wp0 = sig * (-lam * ua - b)
+    if w0 == 0.0 and wp0 < 0.0 and -wp0 <= 1e-12 * (abs(b) + abs(lam * ua) + 1e-300):
+        wp0 = 0.0  # rounding at the onset of slip
+    u1, du1, _, _ = _seg(rmax, ua, b, jk, lam)
+    w1 = sig * u1
+    wp1 = sig * du1
+    if wp0 >= 0.0 and wp1 >= 0.0:
+        return -1.0
+    if wp0 <= 0.0 and wp1 <= 0.0:
+        if w1 > 0.0:
+            return -1.0
+        if w0 <= 0.0:
+            return 0.0
+        return _root(ua, b, jk, lam, 0.0, rmax, False)
+    re = _root(ua, b, jk, lam, 0.0, rmax, True)
+    if wp0 < 0.0:  # convex: minimum at re
+        ue, _, _, _ = _seg(re, ua, b, jk, lam)
+        if sig * ue > 0.0:
+            return -1.0
+        if w0 <= 0.0:
+            return 0.0
+        return _root(ua, b, jk, lam, 0.0, re, False)
+    # concave: maximum at re
+    if w1 > 0.0:
+        return -1.0
+    return _root(ua, b, jk, lam, re, rmax, False)
+
+
+@numba.njit(cache=True)
+def coulomb_event_kernel(
+    p: NDArray[np.float64],
+    vt: NDArray[np.float64],
+    h: float,
+    m: float,
+    fs: float,
+    fk: float,
+    c: float,
+    s0: float,
+    v0: float,
+    out_s: NDArray[np.float64],
+    out_v: NDArray[np.float64],
+    out_f: NDArray[np.float64],
+    out_stick: NDArray[np.bool_],
+    ev_t: NDArray[np.float64],
+    ev_stick: NDArray[np.bool_],
+) -> int:
+    """Exact stick/slip for identical tips; returns the number of transitions (may exceed cap)."""
+    n = p.size
+    a_s = fs / m
+    a_k = fk / m
+    lam = c / m
+    tol = 1e-12
+    cap = ev_t.size
+    nrec = 0
+    s = s0
+    v = v0
+    if n >= 2:
+        c2, c3 = hermite(p[0], vt[0], p[1], vt[1], h)
+    else:
+        c2, c3 = 0.0, 0.0
+    u0 = v - vt[0]
+    d = 0.0
+    sig = 1.0
+    if u0 != 0.0:
+        stuck = False
+        sig = 1.0 if u0 > 0.0 else -1.0
+    elif abs(2.0 * c2) <= a_s * (1.0 + tol):
+        stuck = True
+        d = s - p[0]
+    else:
+        stuck = False
+        sig = -1.0 if c2 > 0.0 else 1.0
+    out_s[0] = s
+    out_v[0] = v
+    out_stick[0] = stuck
+    out_f[0] = m * 2.0 * c2 if stuck else -sig * fk - c * u0
+    for k in range(n - 1):
+        pk = p[k]
+        vk = vt[k]
+        c2, c3 = hermite(pk, vk, p[k + 1], vt[k + 1], h)
+        jk = 6.0 * c3
+        tau = 0.0
+        nev = 0
+        while True:
+            if stuck:
+                a_now = 2.0 * c2 + jk * tau
+                if abs(a_now) > a_s * (1.0 + tol):
+                    tb = tau
+                elif jk > 0.0:
+                    tb = max(tau, (a_s - 2.0 * c2) / jk)
+                elif jk < 0.0:
+                    tb = max(tau, (-a_s - 2.0 * c2) / jk)
+                else:
+                    tb = 2.0 * h
+                if tb >= h or nev >= _MAX_EVENTS_PER_INTERVAL:
+                    s = p[k + 1] + d
+                    v = vt[k + 1]
+                    break
+                tau = tb
+                s = pk + tau * (vk + tau * (c2 + tau * c3)) + d
+                v = vk + tau * (2.0 * c2 + 3.0 * c3 * tau)
+                a_b = 2.0 * c2 + jk * tau
+                sig = -1.0 if a_b > 0.0 else 1.0
+                stuck = False
+                nev += 1
+                if nrec < cap:
+                    ev_t[nrec] = (k + tau / h) * h
+                    ev_stick[nrec] = False
+                nrec += 1
+            else:
+                # COUPLING: a compliant actuator would make vk, c2, c3 states, not inputs.
+                vtip = vk + tau * (2.0 * c2 + 3.0 * c3 * tau)
+                ua = v - vtip
+                aa = 2.0 * c2 + jk * tau
+                b = sig * a_k + aa
+                rmax = h - tau
+                if nev >= _MAX_EVENTS_PER_INTERVAL:
+                    r = -1.0
+                else:
+                    r = _first_crossing(ua, b, jk, lam, sig, rmax)
+                xa = pk + tau * (vk + tau * (c2 + tau * c3))
+                if r < 0.0:
+                    u, _, _, iu = _seg(rmax, ua, b, jk, lam)
+                    s = s + (p[k + 1] - xa) + iu
+                    v = vt[k + 1] + u
+                    break
+                _, _, _, iu = _seg(r, ua, b, jk, lam)
+                tau = tau + r
+                xb = pk + tau * (vk + tau * (c2 + tau * c3))
+                s = s + (xb - xa) + iu
+                v = vk + tau * (2.0 * c2 + 3.0 * c3 * tau)
+                nev += 1
+                aa = 2.0 * c2 + jk * tau
+                if abs(aa) <= a_s * (1.0 + tol):
+                    stuck = True
+                    d = s - xb
+                    if nrec < cap:
+                        ev_t[nrec] = (k + tau / h) * h
+                        ev_stick[nrec] = True
+                    nrec += 1
+                else:
+                    sig = -1.0 if aa > 0.0 else 1.0
+        out_s[k + 1] = s
+        out_v[k + 1] = v
+        out_stick[k + 1] = stuck
+        if stuck:
+            out_f[k + 1] = m * (2.0 * c2 + jk * h)
+        else:
+            out_f[k + 1] = -sig * fk - c * (v - vt[k + 1])
+    return nrec
+
+
+@numba.njit(cache=True)
+def coulomb_step_kernel(
+    p: NDArray[np.float64],
+    vt: NDArray[np.float64],
+    h_sample: float,
+    substeps: int,
+    m: float,
+    fs: float,
+    fk: float,
+    c: float,
+    s0: float,
+    v0: float,
+    out_s: NDArray[np.float64],
+    out_v: NDArray[np.float64],
+    out_f: NDArray[np.float64],
+    out_stick: NDArray[np.bool_],
+    ev_t: NDArray[np.float64],
+    ev_stick: NDArray[np.bool_],
+    cc1: NDArray[np.float64],
+    cc2: NDArray[np.float64],
+    cc3: NDArray[np.float64],
+    bt: NDArray[np.float64],
+) -> int:
+    """Moreau-Jean time-stepping for Coulomb contacts with tips ``p[i, :]`` (per-contact fs, fk)."""
+    nc, n = p.shape
+    h = h_sample / substeps
+    mh = m / h
+    cap = ev_t.size
+    nrec = 0
+    s = s0
+    v = v0
+    stuck = False
+    for i in range(nc):
+        if v == vt[i, 0]:
+            stuck = True
+    out_s[0] = s
+    out_v[0] = v
+    out_stick[0] = stuck
+    f = 0.0
+    for i in range(nc):
+        w = v - vt[i, 0]
+        if w != 0.0:
+            f -= fk * (1.0 if w > 0.0 else -1.0) + c * w
+    out_f[0] = f
+    for k in range(n - 1):
+        for i in range(nc):
+            c2, c3 = hermite(p[i, k], vt[i, k], p[i, k + 1], vt[i, k + 1], h_sample)
+            cc1[i] = vt[i, k]
+            cc2[i] = c2
+            cc3[i] = c3
+        for q in range(substeps):
+            tau = (q + 1) * h
+            for i in range(nc):
+                if q == substeps - 1:
+                    bt[i] = vt[i, k + 1]
+                else:
+                    bt[i] = cc1[i] + tau * (2.0 * cc2[i] + 3.0 * cc3[i] * tau)  # COUPLING
+            # stick solutions: v+ = bt[j] with the set-valued force of the contacts at bt[j]
+            best = 0.0
+            bestdist = math.inf
+            for j in range(nc):
+                bj = bt[j]
+                phi = mh * (bj - v)
+                lsum = 0.0
+                for i in range(nc):
+                    dd = bj - bt[i]
+                    if dd > 0.0:
+                        phi += fk + c * dd
+                    elif dd < 0.0:
+                        phi += -fk + c * dd
+                    else:
+                        lsum += fs
+                if -lsum <= phi <= lsum:
+                    dist = abs(bj - v)
+                    if dist < bestdist:
+                        bestdist = dist
+                        best = bj
+            if bestdist < math.inf:
+                vnew = best
+                now_stuck = True
+            else:
+                # unique slip solution; the side of every breakpoint is known from phi's sign
+                num = mh * v
+                den = mh
+                for j in range(nc):
+                    bj = bt[j]
+                    phi = mh * (bj - v)
+                    for i in range(nc):
+                        dd = bj - bt[i]
+                        if dd > 0.0:
+                            phi += fk + c * dd
+                        elif dd < 0.0:
+                            phi += -fk + c * dd
+                    sj = 1.0 if phi < 0.0 else -1.0  # v+ > bj if Phi(bj) < 0
+                    num += -fk * sj + c * bj
+                    den += c
+                vnew = num / den
+                now_stuck = False
+            s += 0.5 * h * (v + vnew)
+            f = mh * (vnew - v)
+            v = vnew
+            if now_stuck != stuck:
+                if nrec < cap:
+                    ev_t[nrec] = (k + tau / h_sample) * h_sample
+                    ev_stick[nrec] = now_stuck
+                nrec += 1
+                stuck = now_stuck
+        out_s[k + 1] = s
+        out_v[k + 1] = v
+        out_stick[k + 1] = stuck
+        out_f[k + 1] = f  # total force of the last substep, m (v+ - v) / h
+    return nrec

@@ -1,0 +1,107 @@
+"""Compiled helpers shared by the device kernels: the tip's Hermite interpolant, the safeguard
+of the scalar Newton solves, and the finishing of a record (sample times, body units)."""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "DBL_MAX",
+    "hermite",
+    "safeguard",
+    "time_and_body_units_at",
+    "times_and_body_units",
+    "tip_midpoint",
+]
+
+DBL_MAX = float(np.finfo(np.float64).max)  # |x| <= this: x is neither NaN nor inf
+
+
+@numba.njit(cache=True, inline="always")
+def hermite(p0: float, v0: float, p1: float, v1: float, h: float) -> tuple[float, float]:
+    """Return ``(c2, c3)`` of ``x(t) = p0 + v0 t + c2 t² + c3 t³`` on ``[0, h]``."""
+    d = (p1 - p0) / h
+    c2 = (3.0 * d - 2.0 * v0 - v1) / h
+    c3 = (v0 + v1 - 2.0 * d) / (h * h)
+    return c2, c3
+
+
+@numba.njit(cache=True, inline="always")
+def tip_midpoint(p0: float, p1: float, v0: float, v1: float, ih: float) -> float:
+    """The cubic Hermite tip velocity halfway between two samples ``(p0, v0)``, ``(p1, v1)``
+    ``1 / ih`` apart: 3/2 of the secant slope less a quarter of the end velocities."""
+    return (p1 - p0) * (1.5 * ih) - 0.25 * (v0 + v1)
+
+
+@numba.njit(cache=True, inline="always")
+def time_and_body_units_at(
+    k: int,
+    h: float,
+    lever: float,
+    t: NDArray[np.float64],
+    s: NDArray[np.float64],
+    v: NDArray[np.float64],
+) -> None:
+    """Sample ``k`` of :func:`times_and_body_units` (``t[k] = k h``, ``s[k]``, ``v[k]`` divided
+    by ``lever``), for kernels that finish their record in a pass of their own."""
+    t[k] = k * h
+    s[k] = s[k] / lever
+    v[k] = v[k] / lever
+
+
+@numba.njit(cache=True, inline="always")
+def safeguard(
+    vn: float,
+    lo: float,
+    hi: float,
+    rlo: float,
+    rhi: float,
+    r: float,
+    dr: float,
+    side: int,
+    rtol: float,
+) -> tuple[float, float, float, int]:
+    """Keep a Newton iterate ``vn`` inside the bracket ``(lo, hi)`` of the midpoint equation.
+
+    Outside it: Illinois false position when both ends are known (halving the residual kept at
+    an end that is kept twice), else a step past the known end. Returns ``(vn, rlo, rhi, side)``.
+    """
+    if lo < vn < hi:
+        return vn, rlo, rhi, side
+    if math.isfinite(lo) and math.isfinite(hi):
+        vn = (lo * rhi - hi * rlo) / (rhi - rlo)  # Illinois false position
+        if r > 0.0:
+            if side == 1:
+                rlo *= 0.5
+            side = 1
+        else:
+            if side == -1:
+                rhi *= 0.5
+            side = -1
+        if not (lo < vn < hi):
+            vn = 0.5 * (lo + hi)
+    elif math.isfinite(lo):
+        vn = lo + 2.0 * abs(r / dr) + rtol
+    else:
+        vn = hi - 2.0 * abs(r / dr) - rtol
+    return vn, rlo, rhi, side
+
+
+@numba.njit(cache=True)
+def times_and_body_units(
+    h: float,
+    lever: float,
+    t: NDArray[np.float64],
+    s: NDArray[np.float64],
+    v: NDArray[np.float64],
+) -> None:
+    """Fill ``t[k] = k h`` and divide the contact-coordinate ``s``, ``v`` by ``lever`` in place.
+
+    The same values as ``np.arange(n) * h`` and ``s / lever``, without temporaries.
+    """
+    for k in range(t.size):
+        time_and_body_units_at(k, h, lever, t, s, v)
