@@ -10,7 +10,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from .._errors import StickslipError
+from .._errors import InputLimitError, StickslipError
 from .._feedforward.registry import DEFAULT_METHOD, NAMES
 from .._io import check_new
 from .common import (
@@ -183,7 +183,10 @@ def run(args: argparse.Namespace) -> int:
     limits = limits_from(args, clip=args.clip)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        ff = feedforward(model, traj, method, limits=limits)
+        try:
+            ff = feedforward(model, traj, method, limits=limits)
+        except InputLimitError as exc:
+            raise StickslipError(f"{exc}, or clip the input to the limits (--clip)") from None
     for w in caught:
         print(f"stickslip: warning: {w.message}", file=sys.stderr)
     u_out = np.asarray(ff.input)

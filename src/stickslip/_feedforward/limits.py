@@ -66,7 +66,7 @@ def apply_limits(
         )
         if not limits.clip:
             raise InputLimitError(
-                msg + "; lower the amplitude, raise the range, or allow clipping (--clip)",
+                msg + "; lower the amplitude or raise the amplifier range (--input-range)",
                 size=float(over[k]),
                 time_s=k / sample_rate_hz,
             )
@@ -83,7 +83,7 @@ def apply_limits(
             )
             if not limits.clip:
                 raise InputLimitError(
-                    msg + "; lower the amplitude or frequency, or allow clipping (--clip)",
+                    msg + "; lower the amplitude or frequency, or raise the limit (--slew-rate)",
                     size=float(rate[k] - limits.slew_per_s),
                     time_s=k / sample_rate_hz,
                 )
