@@ -6,8 +6,6 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .._errors import StickslipError
 from .common import cycles, parse_band
 
@@ -37,6 +35,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from .._identify.measure import (
         estimate_frequency_response,
         parse_column_map,

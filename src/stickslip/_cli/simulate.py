@@ -8,8 +8,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .._errors import StickslipError
 from .common import cycles, load_model_arg
 
@@ -44,6 +42,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from .._actuator.simulate import simulate
     from .._identify.measure import read_time_records
     from .._io import atomic_write_text
