@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import StickslipError
-from .._feedforward.registry import DEFAULT_METHOD, NAMES
+from .._feedforward.registry import DEFAULT_METHOD, METHOD_ENTRIES, NAMES
 from .common import (
     cycles,
     duty,
@@ -114,7 +114,14 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         default="rest",
         help="rest: a finite move from and to rest (default); periodic: periodic steady state",
     )
-    inv.add_argument("--method", choices=NAMES, default=DEFAULT_METHOD)
+    inv.add_argument(
+        "--method",
+        choices=NAMES,
+        default=DEFAULT_METHOD,
+        metavar="METHOD",
+        help=f"feedforward method (default {DEFAULT_METHOD}): "
+        + "; ".join(f"{e.name}: {e.summary}" for e in METHOD_ENTRIES),
+    )
     method_options(inv)
     inv.add_argument(
         "--hysteresis-inverse",

@@ -133,14 +133,15 @@ class FeedforwardMethod(ABC):
         model
             The model it will invert (defaults may depend on it).
         settings
-            The given settings by option name (absent when not given).
+            The given settings by option name (absent when not given); each names a field.
 
         Returns
         -------
         FeedforwardMethod
-            The method; by default ``cls()`` (a method without settings).
+            The method; by default ``cls(**settings)``: a setting is the field of its name
+            (a method overrides this where the command line's value needs converting).
         """
-        return cls()
+        return cls(**settings)
 
 
 class SampledMethod(FeedforwardMethod):

@@ -45,6 +45,19 @@ class NormalForm:
 
     Accuracy note: a zero that nearly cancels a pole makes T ill-conditioned, and the time-domain
     inverse then loses digits in proportion to cond(T); the periodic inverse does not.
+
+    Attributes
+    ----------
+    r
+        The relative degree.
+    time_scale
+        The time scale (rad/s).
+    t, t_inv
+        ``[xi; eta] = t @ x`` and its inverse (scaled coordinates).
+    a_eta, b_xi
+        The internal dynamics ``d eta/dtau = a_eta eta + b_xi xi``.
+    ca_r, cab
+        ``C A_n^r`` and ``C A_n^(r-1) B`` of Eq. (7) in scaled time.
     """
 
     r: int
@@ -58,6 +71,7 @@ class NormalForm:
 
     @classmethod
     def of(cls, model: ActuatorModel) -> NormalForm:
+        """The normal form of ``model`` (relative degree >= 1; biproper models are refused)."""
         ss = model.state_space()
         r = model.relative_degree
         if r == 0:
@@ -105,7 +119,20 @@ class NormalForm:
 
 @dataclass(frozen=True)
 class InversePlan:
-    """Precomputed exact discretization of the internal dynamics at one sample rate."""
+    """Precomputed exact discretization of the internal dynamics at one sample rate.
+
+    Attributes
+    ----------
+    model
+        The (minimum-phase) model.
+    sample_rate_hz
+        The sample rate it is discretized at.
+    form
+        Its :class:`NormalForm`.
+    phi, weights
+        The internal state's transition over one sample and the quintic Hermite hold's input
+        weights (values and first and second derivatives at both ends of a step).
+    """
 
     model: ActuatorModel
     sample_rate_hz: float

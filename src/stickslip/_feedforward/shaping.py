@@ -124,7 +124,20 @@ def _damped_period(frequency_hz: float, damping: float) -> float:
 def zv(frequency_hz: float, damping: float) -> Shaper:
     """Zero-vibration shaper: ``[1, K] / (1 + K)`` at ``[0, T_d/2]``.
 
-    K = exp(-zeta pi / sqrt(1 - zeta^2)), T_d the damped period."""
+    K = exp(-zeta pi / sqrt(1 - zeta^2)), T_d the damped period.
+
+    Parameters
+    ----------
+    frequency_hz
+        The mode's natural frequency (Hz).
+    damping
+        Its damping ratio, in [0, 1).
+
+    Returns
+    -------
+    Shaper
+        Two impulses.
+    """
     _check_mode(frequency_hz, damping)
     k = math.exp(-damping * math.pi / math.sqrt(1 - damping**2))
     td = _damped_period(frequency_hz, damping)
@@ -132,7 +145,20 @@ def zv(frequency_hz: float, damping: float) -> Shaper:
 
 
 def zvd(frequency_hz: float, damping: float) -> Shaper:
-    """Zero-vibration-derivative shaper: ``[1, 2K, K^2] / (1 + K)^2`` at ``[0, T_d/2, T_d]``."""
+    """Zero-vibration-derivative shaper: ``[1, 2K, K^2] / (1 + K)^2`` at ``[0, T_d/2, T_d]``.
+
+    Parameters
+    ----------
+    frequency_hz
+        The mode's natural frequency (Hz).
+    damping
+        Its damping ratio, in [0, 1).
+
+    Returns
+    -------
+    Shaper
+        Three impulses.
+    """
     _check_mode(frequency_hz, damping)
     k = math.exp(-damping * math.pi / math.sqrt(1 - damping**2))
     td = _damped_period(frequency_hz, damping)
@@ -181,6 +207,20 @@ def ei(frequency_hz: float, damping: float, tolerance: float = 0.05) -> Shaper:
 
     Solved exactly (to ~1e-13) by Newton iterations continued in damping from the undamped
     closed form. The two zero-vibration frequencies are in ``ei_zero_frequencies_hz``.
+
+    Parameters
+    ----------
+    frequency_hz
+        The mode's natural frequency (Hz).
+    damping
+        Its damping ratio, in [0, 1).
+    tolerance
+        The residual vibration allowed at the design frequency, in (0, 1).
+
+    Returns
+    -------
+    Shaper
+        Three impulses.
     """
     return _ei_solve(frequency_hz, damping, tolerance)[0]
 

@@ -556,7 +556,20 @@ def preview_needed_s(model: ActuatorModel, accuracy: float) -> float:
     """Preview time (s) after which the truncation of the unstable internal dynamics leaves
     at most ``accuracy`` of it: the smallest T_p with ||exp(-A_u T_p)||_2 <= accuracy, i.e.
     ln(1/accuracy) / Re(z_u) for the slowest (real, simple) unstable zero z_u. 0 for a
-    minimum-phase model."""
+    minimum-phase model.
+
+    Parameters
+    ----------
+    model
+        The model to invert.
+    accuracy
+        The share of the unstable internal transient left after the preview, in (0, 1).
+
+    Returns
+    -------
+    float
+        The preview time in seconds.
+    """
     if not (0 < accuracy < 1):
         raise StickslipError(f"accuracy must lie in (0, 1), got {accuracy!r}")
     split = InternalSplit.of(model)
