@@ -12,6 +12,7 @@ from typing import Any
 
 from .._errors import StickslipError
 from .._feedforward.registry import DEFAULT_METHOD, METHOD_ENTRIES, NAMES
+from .._io import check_new
 from .common import (
     cycles,
     duty,
@@ -160,9 +161,7 @@ def run(args: argparse.Namespace) -> int:
     out_json = out_csv.with_suffix(".json")
     if out_csv.suffix.lower() != ".csv":
         raise StickslipError(f"output {out_csv} should end in .csv")
-    for p in (out_csv, out_json):
-        if p.exists() and not args.force:
-            raise StickslipError(f"{p} already exists; pass --force to overwrite it")
+    check_new([out_csv, out_json], force=args.force)
     model = load_model_arg(args.model)
     if args.waveform == "csv":
         if args.waveform_file is None:
