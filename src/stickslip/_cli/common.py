@@ -152,7 +152,7 @@ def load_model_arg(path: Path | None, lower: bool = False) -> Any:
 
 
 def limits_from(args: argparse.Namespace, *, clip: bool = False) -> Any:
-    from .._feedforward.core import InputLimits
+    from .._feedforward.limits import InputLimits
 
     if args.input_range is None and args.slew_rate is None:
         return None
