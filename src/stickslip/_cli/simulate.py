@@ -8,8 +8,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .._errors import StickslipError
 from .._io import check_new
 from .common import cycles, load_model_arg
@@ -45,6 +43,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from .._actuator.simulate import simulate
     from .._identify.measure import read_time_records
     from .._io import atomic_write_text
