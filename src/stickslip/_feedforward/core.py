@@ -25,7 +25,7 @@ from numpy.typing import NDArray
 
 from .._actuator.simulate import Hold
 from .._errors import ModelError, StickslipError
-from .._model.model import ActuatorModel
+from .._model.model import ActuatorModel, as_model
 from .._waveform.spectral import Spectrum
 from .._waveform.waveform import Trajectory
 from .base import FeedforwardMethod, SampledMethod, check_trajectory, period_spectrum
@@ -151,7 +151,8 @@ def feedforward(
     Parameters
     ----------
     model
-        The actuator model (input V, output um as its file says).
+        The actuator model (input V, output um as its file says); a python-control or
+        :mod:`scipy.signal` continuous-time system is converted (s in rad/s, V -> um).
     trajectory
         The desired output, in the model's output unit, with the derivatives the method needs
         (``derivatives=model.relative_degree + 1`` serves every method).
@@ -178,6 +179,7 @@ def feedforward(
         A model the method cannot invert (e.g. right-half-plane zeros for the causal exact
         inverse).
     """
+    model = as_model(model)
     method = ExactInverse() if method is None else method
     if not isinstance(method, FeedforwardMethod):
         raise StickslipError(f"unknown feedforward method {method!r}")

@@ -121,6 +121,20 @@ class DiscreteModel:
         z = np.exp(1j * 2 * np.pi * np.asarray(frequency_hz, dtype=float) * self.dt_s)
         return _eval_zpk(z, self.zeros, self.poles, self.gain)
 
+    def to_scipy(self) -> scipy.signal.StateSpace:
+        """As a discrete-time :class:`scipy.signal.StateSpace` (``dt = dt_s``).
+
+        A state space rather than zeros/poles/gain: a relative degree of two or more puts
+        zeros at infinity of G(z) that zeros/poles/gain would have to drop.
+        """
+        return scipy.signal.StateSpace(self.a, self.b, self.c, self.d, dt=self.dt_s)
+
+    def to_control(self) -> Any:
+        """As a discrete-time python-control ``StateSpace`` (``dt = dt_s``)."""
+        import control
+
+        return control.ss(self.a, self.b, self.c, self.d, self.dt_s)
+
 
 def _eval_zpk(
     s: NDArray[Any], zeros: NDArray[np.complex128], poles: NDArray[np.complex128], gain: float
@@ -616,11 +630,30 @@ class ActuatorModel:
     def from_scipy(
         cls, system: Any, *, input_unit: str = "V", output_unit: str = "um", name: str = ""
     ) -> ActuatorModel:
-        """From a continuous-time :mod:`scipy.signal` LTI object (s in rad/s)."""
-        if getattr(system, "dt", None) is not None:
-            raise ModelError("scipy system is discrete-time; give a continuous-time system")
+        """From a continuous-time :mod:`scipy.signal` LTI object (s in rad/s).
+
+        A python-control system is accepted too (it is passed to :meth:`from_control`).
+        """
         units = dict(input_unit=input_unit, output_unit=output_unit, name=name)
+        if _is_control(system):
+            return cls.from_control(system, **units)
+        if not isinstance(system, scipy.signal.lti | scipy.signal.dlti):
+            raise ModelError(
+                f"expected a scipy.signal LTI system, got {type(system).__name__}; give a "
+                "scipy.signal.lti, ZerosPolesGain, TransferFunction or StateSpace"
+            )
+        if getattr(system, "dt", None) is not None:
+            raise ModelError(
+                "the scipy system is discrete-time (dt = "
+                f"{system.dt!r}); give a continuous-time system"
+            )
         if isinstance(system, scipy.signal.StateSpace):
+            b, c = np.atleast_2d(system.B), np.atleast_2d(system.C)
+            if b.shape[1] != 1 or c.shape[0] != 1:
+                raise ModelError(
+                    f"the scipy system has {b.shape[1]} inputs and {c.shape[0]} outputs; only "
+                    "single-input single-output models are supported"
+                )
             return cls.from_state_space(system.A, system.B, system.C, system.D, **units)
         zpk = system.to_zpk()
         return cls.from_zpk(zpk.zeros, zpk.poles, zpk.gain, s_unit="rad/s", **units)
@@ -629,19 +662,38 @@ class ActuatorModel:
     def from_control(
         cls, system: Any, *, input_unit: str = "V", output_unit: str = "um", name: str = ""
     ) -> ActuatorModel:
-        """From a continuous-time python-control system (s in rad/s)."""
+        """From a continuous-time python-control system (s in rad/s).
+
+        A :mod:`scipy.signal` LTI object is accepted too (it is passed to :meth:`from_scipy`).
+        """
+        units = dict(input_unit=input_unit, output_unit=output_unit, name=name)
+        if not _is_control(system):
+            if isinstance(system, scipy.signal.lti | scipy.signal.dlti):
+                return cls.from_scipy(system, **units)
+            raise ModelError(
+                f"expected a python-control system, got {type(system).__name__}; give a "
+                "control.TransferFunction or control.StateSpace"
+            )
         import control
 
-        if not control.isctime(system, strict=True):
-            raise ModelError("python-control system is discrete-time; give a continuous one")
+        dt = getattr(system, "dt", 0)
+        if dt not in (0, None):
+            raise ModelError(
+                f"the python-control system is discrete-time (dt = {dt!r}); give a "
+                "continuous-time system"
+            )
         if system.ninputs != 1 or system.noutputs != 1:
-            raise ModelError("only single-input single-output systems are supported")
-        units = dict(input_unit=input_unit, output_unit=output_unit, name=name)
+            raise ModelError(
+                f"the python-control system has {system.ninputs} inputs and {system.noutputs} "
+                "outputs; only single-input single-output models are supported"
+            )
         if isinstance(system, control.StateSpace):
             return cls.from_state_space(system.A, system.B, system.C, system.D, **units)
         num = np.atleast_1d(np.squeeze(system.num[0][0]))
         den = np.atleast_1d(np.squeeze(system.den[0][0]))
         num = np.trim_zeros(num, "f")
+        if num.size == 0:
+            raise ModelError("the python-control system is zero; give a model with a gain")
         zeros = np.roots(num) if num.size > 1 else np.array([], dtype=complex)
         poles = np.roots(den)
         return cls.from_zpk(zeros, poles, num[0] / den[0], s_unit="rad/s", **units)
@@ -669,6 +721,31 @@ class ActuatorModel:
             f"poles={np.round(self.poles, 6).tolist()}, gain={self.gain:.6g}, "
             f"s_unit={self.s_unit!r}, unit={self.unit!r}, name={self.name!r})"
         )
+
+
+def _is_control(system: Any) -> bool:
+    return type(system).__module__.split(".")[0] == "control"
+
+
+def as_model(system: Any, *, input_unit: str = "V", output_unit: str = "um") -> ActuatorModel:
+    """The :class:`ActuatorModel` of anything a user may pass as a model.
+
+    Accepts an :class:`ActuatorModel` (returned as it is), a python-control
+    ``TransferFunction``/``StateSpace`` or a :mod:`scipy.signal` ``lti``
+    (``ZerosPolesGain``, ``TransferFunction``, ``StateSpace``), continuous-time and single-input
+    single-output, with s in rad/s and the given units. Anything else, a discrete-time or a
+    MIMO system is refused in one line.
+    """
+    if isinstance(system, ActuatorModel):
+        return system
+    if _is_control(system):
+        return ActuatorModel.from_control(system, input_unit=input_unit, output_unit=output_unit)
+    if type(system).__module__.split(".")[0] == "scipy":
+        return ActuatorModel.from_scipy(system, input_unit=input_unit, output_unit=output_unit)
+    raise ModelError(
+        f"expected an actuator model, got {type(system).__name__}; give a stickslip "
+        "ActuatorModel, a python-control TransferFunction/StateSpace or a scipy.signal lti"
+    )
 
 
 def _discrete_sos(

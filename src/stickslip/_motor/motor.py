@@ -31,7 +31,7 @@ from .._feedforward.limits import InputLimits
 from .._feedforward.normalform import periodic_state
 from .._feedforward.periodic import PeriodicInverse
 from .._feedforward.registry import method_for
-from .._model.model import ActuatorModel
+from .._model.model import ActuatorModel, as_model
 from .._motor.steady import block_cycles, periodic_orbit
 from .._waveform.waveform import Sawtooth, Smoothing, Waveform, periodic_trajectory
 
@@ -220,6 +220,7 @@ def motor_tips(
 ) -> MotorTips:
     """The tip motion of :func:`simulate_motor` (uses the device's actuators and gains only)."""
     drive = Drive() if drive is None else drive
+    model = as_model(model)
     meth = method_for(method, model) if isinstance(method, str) else method
     if model.output_unit != "um":
         raise StickslipError(
@@ -285,6 +286,7 @@ def simulate_motor(
     (computed here when None); a fit of the body or the friction computes it once.
     """
     drive = Drive() if drive is None else drive
+    model = as_model(model)
     meth = method_for(method, model) if isinstance(method, str) else method
     if tips is None:
         tips = motor_tips(
