@@ -330,7 +330,8 @@ def calibrate(
     theta0 = pack(initial)
     dim = len(names)
     n_sobol = min(n_global, max(0, max_evaluations // 2 - 1))
-    sample = scipy.stats.qmc.Sobol(dim, scramble=True, seed=20260613).random(max(n_sobol, 1))
+    # the first n_sobol points of the n_global sample: the same points as an unbounded fit's
+    sample = scipy.stats.qmc.Sobol(dim, scramble=True, seed=20260613).random(max(n_global, 1))
     candidates = [theta0, *list(-3.0 + 6.0 * sample[:n_sobol])]
     try:
         scored = sorted(((cost(t), i) for i, t in enumerate(candidates)), key=lambda c: c[0])
