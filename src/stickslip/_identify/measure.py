@@ -147,6 +147,56 @@ class FrequencyResponseData:
     def unit(self) -> str:
         return f"{self.output_unit}/{self.input_unit}"
 
+    def to_control(self) -> Any:
+        """The response as a ``control.FrequencyResponseData`` (``omega`` in rad/s)."""
+        import control
+
+        return control.FrequencyResponseData(
+            np.array(self.response), 2 * np.pi * np.array(self.frequency_hz)
+        )
+
+    @classmethod
+    def from_control(
+        cls, frd: Any, *, input_unit: str = "V", output_unit: str = "um"
+    ) -> FrequencyResponseData:
+        """A SISO ``control.FrequencyResponseData`` (``omega`` in rad/s) as measured data.
+
+        Parameters
+        ----------
+        frd:
+            The python-control object; one input, one output, continuous time.
+        input_unit, output_unit:
+            Units of the response (python-control keeps none).
+
+        Returns
+        -------
+        FrequencyResponseData
+            Frequencies in Hz, sorted; no coherence.
+        """
+        import control
+
+        if not isinstance(frd, control.FrequencyResponseData):
+            raise StickslipError(
+                f"expected a control.FrequencyResponseData, got {type(frd).__name__}"
+            )
+        if frd.ninputs != 1 or frd.noutputs != 1:
+            raise StickslipError(
+                f"the response has {frd.noutputs} outputs and {frd.ninputs} inputs; give one "
+                "input and one output (index it, e.g. frd[0, 0])"
+            )
+        omega = np.asarray(frd.omega, dtype=float)
+        data = getattr(frd, "frdata", None)
+        h = np.asarray(data if data is not None else frd.fresp, dtype=complex).reshape(-1)
+        order = np.argsort(omega, kind="stable")
+        return cls(
+            omega[order] / (2 * np.pi),
+            h[order],
+            None,
+            input_unit,
+            output_unit,
+            source="control.FrequencyResponseData",
+        )
+
 
 # ---------------------------------------------------------------------------- CSV helpers
 def parse_column_map(

@@ -9,6 +9,7 @@ band where inversion is expected to help (Devasia 2002), and recommends the smoo
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 from collections.abc import Sequence
@@ -17,7 +18,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from .._errors import StickslipError
 from .._identify.fit import FitResult, bode_figure, coherence_weight, fit_errors, fit_model
@@ -225,3 +226,65 @@ def synthetic_measurement(
     return FrequencyResponseData(
         f, g * (1 + noise * n), None, model.input_unit, model.output_unit, source="synthetic"
     )
+
+
+def random_actuator(
+    rng: np.random.Generator, *, n_points: int = 600
+) -> tuple[ActuatorModel, NDArray[np.float64]]:
+    """A random actuator-like model and the frequencies to measure it at (for testing fits).
+
+    Two or three lightly damped modes (damping ratio 0.01-0.05) log-uniform in 100 Hz-10 kHz
+    and at least 25 % apart; one or two real poles between the lowest mode and three times the
+    highest; relative degree 1-3; an antiresonance (damping 0.01-0.05) between consecutive
+    modes with probability 0.8 while zeros remain, the other zeros real and in the left half
+    plane, between the lowest mode and five times the highest; DC gain log-uniform in
+    0.1-10 um/V; s in rad/ms. The frequencies are ``n_points`` log-spaced from a tenth of the
+    lowest mode (at least 10 Hz) to 2.5 times the highest (at most 20 kHz).
+
+    Parameters
+    ----------
+    rng:
+        The random generator (seed it for a reproducible population).
+    n_points:
+        Number of frequencies.
+
+    Returns
+    -------
+    tuple
+        ``(model, frequency_hz)``.
+    """
+    n_pairs = int(rng.integers(2, 4))
+    while True:
+        modes = np.sort(np.exp(rng.uniform(np.log(100.0), np.log(10_000.0), n_pairs)))
+        if np.all(modes[1:] / modes[:-1] > 1.25):
+            break
+
+    def pair(f_hz: float) -> list[complex]:
+        zeta, w = rng.uniform(0.01, 0.05), 2 * np.pi * f_hz / 1e3
+        p = complex(-zeta * w, w * np.sqrt(1 - zeta * zeta))
+        return [p, p.conjugate()]
+
+    n_real = int(rng.integers(1, 3))
+    poles = [q for fm in modes for q in pair(fm)]
+    poles += [
+        -2 * np.pi * fr / 1e3
+        for fr in np.exp(rng.uniform(np.log(modes[0]), np.log(3 * modes[-1]), n_real))
+    ]
+    m = len(poles) - int(rng.integers(1, 4))
+    zeros: list[complex] = []
+    for a, b in itertools.pairwise(modes):
+        if len(zeros) + 2 > m:
+            break
+        if rng.uniform() < 0.8:
+            zeros += pair(float(np.sqrt(a * b) * np.exp(rng.uniform(-0.05, 0.05))))
+    while len(zeros) < m:
+        zeros.append(
+            -2 * np.pi * np.exp(rng.uniform(np.log(modes[0]), np.log(5 * modes[-1]))) / 1e3
+        )
+    unit = ActuatorModel.from_zpk(zeros, poles, 1.0, s_unit="rad/ms")
+    dc = float(np.exp(rng.uniform(np.log(0.1), np.log(10.0))))
+    model = ActuatorModel.from_zpk(
+        zeros, poles, dc / unit.dc_gain, s_unit="rad/ms", name="random actuator"
+    )
+    f = np.geomspace(max(10.0, modes[0] / 10), min(2.5 * modes[-1], 20_000.0), n_points)
+    return model, f
