@@ -62,7 +62,10 @@ class Identification:
                 "method": self.fit.method,
                 "iterations": self.fit.iterations,
                 "converged": self.fit.converged,
+                "refined": self.fit.refined,
+                "starts": self.fit.starts,
                 "residual": self.fit.residual,
+                "notes": list(self.fit.notes),
             },
             "errors": self.errors,
             "uncertainty": {
@@ -93,13 +96,18 @@ def identify(
     fixed_poles: Sequence[complex] = (),
     s_unit: str = "rad/ms",
     method: Literal["sk", "vf"] = "vf",
-    weight: Literal["coherence", "none"] = "coherence",
+    weight: Literal["auto", "noise", "coherence", "none"] = "auto",
+    minimum_phase: bool = False,
     name: str = "fitted",
 ) -> Identification:
     """Fit ``data`` and assess the fit (see the module docstring).
 
     Several measurements on the same frequencies are averaged for the fit, and their spread
-    enters the uncertainty estimate.
+    enters the uncertainty estimate. ``weight``: ``"noise"`` weights each point by the inverse
+    of the measurement's ``relative_noise`` (smoothed over neighbouring points, floored at a
+    tenth of its median), ``"coherence"`` by :func:`coherence_weight`, ``"none"`` equally;
+    ``"auto"`` takes the noise when the data have it, else the coherence, else none.
+    ``minimum_phase`` constrains the fit to a minimum-phase model (see :func:`fit_model`).
     """
     records = [data] if isinstance(data, FrequencyResponseData) else list(data)
     if not records:
@@ -117,6 +125,12 @@ def identify(
     if len(records) > 1:
         cohs = [r.coherence for r in records if r.coherence is not None]
         coh = np.mean(cohs, axis=0) if len(cohs) == len(records) else None
+        noises = [r.relative_noise for r in records if r.relative_noise is not None]
+        noise = (
+            np.sqrt(np.mean(np.square(noises), axis=0) / len(records))
+            if len(noises) == len(records)
+            else None
+        )
         data = FrequencyResponseData(
             data.frequency_hz,
             stack.mean(axis=0),
@@ -124,9 +138,21 @@ def identify(
             data.input_unit,
             data.output_unit,
             source=f"mean of {len(records)} measurements",
+            relative_noise=noise,
+        )
+    if weight not in ("auto", "noise", "coherence", "none"):
+        raise StickslipError(
+            f"unknown weight {weight!r}; use 'auto', 'noise', 'coherence' or 'none'"
         )
     w = None
-    if weight == "coherence" and data.coherence is not None:
+    if weight == "noise" and data.relative_noise is None:
+        raise StickslipError(
+            "weight='noise' needs a relative_noise estimate in the data (estimate a multisine "
+            "with its excitation sidecar); use weight='coherence' or 'none'"
+        )
+    if weight in ("auto", "noise") and data.relative_noise is not None:
+        w = noise_weight(data.relative_noise)
+    elif weight in ("auto", "coherence") and data.coherence is not None:
         w = coherence_weight(data.coherence)
     common: dict[str, Any] = dict(
         band_hz=band_hz, s_unit=s_unit, input_unit=data.input_unit, output_unit=data.output_unit
@@ -140,6 +166,7 @@ def identify(
         fixed_zeros=fixed_zeros,
         fixed_poles=fixed_poles,
         method=method,
+        minimum_phase=minimum_phase,
         name=name,
         **common,
     )
@@ -169,6 +196,38 @@ def identify(
     return Identification(
         data, fit, lower, errors, lower_errors, unc, (float(band[0]), float(band[1]))
     )
+
+
+def noise_weight(relative_noise: ArrayLike, *, width: int = 9) -> NDArray[np.float64]:
+    """Fit weights from a measurement's relative noise: ``1 / sigma`` per point, with
+    ``sigma`` the running median over ``width`` neighbouring points (an estimate from a few
+    periods scatters by tens of per cent; the noise itself varies slowly with frequency),
+    floored at a tenth of its median so that no point dominates.
+
+    Parameters
+    ----------
+    relative_noise:
+        Standard deviation of the response relative to its magnitude, per point.
+    width:
+        Points in the running median (odd).
+
+    Returns
+    -------
+    numpy.ndarray
+        The weights (mean 1).
+    """
+    rn = np.asarray(relative_noise, dtype=float)
+    if rn.ndim != 1 or not np.all(np.isfinite(rn) & (rn >= 0)):
+        raise StickslipError("relative_noise must be a 1-D array of finite values >= 0")
+    half = max(0, int(width) // 2)
+    padded = np.pad(rn, half, mode="edge")
+    windows = np.lib.stride_tricks.sliding_window_view(padded, 2 * half + 1)
+    sigma = np.median(windows, axis=1)
+    floor = 0.1 * float(np.median(sigma))
+    if not floor > 0:
+        return np.ones_like(rn)
+    w = 1.0 / np.maximum(sigma, floor)
+    return np.asarray(w / np.mean(w))
 
 
 def write_report(ident: Identification, out: str | os.PathLike[str]) -> None:
