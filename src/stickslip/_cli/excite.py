@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import StickslipError
+from .._io import check_new
 from .common import cycles, input_range, parse_band, positive
 
 
@@ -62,9 +63,7 @@ def run(args: argparse.Namespace) -> int:
         raise StickslipError("excite needs an amplifier range (--input-range LOW:HIGH)")
     if args.output.suffix.lower() != ".csv":
         raise StickslipError(f"output {args.output} should end in .csv (the sidecar gets .json)")
-    for p in (args.output, args.output.with_suffix(".json")):
-        if p.exists() and not args.force:
-            raise StickslipError(f"{p} already exists; pass --force to overwrite it")
+    check_new([args.output, args.output.with_suffix(".json")], force=args.force)
     common = dict(input_range=args.input_range, margin=args.margin)
     fs = args.sample_rate_hz
     if args.kind in ("chirp", "log-chirp"):
