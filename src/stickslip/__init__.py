@@ -42,8 +42,9 @@ Motor, sweeps, calibration, design (``_speed``, ``_steady``, ``_sweep``, ``_spee
 
 Identification (``_measure``, ``_excite``, ``_fit``, ``_uncertainty``, ``_identify``)
     read_frequency_response, write_frequency_response, FrequencyResponseData   analyzer CSVs
-    estimate_frequency_response (H1, Welch), read_time_records
+    estimate_frequency_response (H1, Welch), estimate_periodic_response, read_time_records
     chirp, multisine, band_limited_noise -> Excitation   within an amplifier range
+    write_excitation (CSV + JSON sidecar), read_excitation_sidecar -> ExcitationInfo
     fit_model -> FitResult, order_scan, fit_errors, bode_figure
     model_uncertainty -> ModelUncertainty   |dG/G|, inversion band, recommended cutoff
     identify -> Identification   the Fig. 3 workflow in one call
@@ -117,9 +118,12 @@ _EXPORTS: dict[str, str] = {
     "preview_needed_s": "._feedforward.stable",
     "ZPETC": "._feedforward.zpetc",
     "Excitation": "._identify.excite",
+    "ExcitationInfo": "._identify.excite",
     "band_limited_noise": "._identify.excite",
     "chirp": "._identify.excite",
     "multisine": "._identify.excite",
+    "read_excitation_sidecar": "._identify.excite",
+    "write_excitation": "._identify.excite",
     "FitResult": "._identify.fit",
     "OrderScan": "._identify.fit",
     "bode_figure": "._identify.fit",
@@ -128,6 +132,7 @@ _EXPORTS: dict[str, str] = {
     "order_scan": "._identify.fit",
     "FrequencyResponseData": "._identify.measure",
     "estimate_frequency_response": "._identify.measure",
+    "estimate_periodic_response": "._identify.measure",
     "read_frequency_response": "._identify.measure",
     "read_time_records": "._identify.measure",
     "write_frequency_response": "._identify.measure",
@@ -211,11 +216,20 @@ if TYPE_CHECKING:
     from ._feedforward.shaping import InputShaping, ei, zv, zvd
     from ._feedforward.stable import NoncausalInverse, PreviewInverse, preview_needed_s
     from ._feedforward.zpetc import ZPETC
-    from ._identify.excite import Excitation, band_limited_noise, chirp, multisine
+    from ._identify.excite import (
+        Excitation,
+        ExcitationInfo,
+        band_limited_noise,
+        chirp,
+        multisine,
+        read_excitation_sidecar,
+        write_excitation,
+    )
     from ._identify.fit import FitResult, OrderScan, bode_figure, fit_errors, fit_model, order_scan
     from ._identify.measure import (
         FrequencyResponseData,
         estimate_frequency_response,
+        estimate_periodic_response,
         read_frequency_response,
         read_time_records,
         write_frequency_response,
@@ -288,6 +302,7 @@ __all__ = [
     "Drive",
     "ExactInverse",
     "Excitation",
+    "ExcitationInfo",
     "Feedforward",
     "FeedforwardMethod",
     "FitResult",
@@ -342,6 +357,7 @@ __all__ = [
     "design",
     "ei",
     "estimate_frequency_response",
+    "estimate_periodic_response",
     "exact_inverse_blocks",
     "feedforward",
     "fig8_findings",
@@ -370,6 +386,7 @@ __all__ = [
     "periodic_orbit",
     "periodic_trajectory",
     "preview_needed_s",
+    "read_excitation_sidecar",
     "read_frequency_response",
     "read_speeds",
     "read_time_records",
@@ -384,6 +401,7 @@ __all__ = [
     "simulate_motor",
     "speed_sweep",
     "start_iteration",
+    "write_excitation",
     "write_frequency_response",
     "zv",
     "zvd",

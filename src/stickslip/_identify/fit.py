@@ -45,7 +45,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from .._errors import StickslipError
+from .._errors import ModelError, StickslipError
 from .._io import atomic_write_bytes
 from .._model.model import S_UNITS, ActuatorModel
 from .refine import RefinedFit, refine_fit
@@ -774,6 +774,7 @@ def fit_model(
             "lower the order"
         )
     notes = list(band_notes)
+    linear = (poles_x, zeros_x, lead)
     removed_p: tuple[complex, ...] = ()
     removed_z: tuple[complex, ...] = ()
     starts = evaluations = 0
@@ -799,21 +800,37 @@ def fit_model(
             "minimum_phase needs the refinement (refine=True): the linear fit has "
             "right-half-plane zeros"
         )
-    gain = lead * w0 ** (poles_x.size - zeros_x.size)
-    if not (math.isfinite(gain) and gain != 0.0):
-        raise StickslipError(
-            f"the fitted gain is not finite for {n_poles} poles and {n_zeros} zeros; "
-            "lower the order"
+
+    def build(p_x: NDArray[np.complex128], z_x: NDArray[np.complex128], k: float) -> ActuatorModel:
+        gain = k * w0 ** (p_x.size - z_x.size)
+        if not (math.isfinite(gain) and gain != 0.0):
+            raise StickslipError(
+                f"the fitted gain is not finite for {n_poles} poles and {n_zeros} zeros; "
+                "lower the order"
+            )
+        return ActuatorModel.from_zpk(
+            np.concatenate([fz, z_x * w0]),
+            np.concatenate([fp, p_x * w0]),
+            gain,
+            s_unit=s_unit,
+            input_unit=input_unit,
+            output_unit=output_unit,
+            name=name,
         )
-    model = ActuatorModel.from_zpk(
-        np.concatenate([fz, zeros_x * w0]),
-        np.concatenate([fp, poles_x * w0]),
-        gain,
-        s_unit=s_unit,
-        input_unit=input_unit,
-        output_unit=output_unit,
-        name=name,
-    )
+
+    try:
+        model = build(poles_x, zeros_x, lead)
+    except ModelError as exc:
+        if not refine or (minimum_phase and np.any(linear[1].real > 0)):
+            raise StickslipError(
+                f"the fitted model cannot be used ({exc}); lower the order or widen the band"
+            ) from None
+        model = build(*linear)  # the linear fit, as it was before the refinement
+        notes.append(
+            f"the refined model cannot be realized ({exc}): this is the linear fit; lower the "
+            "order or widen the band"
+        )
+        removed_p = removed_z = ()
     g = model.frequency_response(f)
     rel = g / h - 1.0
     fitted = rel if target == "response" else np.abs(g / h) - 1.0
@@ -936,11 +953,14 @@ def order_scan(
     method: Method = "vf",
     target: Target = "response",
     max_iterations: int = 50,
+    refine: bool = True,
 ) -> OrderScan:
     """Fit every combination of total pole and zero numbers and tabulate the residual.
 
     ``zeros`` defaults to ``0 .. max(poles)``; combinations with more zeros than poles, or that
     fail to fit, are NaN in the table (the reason is in :attr:`OrderScan.messages`).
+    ``refine`` as for :func:`fit_model` (``False`` scans the linear fits, several times
+    faster).
     """
     p_list = tuple(int(p) for p in poles)
     if not p_list:
@@ -969,6 +989,7 @@ def order_scan(
                     method=method,
                     target=target,
                     max_iterations=max_iterations,
+                    refine=refine,
                 )
             except StickslipError as exc:
                 messages[(p, z)] = str(exc)

@@ -41,7 +41,12 @@ from numpy.typing import NDArray
 
 from .._errors import StickslipError
 
-__all__ = ["Layout", "Refined", "pack", "refine", "unpack"]
+__all__ = ["Layout", "Refined", "RefinedFit", "pack", "refine", "refine_fit", "unpack"]
+
+#: Smallest coefficient c1 (= -2 Re of a pair) of a stable second-order section, in x.
+C1_FLOOR = 1e-12
+#: Smallest |root| of a stable section, relative to the band's lowest frequency.
+FLOOR = 1e-2
 
 
 @dataclass(frozen=True)
@@ -54,6 +59,7 @@ class Layout:
     zero_lins: int
     zeros_stable: bool
     sign: float
+    floor: float = 0.0
 
     @property
     def size(self) -> int:
@@ -106,25 +112,36 @@ def pack(
     lead: float,
     *,
     zeros_stable: bool,
+    floor: float = 0.0,
 ) -> tuple[NDArray[np.float64], Layout]:
     """Parameters and layout of ``lead * prod(x - z) / prod(x - p)``.
 
     Poles must be stable; with ``zeros_stable`` right-half-plane zeros are reflected first.
+    ``floor``: the smallest magnitude a stable section's root can take (``c = floor +
+    exp(e)``, ``c0 = floor^2 + exp(b)``, ``c1 = C1_FLOOR + exp(a)``), so that no root reaches
+    the origin or the imaginary axis.
     """
     if zeros_stable:
         zeros = np.where(zeros.real > 0, -np.conj(zeros), zeros)
         zeros = np.where(zeros.real == 0, zeros - 1e-9 * np.maximum(np.abs(zeros), 1e-9), zeros)
     pq, pl = _sections(np.asarray(poles, dtype=complex))
     zq, zl = _sections(np.asarray(zeros, dtype=complex))
+    f0, f1 = floor * floor, C1_FLOOR
+
+    def quad(c1: float, c0: float) -> list[float]:
+        return [_log(c1 - f1), _log(c0 - f0)]
+
     theta: list[float] = []
     for c1, c0 in pq:
-        theta += [_log(c1), _log(c0)]
-    theta += [_log(c) for c in pl]
+        theta += quad(c1, c0)
+    theta += [_log(c - floor) for c in pl]
     for c1, c0 in zq:
-        theta += [_log(c1), _log(c0)] if zeros_stable else [c1, c0]
-    theta += [_log(c) for c in zl] if zeros_stable else list(zl)
+        theta += quad(c1, c0) if zeros_stable else [c1, c0]
+    theta += [_log(c - floor) for c in zl] if zeros_stable else list(zl)
     theta.append(_log(abs(lead)))
-    layout = Layout(len(pq), len(pl), len(zq), len(zl), zeros_stable, math.copysign(1.0, lead))
+    layout = Layout(
+        len(pq), len(pl), len(zq), len(zl), zeros_stable, math.copysign(1.0, lead), floor
+    )
     return np.array(theta), layout
 
 
@@ -135,20 +152,21 @@ def unpack(
     i = 0
     poles: list[complex] = []
     zeros: list[complex] = []
+    fl, f0 = layout.floor, layout.floor**2
     for _ in range(layout.pole_quads):
-        poles += _quad_roots(_exp(theta[i]), _exp(theta[i + 1]))
+        poles += _quad_roots(C1_FLOOR + _exp(theta[i]), f0 + _exp(theta[i + 1]))
         i += 2
     for _ in range(layout.pole_lins):
-        poles.append(complex(-_exp(theta[i])))
+        poles.append(complex(-(fl + _exp(theta[i]))))
         i += 1
     for _ in range(layout.zero_quads):
         if layout.zeros_stable:
-            zeros += _quad_roots(_exp(theta[i]), _exp(theta[i + 1]))
+            zeros += _quad_roots(C1_FLOOR + _exp(theta[i]), f0 + _exp(theta[i + 1]))
         else:
             zeros += _quad_roots(float(theta[i]), float(theta[i + 1]))
         i += 2
     for _ in range(layout.zero_lins):
-        c = _exp(theta[i]) if layout.zeros_stable else float(theta[i])
+        c = fl + _exp(theta[i]) if layout.zeros_stable else float(theta[i])
         zeros.append(complex(-c))
         i += 1
     lead = layout.sign * _exp(theta[i])
@@ -163,42 +181,46 @@ def _response(
     num = np.ones(x.size, dtype=complex)
     den = np.ones(x.size, dtype=complex)
     x2 = x * x
+    fl, f0 = layout.floor, layout.floor**2
     i = 0
     for _ in range(layout.pole_quads):
-        c1, c0 = _exp(theta[i]), _exp(theta[i + 1])
-        q = x2 + c1 * x + c0
+        e1, e0 = _exp(theta[i]), _exp(theta[i + 1])
+        q = x2 + (C1_FLOOR + e1) * x + (f0 + e0)
         den *= q
         if dlog is not None:
             iq = -1.0 / q
-            dlog[:, i] = c1 * x * iq
-            dlog[:, i + 1] = c0 * iq
+            dlog[:, i] = e1 * x * iq
+            dlog[:, i + 1] = e0 * iq
         i += 2
     for _ in range(layout.pole_lins):
-        c = _exp(theta[i])
-        q = x + c
+        e = _exp(theta[i])
+        q = x + (fl + e)
         den *= q
         if dlog is not None:
-            dlog[:, i] = -c / q
+            dlog[:, i] = -e / q
         i += 1
     stable = layout.zeros_stable
     for _ in range(layout.zero_quads):
         if stable:
-            c1, c0 = _exp(theta[i]), _exp(theta[i + 1])
+            e1, e0 = _exp(theta[i]), _exp(theta[i + 1])
+            q = x2 + (C1_FLOOR + e1) * x + (f0 + e0)
         else:
-            c1, c0 = float(theta[i]), float(theta[i + 1])
-        q = x2 + c1 * x + c0
+            q = x2 + float(theta[i]) * x + float(theta[i + 1])
         num *= q
         if dlog is not None:
             iq = 1.0 / q
-            dlog[:, i] = (c1 * x * iq) if stable else x * iq
-            dlog[:, i + 1] = (c0 * iq) if stable else iq
+            dlog[:, i] = (e1 * x * iq) if stable else x * iq
+            dlog[:, i + 1] = (e0 * iq) if stable else iq
         i += 2
     for _ in range(layout.zero_lins):
-        c = _exp(theta[i]) if stable else float(theta[i])
-        q = x + c
+        if stable:
+            e = _exp(theta[i])
+            q = x + (fl + e)
+        else:
+            q = x + float(theta[i])
         num *= q
         if dlog is not None:
-            dlog[:, i] = (c / q) if stable else 1.0 / q
+            dlog[:, i] = (e / q) if stable else 1.0 / q
         i += 1
     if dlog is not None:
         dlog[:, i] = 1.0
@@ -470,9 +492,13 @@ def refine_fit(
         elif np.any(best.zeros.real > 0):
             other, evals = _best_of(starts, nu, h, w, magnitude=False, stable=True)
             total += evals
+    # roots the fit pushed onto the origin: kept at a millionth of the band's bottom (the
+    # response in the band is the same to 1e-6, and a model needs finite, non-zero roots)
+    tiny = 1e-6 * float(nu.min())
+    poles_c, zeros_c = _clamp_small(best.poles, tiny), _clamp_small(best.zeros, tiny)
     return RefinedFit(
-        poles=best.poles,
-        zeros=best.zeros,
+        poles=poles_c,
+        zeros=zeros_c,
         lead=best.lead,
         residual=best.residual,
         evaluations=total,
@@ -507,7 +533,7 @@ def _best_of(
     total = 0
     screened: list[Refined] = []
     for p0, z0, l0 in starts:
-        theta, layout = pack(p0, z0, l0, zeros_stable=stable)
+        theta, layout = pack(p0, z0, l0, zeros_stable=stable, floor=FLOOR * float(nu.min()))
         r = refine(theta, layout, nu, h, w, magnitude=magnitude, max_evaluations=SCREEN_EVALUATIONS)
         total += r.evaluations
         screened.append(r)
@@ -527,7 +553,9 @@ def _continue(
     stable: bool,
     max_evaluations: int = FINAL_EVALUATIONS,
 ) -> Refined:
-    theta, layout = pack(r.poles, r.zeros, r.lead, zeros_stable=stable)
+    theta, layout = pack(
+        r.poles, r.zeros, r.lead, zeros_stable=stable, floor=FLOOR * float(nu.min())
+    )
     return refine(theta, layout, nu, h, w, magnitude=magnitude, max_evaluations=max_evaluations)
 
 
@@ -678,6 +706,15 @@ def _doublets(
             if eff < best.residual:
                 out.append((complex(q), complex(zq)))
     return tuple(out)
+
+
+def _clamp_small(roots: NDArray[np.complex128], tiny: float) -> NDArray[np.complex128]:
+    mag = np.abs(roots)
+    small = mag < tiny
+    if not np.any(small):
+        return roots
+    scaled = np.where(mag > 0, roots / np.where(mag > 0, mag, 1.0) * tiny, -tiny)
+    return np.asarray(np.where(small, scaled, roots), dtype=complex)
 
 
 def _group(roots: NDArray[np.complex128], i: int) -> list[complex]:
