@@ -586,3 +586,16 @@ def test_welch_segment_sized_from_the_band_edge():
     assert welch_segment_for_band(100.0, 20_000.0, 200_000) == 1024  # 19.5 Hz <= 25
     assert welch_segment_for_band(10.0, 20_000.0, 10_000) == 4096  # capped: 3 segments
     assert welch_segment_for_band(0.0, 20_000.0, 20_000) == 4096  # the default for a low pass
+
+
+def test_headers_that_state_their_unit_need_no_column_map(tmp_path):
+    d = sample_data(20, coherence=False)
+    p = tmp_path / "export.csv"
+    header = "Freq (Hz);Mag (dB);Phase (deg)"
+    p.write_text("\n".join(["Analyzer", header, *_export_lines(d, ";", ",")]) + "\n")
+    back = read_frequency_response(p)
+    assert np.max(np.abs(back.response / d.response - 1)) < 1e-9
+    # an ambiguous name (no unit) is not guessed
+    p.write_text("\n".join(["Freq;Mag;Phase", *_export_lines(d, ";", ",")]) + "\n")
+    with pytest.raises(StickslipError, match="none is frequency_hz"):
+        read_frequency_response(p)

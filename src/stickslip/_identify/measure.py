@@ -13,7 +13,9 @@ optionally with ``coherence`` (in [0, 1]) and ``relative_noise`` (the standard d
 the estimate relative to ``|H|``). The phase may be wrapped or unwrapped, in degrees
 (``phase_deg``) or radians (``phase_rad``); a column called just ``phase`` needs
 ``phase_unit``. When several layouts are present, ``real,imag`` wins over ``magnitude_db`` over
-``magnitude``. Other headers are mapped to these names by ``columns``, e.g.
+``magnitude``. Headers that state their unit, such as ``Freq (Hz)``, ``Mag (dB)``,
+``Phase (deg)``, are recognized (:data:`HEADER_ALIASES`). Other headers are mapped to these
+names by ``columns``, e.g.
 ``{"frequency_hz": "Freq (Hz)", "magnitude_db": "Mag (dB)", "phase_deg": "Phase (deg)"}``.
 
 Time records (``time_s,input,output``) of an excitation and the measured response give the H1
@@ -309,11 +311,15 @@ def _rows(
     start = 0
     if skip_rows is None:
         wanted = {n.lower() for n in names}
+        aliases = {a for v in HEADER_ALIASES.values() for a in v}
         named = next(
             (
                 k
                 for k, (_, ln) in enumerate(lines[:200])
-                if any(c.strip().lower() in wanted for c in _split(ln, pick(ln)))
+                if any(
+                    c.strip().lower() in wanted or _normalized(c) in aliases
+                    for c in _split(ln, pick(ln))
+                )
             ),
             None,
         )
@@ -344,6 +350,21 @@ def _rows(
     return body, header_line, header
 
 
+#: Analyzer header names (lower case, letters and digits only) read as the canonical columns:
+#: only names that state their unit, so that nothing ambiguous is guessed.
+HEADER_ALIASES: dict[str, tuple[str, ...]] = {
+    "frequency_hz": ("frequencyhz", "freqhz"),
+    "magnitude_db": ("magnitudedb", "magdb", "amplitudedb", "gaindb"),
+    "phase_deg": ("phasedeg", "phasedegrees", "phasedegree"),
+    "phase_rad": ("phaserad", "phaseradians"),
+    "time_s": ("times", "timesec"),
+}
+
+
+def _normalized(header: str) -> str:
+    return re.sub(r"[^a-z0-9]", "", header.lower())
+
+
 def _resolve(
     header: list[str],
     columns: Mapping[str, str] | None,
@@ -359,6 +380,12 @@ def _resolve(
     for name in allowed:
         if name in lower:
             ix[name] = lower.index(name)
+    norm = [_normalized(h) for h in header]
+    for name in allowed:
+        if name not in ix and name not in (columns or {}):
+            hit = [i for i, h in enumerate(norm) if h in HEADER_ALIASES.get(name, ())]
+            if len(hit) == 1:
+                ix[name] = hit[0]
     for key, col in (columns or {}).items():
         if key not in allowed:
             raise StickslipError(
