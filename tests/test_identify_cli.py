@@ -459,3 +459,35 @@ def test_fit_reads_an_analyzer_export_with_preamble_and_decimal_commas(tmp_path,
         ["fit", str(src), *common, "--skip-rows", "-1", "-o", str(tmp_path / "n.toml")], capsys
     )
     assert code == 2 and "skip_rows" in err and not (tmp_path / "n.toml").exists()
+
+
+def test_issue_11_actuator_fits_and_inverts_from_the_command_line(tmp_path, capsys):
+    """Issue 11 as reported: `fit F.csv --poles 6 --zeros 4` on an actuator unlike the paper's
+    (600 points 20 Hz-5 kHz, 1 % noise) gave 15.5 % error, DC gain 1.05 instead of 0.8 and a
+    right-half-plane zero, so `invert` refused the model."""
+    from stickslip._identify.measure import FrequencyResponseData, write_frequency_response
+
+    def pair(f_hz, zeta):
+        w = 2 * np.pi * f_hz / 1e3
+        p = complex(-zeta * w, w * np.sqrt(1 - zeta**2))
+        return [p, p.conjugate()]
+
+    poles = [*pair(1300, 0.03), *pair(2100, 0.025), -2 * np.pi * 2.6, -2 * np.pi * 3.9]
+    zeros = [*pair(1700, 0.02), -2 * np.pi * 6.0, -2 * np.pi * 9.0]
+    unit = ss.ActuatorModel.from_zpk(zeros, poles, 1.0, s_unit="rad/ms")
+    truth = ss.ActuatorModel.from_zpk(zeros, poles, 0.8 / unit.dc_gain, s_unit="rad/ms")
+    f = np.geomspace(20.0, 5000.0, 600)
+    rng = np.random.default_rng(11)
+    g = truth.frequency_response(f)
+    h = g * (1 + 0.01 * (rng.standard_normal(f.size) + 1j * rng.standard_normal(f.size)) / 2**0.5)
+    src, out = tmp_path / "F.csv", tmp_path / "m.toml"
+    write_frequency_response(FrequencyResponseData(f, h), src)
+    code, _, err = run(["fit", str(src), "--poles", "6", "--zeros", "4", "-o", str(out)], capsys)
+    assert code == 0, err
+    m = ss.load_model(out)
+    assert np.max(np.abs(m.frequency_response(f) / g - 1)) < 0.03
+    assert m.dc_gain == pytest.approx(0.8, rel=0.01) and m.is_minimum_phase
+    argv = ["invert", "--model", str(out), "--waveform", "sawtooth", "--frequency-hz", "100"]
+    argv += ["--amplitude", "20", "--duty", "0.8", "-o", str(tmp_path / "drive.csv")]
+    code, _, err = run(argv, capsys)
+    assert code == 0, err

@@ -123,7 +123,9 @@ def run(args: argparse.Namespace) -> int:
     )
     for note in ident.fit.notes:
         print(f"  note: {note}")
-    if not ident.model.is_minimum_phase:
+    if not ident.model.is_minimum_phase and not any(
+        "right-half-plane" in n for n in ident.fit.notes
+    ):
         print(
             "  note: the fit has right-half-plane zeros; invert it with --method periodic, "
             "noncausal or preview"
