@@ -7,8 +7,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .._errors import StickslipError
 from .._io import check_new
 from .common import cycles, parse_band
@@ -64,6 +62,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from .._identify.excite import find_excitation_sidecar, read_excitation_sidecar
     from .._identify.measure import (
         estimate_frequency_response,
