@@ -1,0 +1,321 @@
+"""Closed-loop positioning: the block-by-block plant, the controller, moves on the paper device."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import stickslip as ss
+from stickslip._control.plant import ActuatorStream, DevicePlant
+from stickslip._control.positioning import (
+    PHASES,
+    InputBlock,
+    PositioningController,
+    PositioningSettings,
+    PositionSensor,
+    SensorReadings,
+    plan_positioning,
+    simulate_move,
+)
+from stickslip._feedforward.core import METHODS
+
+FS = 100_000.0
+TOL = 2e-6  # rad
+SENSOR = PositionSensor(resolution=1e-7)  # 0.1 urad counts
+
+
+@pytest.fixture(scope="module")
+def paper_device():
+    return ss.load_device(ss.paper_device_path())
+
+
+@pytest.fixture(scope="module")
+def plan_inverse(paper_device):
+    device, drive = paper_device
+    return plan_positioning(
+        device, ss.paper_model(), method="inverse", drive=drive, frequency_hz=200.0,
+        limits=ss.InputLimits(),
+    )  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def plan_dc(paper_device):
+    device, drive = paper_device
+    return plan_positioning(
+        device, ss.paper_model(), method="dc-gain", drive=drive, frequency_hz=120.0,
+        limits=ss.InputLimits(),
+    )  # fmt: skip
+
+
+# ------------------------------------------------------------------ the plant, block by block
+@settings(max_examples=25, deadline=None)
+@given(
+    cuts=st.lists(st.integers(1, 700), min_size=1, max_size=12),
+    hold=st.sampled_from(["cubic", "foh", "zoh"]),
+)
+def test_actuator_stream_equals_one_simulation(paper, cuts, hold):
+    # any split of the input into blocks gives the outputs of one simulate() call, bit for bit
+    rng = np.random.default_rng(len(cuts))
+    u = np.cumsum(rng.standard_normal(sum(cuts) + 3)) * 0.3
+    ref = ss.simulate(paper, u, FS, hold=hold)
+    stream = ActuatorStream(paper, FS, hold=hold)
+    ys, dys, i = [], [], 0
+    for c in [*cuts, 3]:
+        y, dy = stream.push(u[i : i + c])
+        ys.append(y)
+        dys.append(dy)
+        i += c
+    y, dy = stream.finish()
+    assert np.array_equal(np.concatenate([*ys, y]), ref.y)
+    assert np.array_equal(np.concatenate([*dys, dy]), ref.dy)
+
+
+@pytest.mark.parametrize("method", ["inverse", "dc-gain"])
+def test_device_chained_blocks_equal_one_simulation(paper, paper_device, method):
+    # body state carried through initial_position/initial_velocity: the chain is the one
+    # long simulation to rounding (Coulomb, identical tips: the exact event scheme)
+    device, drive = paper_device
+    traj = ss.finite_move(
+        drive.waveform, frequency_hz=200, amplitude=50, sample_rate_hz=FS, cycles=12,
+        smoothing=drive.smoothing, settle_s=0.03,
+    )  # fmt: skip
+    u = ss.feedforward(paper, traj, METHODS[method]).input
+    r = ss.simulate(paper, u, FS)
+    ref = ss.simulate_device(device.body, r.y * 1e-6, r.dy * 1e-6, FS, friction=device.friction)
+    assert abs(ref.position[-1]) > 1e-3  # it moved (several steps)
+    plant = DevicePlant(device, paper, FS)
+    rng = np.random.default_rng(3)
+    xs, i = [], 0
+    while i < u.size:
+        k = int(rng.integers(1, 900))
+        xs.append(plant.play(u[i : i + k])[0])
+        i += k
+    xs.append(plant.finish()[0])
+    x = np.concatenate(xs)
+    assert x.size == u.size
+    np.testing.assert_allclose(x, ref.position, rtol=0, atol=1e-14)
+
+
+def test_device_chain_with_differing_actuators(paper):
+    # one actuator 5 % stiffer in gain: the time-stepped scheme, chained, against one run
+    body = ss.RotaryDisk.paper_like()
+    device = ss.Device(body, ss.Coulomb(0.5, 0.3), actuator_gains=(1.0, 1.05, 1.0))
+    traj = ss.finite_move(
+        ss.Sawtooth(0.8), frequency_hz=150, amplitude=50, sample_rate_hz=FS, cycles=4
+    )
+    u = ss.feedforward(paper, traj, ss.ExactInverse()).input
+    r = ss.simulate(paper, u, FS)
+    g = np.array([1.0, 1.05, 1.0])[:, None]
+    ref = ss.simulate_device(body, g * r.y * 1e-6, g * r.dy * 1e-6, FS, friction=device.friction)
+    plant = DevicePlant(device, paper, FS)
+    x = np.concatenate([plant.play(u[:4000])[0], plant.play(u[4000:])[0], plant.finish()[0]])
+    assert ref.scheme == "timestep" and abs(ref.position[-1]) > 1e-4
+    np.testing.assert_allclose(x, ref.position, rtol=0, atol=1e-12)
+
+
+def test_lugre_refused_in_one_line(paper):
+    device = ss.Device(ss.RotaryDisk.paper_like(), ss.LuGre())
+    with pytest.raises(ss.StickslipError, match="bristle state") as exc:
+        DevicePlant(device, paper, FS)
+    assert "\n" not in str(exc.value)
+
+
+def test_pulses_add_up_to_the_methods_train_input(paper, paper_device):
+    # the drive is a sum of shifted single-cycle pulses: for each method the sum equals the
+    # method's own input for the whole train (to the truncation of the pulse's tails)
+    _device, drive = paper_device
+    common = dict(
+        frequency_hz=200.0, amplitude=50.0, sample_rate_hz=FS, smoothing=drive.smoothing,
+        settle_s=0.2,
+    )  # fmt: skip
+    one = ss.finite_move(drive.waveform, cycles=1, **common)
+    many = ss.finite_move(drive.waveform, cycles=12, **common)
+    for name in ("dc-gain", "inverse", "zpetc"):
+        u1 = ss.feedforward(paper, one, METHODS[name]).input
+        um = ss.feedforward(paper, many, METHODS[name]).input
+        total = np.zeros_like(um)
+        for i in range(12):
+            seg = u1[: um.size - 500 * i]
+            total[500 * i : 500 * i + seg.size] += seg
+        assert np.max(np.abs(total - um)) < 1e-7 * np.max(np.abs(um)), name
+
+
+# ------------------------------------------------------------------ the controller's logic
+class KinematicPlant:
+    """The kinematic limit: no ringing and ideal steps. Each pulse moves the body by its
+    amplitude fraction times ``step`` at its nominal end; a fine move carries the stuck body
+    along (linearly in time), a re-centering move leaves it where it is."""
+
+    def __init__(self, plan, step, x0=0.0):
+        self.plan, self.step, self.x0 = plan, step, x0
+        self.events = []
+        self.n = 0
+
+    def _positions(self, k):
+        x = np.full(k.size, self.x0)
+        for ev in self.events:
+            if ev.kind == "pulse":
+                x += np.where(k >= ev.sample + ev.samples, ev.amount * self.step, 0.0)
+            elif ev.phase == "fine":
+                progress = np.clip((k - ev.sample) / ev.samples, 0.0, 1.0)
+                x += progress * ev.amount * self.plan.body_per_um
+        return x
+
+    def play(self, block):
+        self.events.extend(block.events)
+        k = np.arange(self.n, self.n + block.input.size)
+        self.n += block.input.size
+        return self._positions(k)
+
+    def finish(self):
+        return np.empty(0)
+
+
+@pytest.mark.parametrize("length", [0.0107, 0.0513, -0.0333, 0.2013])
+def test_kinematic_limit_step_count_in_closed_form(plan_inverse, length):
+    # ideal steps s and a model that says so: the train stops when fewer than
+    # approach_steps (D = 1 step) would remain, so it takes n = floor((L - D) / s) steps;
+    # the remainder r in [s, 2 s) takes one full approach step, and a second (partial) one
+    # when r - s is still beyond the fine stroke; one fine move then lands within a count
+    s = 2.0e-3
+    ideal = dataclasses.replace(
+        plan_inverse,
+        steady_step=s,
+        train_end_extra=0.0,
+        train_extra=0.0,
+        table_steps=np.asarray(plan_inverse.table_fractions) * s,
+    )
+    res = simulate_move(ideal, length, tolerance=TOL, sensor=SENSOR, plant=KinematicPlant(ideal, s))
+    big = abs(length)
+    n = math.floor((big - s) / s)
+    r = big - n * s
+    assert res.coarse_steps == n
+    assert res.approach_steps == 1 + (r - s > ideal.fine_stroke)
+    assert res.fine_moves == 1 and res.recenterings == 0
+    assert res.settled and abs(res.final_error) <= 0.5 * SENSOR.resolution * (1 + 1e-9)
+
+
+def test_recentering_when_the_stroke_runs_out(plan_inverse):
+    # a fine stroke of a tenth of a step, approach steps that land no closer than a few
+    # strokes: the fine phase goes to the end of the stroke and re-centers until it fits
+    s = 2.0e-3
+    ideal = dataclasses.replace(
+        plan_inverse,
+        steady_step=s,
+        train_end_extra=0.0,
+        train_extra=0.0,
+        table_steps=np.asarray(plan_inverse.table_fractions) * s,
+        fine_stroke_um=5.0,
+    )
+    cfg = PositioningSettings(max_approach_steps=0)
+    res = simulate_move(
+        ideal, 3.0e-3, tolerance=TOL, sensor=SENSOR, settings=cfg, plant=KinematicPlant(ideal, s)
+    )
+    stroke = ideal.fine_stroke
+    assert res.coarse_steps == 0 and res.approach_steps == 0
+    assert res.recenterings == math.floor(3.0e-3 / stroke)
+    assert res.settled and abs(res.final_error) <= 0.5 * SENSOR.resolution * (1 + 1e-9)
+    assert "recenter" in {p[0] for p in res.phases}
+
+
+def test_controller_interface(plan_inverse):
+    ctrl = PositioningController(plan_inverse, 1e-3, tolerance=TOL, sensor=SENSOR)
+    block = ctrl.step(SensorReadings())
+    assert isinstance(block, InputBlock) and block.start_sample == 0 and not block.done
+    assert ctrl.next_sample == block.input.size and block.phase in PHASES
+    with pytest.raises(ss.StickslipError, match="time order"):
+        ctrl.step(SensorReadings(np.array([2e-4, 1e-4]), np.zeros(2)))
+    with pytest.raises(ss.StickslipError, match="cannot tell"):
+        PositioningController(plan_inverse, 1e-3, tolerance=4e-8, sensor=SENSOR)
+    with pytest.raises(ss.StickslipError, match="one time per position"):
+        SensorReadings(np.zeros(2), np.zeros(3))
+    with pytest.raises(ss.StickslipError, match="unknown method"):
+        plan_positioning(plan_inverse.device, plan_inverse.model, method="nope", frequency_hz=200)
+
+
+# ------------------------------------------------------------------ on the paper device
+def test_fine_phase_on_a_stuck_body_is_the_actuator_model(paper, plan_inverse):
+    # a move within the fine stroke: the body sticks and follows the tip, so its trace is
+    # the actuator model's output alone (the input the controller played, through simulate)
+    res = simulate_move(
+        plan_inverse, 0.251, tolerance=TOL, sensor=SENSOR, initial_position=0.25,
+        trace_rate_hz=FS,
+    )  # fmt: skip
+    assert (res.coarse_steps, res.approach_steps) == (0, 0) and res.fine_moves >= 1
+    y = ss.simulate(paper, res.input, FS, hold=plan_inverse.hold).y
+    tip_rad = y * 1e-6 / plan_inverse.lever_m
+    np.testing.assert_allclose(res.position - 0.25, tip_rad, rtol=0, atol=1e-12)
+    assert res.settled and abs(res.final_error) <= 0.5 * SENSOR.resolution * (1 + 1e-9)
+
+
+@pytest.mark.parametrize(("start", "target"), [(0.0, 0.0213), (0.05, 0.0213)])
+def test_converges_from_both_sides(plan_inverse, start, target):
+    for sensor in (SENSOR, PositionSensor(resolution=1e-7, noise=1e-7)):
+        res = simulate_move(
+            plan_inverse, target, tolerance=TOL, sensor=sensor, initial_position=start, seed=4
+        )
+        assert res.settled, res.status
+        n = math.floor(PositioningSettings().average_s * sensor.sample_rate_hz)
+        assert abs(res.final_error) <= sensor.error_bound(n)
+        assert res.max_overshoot <= plan_inverse.fine_stroke
+
+
+def test_paper_moves_settle_and_inversion_is_faster(plan_inverse, plan_dc):
+    # the issue's targets on the calibrated paper device: 1 rad and -0.3 rad settle within
+    # 2 urad with a 0.1 urad sensor; the inversion's coarse phase is >= 2x shorter
+    res = {}
+    for target in (1.0, -0.3):
+        r = simulate_move(plan_inverse, target, tolerance=TOL, sensor=SENSOR)
+        assert r.settled and abs(r.final_error) <= TOL, (target, r.status)
+        assert r.time_to_target_s is not None and r.max_overshoot <= plan_inverse.fine_stroke
+        res[target] = r
+    dc = simulate_move(plan_dc, -0.3, tolerance=TOL, sensor=SENSOR)
+    assert dc.settled and abs(dc.final_error) <= TOL
+    assert dc.coarse_time_s >= 2.0 * res[-0.3].coarse_time_s
+    assert dc.time_to_target_s >= 2.0 * res[-0.3].time_to_target_s
+    # the coarse phase runs at the design speed (the steady step of the model's train)
+    speed = abs(res[1.0].coarse_steps * plan_inverse.steady_step) / res[1.0].coarse_time_s
+    assert speed == pytest.approx(abs(plan_inverse.steady_step) * 200.0, rel=0.03)
+
+
+@pytest.mark.parametrize("resolution", [1e-6, 1e-7, 1e-8])
+def test_final_error_is_set_by_the_sensor(plan_inverse, plan_dc, resolution):
+    # same move, both drives: the final error stays within half a count, whatever the count;
+    # with an unquantized sensor the drive alone leaves far less than the finest count
+    sensor = PositionSensor(resolution=resolution)
+    for plan in (plan_inverse, plan_dc):
+        res = simulate_move(plan, 0.0371, tolerance=10 * resolution, sensor=sensor)
+        assert res.settled
+        assert abs(res.final_error) <= 0.5 * resolution * (1 + 1e-9)
+    ideal = simulate_move(plan_inverse, 0.0371, tolerance=1e-9, sensor=PositionSensor(0.0))
+    assert ideal.settled and abs(ideal.final_error) < 1e-10
+
+
+def test_target_beyond_the_travel(paper):
+    # a linear slider with 10 mm of travel: a target (or a start) beyond it is refused; a
+    # move to 2 um short of the end on an actuator 30 % stronger than the model overshoots
+    # the end and stops there, saying where
+    device = ss.Device(ss.LinearSlider(0.02), ss.Coulomb(0.5, 0.3), name="slider")
+    plan = plan_positioning(
+        device, paper, method="inverse", frequency_hz=150.0, drive=ss.Drive(ss.Sawtooth(0.8))
+    )
+    sensor = PositionSensor(1e-9)
+    travel = PositioningSettings(travel=(0.0, 0.01))
+    with pytest.raises(ss.StickslipError, match="beyond the travel") as exc:
+        simulate_move(plan, 0.012, tolerance=1e-7, sensor=sensor, settings=travel)
+    assert "\n" not in str(exc.value)
+    with pytest.raises(ss.StickslipError, match="outside the travel"):
+        simulate_move(
+            plan, 0.005, tolerance=1e-7, sensor=sensor, settings=travel, initial_position=0.02
+        )
+    end = PositioningSettings(travel=(-1e-3, 2.002e-3))
+    ok = simulate_move(plan, 2e-3, tolerance=1e-7, sensor=sensor, settings=end)
+    assert ok.settled and abs(ok.final_error) <= 1e-7
+    strong = paper.perturbed(gain_scale=1.3)
+    res = simulate_move(plan, 2e-3, tolerance=1e-7, sensor=sensor, settings=end, actuator=strong)
+    assert res.status.startswith("stopped: reading") and "beyond the travel" in res.status
+    assert not res.settled and res.time_to_target_s is None
+    assert res.phases[-1][0] == "hold"
