@@ -55,6 +55,13 @@ Beyond exact inversion (``_stable_inverse``, ``_zpetc``, ``_shaping``, ``_iterat
     PrandtlIshlinskii, TrueActuator, paper_true_actuator
     monte_carlo, compare
 
+Positioning (``_control.positioning``, ``_control.plant``)
+    plan_positioning -> PositioningPlan   the drive's pieces, steps and fine stroke for a device
+    PositioningController    sensor readings in (SensorReadings), next InputBlock out
+    PositionSensor, PositioningSettings, DriveEvent, Plant
+    simulate_move -> MoveResult   the controller on the device model, block by block
+    ActuatorStream, DevicePlant   actuator and body continued from block to block
+
 Report (``_reproduce``)
     reproduce(out)           the paper's Sec. II and III, as ``stickslip reproduce``
 
@@ -78,6 +85,19 @@ _EXPORTS: dict[str, str] = {
     "simulate": "._actuator.simulate",
     "TrueActuator": "._actuator.true_actuator",
     "paper_true_actuator": "._actuator.true_actuator",
+    "ActuatorStream": "._control.plant",
+    "DevicePlant": "._control.plant",
+    "DriveEvent": "._control.positioning",
+    "InputBlock": "._control.positioning",
+    "MoveResult": "._control.positioning",
+    "Plant": "._control.positioning",
+    "PositionSensor": "._control.positioning",
+    "PositioningController": "._control.positioning",
+    "PositioningPlan": "._control.positioning",
+    "PositioningSettings": "._control.positioning",
+    "SensorReadings": "._control.positioning",
+    "plan_positioning": "._control.positioning",
+    "simulate_move": "._control.positioning",
     "IterationSettings": "._control.iterative",
     "iterate_step": "._control.iterative",
     "run_iterations": "._control.iterative",
@@ -191,6 +211,20 @@ if TYPE_CHECKING:
     from ._actuator.simulate import ActuatorResponse, simulate
     from ._actuator.true_actuator import TrueActuator, paper_true_actuator
     from ._control.iterative import IterationSettings, iterate_step, run_iterations, start_iteration
+    from ._control.plant import ActuatorStream, DevicePlant
+    from ._control.positioning import (
+        DriveEvent,
+        InputBlock,
+        MoveResult,
+        Plant,
+        PositioningController,
+        PositioningPlan,
+        PositioningSettings,
+        PositionSensor,
+        SensorReadings,
+        plan_positioning,
+        simulate_move,
+    )
     from ._device.friction import Coulomb, LuGre
     from ._device.simulate import DeviceResult, LinearSlider, RotaryDisk, simulate_device
     from ._errors import InputLimitError, ModelError, StickslipError, WaveformError
@@ -280,6 +314,7 @@ __all__ = [
     "ZPETC",
     "ActuatorModel",
     "ActuatorResponse",
+    "ActuatorStream",
     "BandLimitedInverse",
     "CalibrationResult",
     "Coulomb",
@@ -287,9 +322,11 @@ __all__ = [
     "DCGain",
     "DesignResult",
     "Device",
+    "DevicePlant",
     "DeviceResult",
     "DiscreteModel",
     "Drive",
+    "DriveEvent",
     "ExactInverse",
     "Excitation",
     "Feedforward",
@@ -297,6 +334,7 @@ __all__ = [
     "FrequencyResponseData",
     "Hybrid",
     "Identification",
+    "InputBlock",
     "InputLimitError",
     "InputLimits",
     "InputShaping",
@@ -308,6 +346,7 @@ __all__ = [
     "ModelUncertainty",
     "MonteCarloResult",
     "MotorTips",
+    "MoveResult",
     "NoncausalInverse",
     "NormalForm",
     "OptimalInverse",
@@ -315,12 +354,18 @@ __all__ = [
     "Parabolic",
     "PeriodicInverse",
     "PeriodicOrbit",
+    "Plant",
+    "PositionSensor",
+    "PositioningController",
+    "PositioningPlan",
+    "PositioningSettings",
     "PrandtlIshlinskii",
     "PreviewInverse",
     "ReproduceSettings",
     "RotaryDisk",
     "Samples",
     "Sawtooth",
+    "SensorReadings",
     "Smoothing",
     "Spectrum",
     "SpeedCurve",
@@ -370,6 +415,7 @@ __all__ = [
     "paper_true_actuator",
     "periodic_orbit",
     "periodic_trajectory",
+    "plan_positioning",
     "preview_needed_s",
     "read_frequency_response",
     "read_speeds",
@@ -383,6 +429,7 @@ __all__ = [
     "simulate",
     "simulate_device",
     "simulate_motor",
+    "simulate_move",
     "speed_sweep",
     "start_iteration",
     "write_frequency_response",
