@@ -1,6 +1,7 @@
 """Closed-loop positioning: the block-by-block plant, the controller, moves on the paper device."""
 
 import dataclasses
+import json
 import math
 
 import numpy as np
@@ -9,6 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import stickslip as ss
+from _helpers import run
 from stickslip._control.plant import ActuatorStream, DevicePlant
 from stickslip._control.positioning import (
     PHASES,
@@ -174,6 +176,20 @@ class KinematicPlant:
         return np.empty(0)
 
 
+def _ideal(plan, s):
+    """The plan with the figures of ideal steps s: every train advances s per pulse."""
+    counts = np.asarray(plan.train_counts)
+    return dataclasses.replace(
+        plan,
+        steady_step=s,
+        train_end_extra=0.0,
+        train_advance=counts * s,
+        train_positions=np.arange(counts[-1]) * s,
+        train_steady_from=0,
+        table_steps=np.asarray(plan.table_fractions) * s,
+    )
+
+
 @pytest.mark.parametrize("length", [0.0107, 0.0513, -0.0333, 0.2013])
 def test_kinematic_limit_step_count_in_closed_form(plan_inverse, length):
     # ideal steps s and a model that says so: the train stops when fewer than
@@ -181,13 +197,7 @@ def test_kinematic_limit_step_count_in_closed_form(plan_inverse, length):
     # the remainder r in [s, 2 s) takes one full approach step, and a second (partial) one
     # when r - s is still beyond the fine stroke; one fine move then lands within a count
     s = 2.0e-3
-    ideal = dataclasses.replace(
-        plan_inverse,
-        steady_step=s,
-        train_end_extra=0.0,
-        train_extra=0.0,
-        table_steps=np.asarray(plan_inverse.table_fractions) * s,
-    )
+    ideal = _ideal(plan_inverse, s)
     res = simulate_move(ideal, length, tolerance=TOL, sensor=SENSOR, plant=KinematicPlant(ideal, s))
     big = abs(length)
     n = math.floor((big - s) / s)
@@ -202,14 +212,7 @@ def test_recentering_when_the_stroke_runs_out(plan_inverse):
     # a fine stroke of a tenth of a step, approach steps that land no closer than a few
     # strokes: the fine phase goes to the end of the stroke and re-centers until it fits
     s = 2.0e-3
-    ideal = dataclasses.replace(
-        plan_inverse,
-        steady_step=s,
-        train_end_extra=0.0,
-        train_extra=0.0,
-        table_steps=np.asarray(plan_inverse.table_fractions) * s,
-        fine_stroke_um=5.0,
-    )
+    ideal = dataclasses.replace(_ideal(plan_inverse, s), fine_stroke_um=5.0)
     cfg = PositioningSettings(max_approach_steps=0)
     res = simulate_move(
         ideal, 3.0e-3, tolerance=TOL, sensor=SENSOR, settings=cfg, plant=KinematicPlant(ideal, s)
@@ -319,3 +322,87 @@ def test_target_beyond_the_travel(paper):
     assert res.status.startswith("stopped: reading") and "beyond the travel" in res.status
     assert not res.settled and res.time_to_target_s is None
     assert res.phases[-1][0] == "hold"
+
+
+# ------------------------------------------------------------------ the command
+def test_cli_move_writes_trace_sidecar_and_figure(tmp_path, capsys):
+    out = tmp_path / "mv"
+    args = ["move", "--to", "0.0123", "--tolerance", "2e-6", "--frequency-hz", "200"]
+    code, stdout, err = run([*args, "--out", str(out)], capsys)
+    assert code == 0, err
+    assert "within 2e-06 rad" in stdout
+    lines = (out / "trace.csv").read_text().splitlines()
+    assert lines[0] == "time_s,position,target,input,phase"
+    rows = [r.split(",") for r in lines[1:]]
+    assert len(rows) > 100
+    assert {r[4] for r in rows} <= set(PHASES) and rows[-1][4] == "hold"
+    t = np.array([float(r[0]) for r in rows])
+    assert np.all(np.diff(t) > 0)
+    assert abs(float(rows[-1][1]) - 0.0123) <= 2e-6 and float(rows[-1][2]) == 0.0123
+    meta = json.loads((out / "move.json").read_text())
+    for key in ("time_to_target_s", "final_error", "settled", "coarse_steps", "max_overshoot"):
+        assert key in meta
+    assert meta["settled"] is True and abs(meta["final_error"]) <= 0.5e-7 * (1 + 1e-9)
+    assert meta["settings"]["sensor"]["resolution"] == 1e-7
+    assert meta["settings"]["plan"]["frequency_hz"] == 200.0
+    assert (out / "move.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # again: refused without --force (one line, nothing touched); --force replaces only
+    # this command's files
+    before = (out / "trace.csv").read_bytes()
+    (out / "notes.txt").write_text("mine")
+    code, _, err = run([*args, "--out", str(out)], capsys)
+    assert code == 2 and err.count("\n") == 1 and "--force" in err
+    assert (out / "trace.csv").read_bytes() == before
+    code, _, err = run([*args, "--to", "-0.004", "--out", str(out), "--force"], capsys)
+    assert code == 0, err
+    assert (out / "notes.txt").read_text() == "mine"
+    assert json.loads((out / "move.json").read_text())["target"] == -0.004
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--tolerance", "-1"], "tolerance must be positive"),
+        (["--method", "nope"], "invalid choice"),
+        (["--tolerance", "1e-8"], "cannot tell"),
+        (["--travel", "1:0"], "LOW < HIGH"),
+        (["--travel", "0:0.01"], "beyond the travel"),
+        (["--sensor-noise", "-1"], "must be >= 0"),
+        (["--to", "nan"], "must be finite"),
+        (["--device", "missing.toml"], "missing.toml"),
+    ],
+)
+def test_cli_move_bad_input_exit_2_one_line_nothing_written(tmp_path, capsys, extra, message):
+    out = tmp_path / "mv"
+    base = {"--to": "0.02", "--tolerance": "2e-6", "--frequency-hz": "200"}
+    for flag, value in zip(extra[::2], extra[1::2], strict=True):
+        base[flag] = value
+    argv = ["move", *[a for kv in base.items() for a in kv], "--out", str(out)]
+    code, _, err = run(argv, capsys)
+    assert code == 2
+    assert err.count("\n") == 1 and message in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_cli_move_not_settled_exit_1(tmp_path, capsys):
+    out = tmp_path / "mv"
+    argv = ["move", "--to", "0.3", "--tolerance", "2e-6", "--frequency-hz", "200"]
+    code, _, err = run([*argv, "--max-time-s", "0.05", "--out", str(out)], capsys)
+    assert code == 1 and "did not settle" in err and "out of time" in err
+    meta = json.loads((out / "move.json").read_text())
+    assert meta["settled"] is False and meta["time_to_target_s"] is None
+
+
+@pytest.mark.slow
+def test_cli_move_compare_every_method(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    argv = ["move", "--to", "0.0041", "--tolerance", "2e-6", "--frequency-hz", "200"]
+    code, stdout, err = run([*argv, "--compare", "--out", str(out)], capsys)
+    assert code == 0, err
+    rows = (out / "compare.csv").read_text().splitlines()
+    assert rows[0].startswith("method,frequency_hz,time_to_target_s,coarse_time_s")
+    assert sorted(r.split(",")[0] for r in rows[1:]) == sorted(METHODS)
+    meta = json.loads((out / "move.json").read_text())
+    assert meta["compare"][0]["method"] == "inverse"
+    for name in METHODS:
+        assert name in stdout

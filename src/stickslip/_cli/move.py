@@ -2,9 +2,9 @@
 
 Writes ``DIR/trace.csv`` (``time_s,position,target,input,phase``), ``DIR/move.json`` (the
 figures of the move and its settings) and ``DIR/move.png``; with ``--compare`` also
-``DIR/compare.csv`` (every feedforward method on the same move). An existing ``DIR`` needs
-``--force``, which replaces only these files. Exit code 1 when the move did not settle (the
-files are written), 2 for bad input (nothing written).
+``DIR/compare.csv`` (every feedforward method on the same move). An existing ``DIR`` that
+holds results needs ``--force``, which replaces only the files stickslip wrote there. Exit code
+1 when the move did not settle (the files are written), 2 for bad input (nothing written).
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .._errors import StickslipError
 from .common import device_and_drive, device_options, limits_from, positive
 
 OUTPUTS = ("trace.csv", "move.json", "move.png")
@@ -137,15 +136,6 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     return mv
 
 
-def _check_out(out: Path, force: bool) -> None:
-    if out.exists() and not out.is_dir():
-        raise StickslipError(f"{out} exists and is not a folder; choose another --out")
-    if out.exists() and not force:
-        raise StickslipError(f"{out} already exists; pass --force to replace its move files")
-    if not out.absolute().parent.exists():
-        raise StickslipError(f"folder {out.absolute().parent} does not exist; create it first")
-
-
 def _row(res: Any) -> dict[str, Any]:
     return {
         "method": res.method,
@@ -180,11 +170,11 @@ def run(args: argparse.Namespace) -> int:
         trace_csv,
     )
     from .._feedforward.core import METHODS
-    from .._io import staged_directory, write_files_atomically
+    from .._io import check_output_folder, staged_directory
     from .._studies.speedsweep import parse_range
 
     out: Path = args.out
-    _check_out(out, args.force)
+    check_output_folder(out, force=args.force)  # before any work: a refusal costs nothing
     device, drive, model = device_and_drive(args)
     sensor = PositionSensor(
         resolution=args.sensor_resolution,
@@ -237,12 +227,9 @@ def run(args: argparse.Namespace) -> int:
     }
     if args.compare:
         files[COMPARE_FILE] = _csv(rows).encode("utf-8")
-    if out.exists():
-        write_files_atomically({out / k: v for k, v in files.items()}, force=True)
-    else:
-        with staged_directory(out, force=False) as tmp:
-            for name, data in files.items():
-                (tmp / name).write_bytes(data)
+    with staged_directory(out, force=args.force) as tmp:  # only these files are replaced
+        for name, data in files.items():
+            (tmp / name).write_bytes(data)
     plan = res.settings["plan"]
     ttt = res.time_to_target_s
     print(

@@ -93,7 +93,7 @@ PHASES = ("wait", "coarse", "approach", "fine", "recenter", "hold")
 
 _TRIM = 1e-9  # pieces: leading/trailing input below this fraction of the peak is dropped
 _TABLE_FRACTIONS = (0.05, 0.1, 0.15, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0)
-_TRAIN_PULSES = 32  # the model's train: steady step and end effect
+_TRAIN_COUNTS = (1, 2, 3, 4, 6, 8, 12, 16, 24, 32)  # trains the model runs (the last: longest)
 _MIN_MOVE_S = 2e-3  # shortest fine move
 
 
@@ -381,7 +381,10 @@ class PositioningPlan:
     pulse: _Template
     steady_step: float
     train_end_extra: float
-    train_extra: float
+    train_counts: NDArray[np.int64]
+    train_advance: NDArray[np.float64]
+    train_positions: NDArray[np.float64]
+    train_steady_from: int
     table_fractions: NDArray[np.float64]
     table_steps: NDArray[np.float64]
     frequency_choice: dict[str, Any]
@@ -423,6 +426,24 @@ class PositioningPlan:
             self.model, np.asarray(u, dtype=float), final, 0, n_move, fs, self.hold, ring
         )
 
+    def advance(self, pulses: int) -> float:
+        """The model's advance (rad or m) of a train of ``pulses`` forward pulses from rest
+        (interpolated between the trains it ran, steady beyond the longest)."""
+        if pulses <= 0:
+            return 0.0
+        m = int(self.train_counts[-1])
+        if pulses <= m:
+            return float(np.interp(pulses, self.train_counts, self.train_advance))
+        return float(self.train_advance[-1]) + (pulses - m) * self.steady_step
+
+    def position_at(self, pulse: int) -> float:
+        """The model's position at the nominal start of pulse ``pulse`` (0-based) of a long
+        forward train from rest at 0."""
+        n = self.train_positions.size
+        if pulse < n:
+            return float(self.train_positions[pulse])
+        return float(self.train_positions[-1]) + (pulse - n + 1) * self.steady_step
+
     def summary(self) -> dict[str, Any]:
         """The plan's settings and model figures (JSON-ready)."""
         return {
@@ -439,6 +460,11 @@ class PositioningPlan:
             "unit": self.unit,
             "steady_step": self.steady_step,
             "train_end_extra": self.train_end_extra,
+            "train_advance": {
+                "pulses": [int(m) for m in self.train_counts],
+                "advance": [float(d) for d in self.train_advance],
+            },
+            "train_steady_from": self.train_steady_from,
             "fine_stroke_um": self.fine_stroke_um,
             "fine_stroke": self.fine_stroke,
             "stick_limit_m_per_s2": self.stick_limit_m_per_s2,
@@ -619,26 +645,33 @@ def plan_positioning(
     steps = np.array(
         [_open_loop(device, model, a * u0, fs, hold, actuator)[-1] for a in fr], dtype=float
     )
-    m = _TRAIN_PULSES
-    n_train = (m - 1) * period + n_iso
-    u_train = np.zeros(n_train)
-    for i in range(m):
-        k = i * period
-        seg = u0[: n_train - k]
-        u_train[k : k + seg.size] += seg
-    x = _open_loop(device, model, u_train, fs, hold, actuator)
-    starts = pulse.lead + period * np.arange(m)
-    xk = x[starts]
-    diffs = np.diff(xk)[-10:]
-    steady = float(np.mean(diffs))
-    if not abs(steady) > 0 or not np.all(np.sign(diffs) == np.sign(steady)):
+    # trains of m pulses one period apart: their advance, and (longest) the steady step
+    advance = []
+    for m in _TRAIN_COUNTS:
+        n_train = (m - 1) * period + n_iso
+        u_train = np.zeros(n_train)
+        for i in range(m):
+            k = i * period
+            u_train[k : k + n_iso] += u0[: n_train - k]
+        x = _open_loop(device, model, u_train, fs, hold, actuator)
+        advance.append(float(x[-1]))
+    m = _TRAIN_COUNTS[-1]
+    xk = x[pulse.lead + period * np.arange(m)]
+    diffs = np.diff(xk)
+    steady = float(np.mean(diffs[-10:]))
+    if not abs(steady) > 0 or not np.all(np.sign(diffs[-10:]) == np.sign(steady)):
         raise StickslipError(
             f"the {meth.name} drive at {f:.4g} Hz does not move the body steadily (model "
             f"steps per cycle {', '.join(f'{d:.3g}' for d in diffs[-4:])} {body.position_unit}); "
             "choose another frequency"
         )
+    off = np.nonzero(np.abs(diffs - steady) > 0.05 * abs(steady))[0]
+    steady_from = int(off[-1] + 1) if off.size else 0
     end_extra = float(x[-1] - xk[-1] - steady)
-    train_extra = float(x[-1] - m * steady)
+    counts = np.asarray(_TRAIN_COUNTS, dtype=np.int64)
+    adv = np.asarray(advance)
+    for arr in (counts, adv, xk):
+        arr.setflags(write=False)
     inverse = InversePlan.build(model, fs) if model.is_minimum_phase else None
     fr.setflags(write=False)
     steps.setflags(write=False)
@@ -660,7 +693,10 @@ def plan_positioning(
         pulse=pulse,
         steady_step=steady,
         train_end_extra=end_extra,
-        train_extra=train_extra,
+        train_counts=counts,
+        train_advance=adv,
+        train_positions=xk,
+        train_steady_from=steady_from,
         table_fractions=fr,
         table_steps=steps,
         frequency_choice=choice,
@@ -851,6 +887,7 @@ class PositioningController:
         self._train_sign = 1.0  # pulse sign that moves towards the target
         self._train_dir = 1.0  # direction of motion
         self._train_x0 = 0.0
+        self._trains_allowed = True
 
     # ------------------------------------------------------------------ readings
     @property
@@ -970,76 +1007,80 @@ class PositioningController:
         )
         self._mode = "wait"
 
-    def _measured_step(self) -> float | None:
-        """The step per pulse the sensor shows in the train (at the pulses' nominal starts,
-        leaving out the first pulse), or None before three pulses are seen."""
+    def _seen(self) -> tuple[int, float] | None:
+        """The latest train pulse whose nominal start the readings cover, and the position
+        there (interpolated), or None."""
         fs = self.plan.sample_rate_hz
         t, x = self._history()
-        starts = np.asarray(self._train)
-        seen = starts[starts / fs <= self._latest_t] if t.size else starts[:0]
-        k = seen.size - 1
-        span = min(k - 1, 8)
+        if not t.size or not self._train:
+            return None
+        k = int(np.searchsorted(np.asarray(self._train) / fs, self._latest_t, "right")) - 1
+        if k < 0:
+            return None
+        return k, float(np.interp(self._train[k] / fs, t, x))
+
+    def _measured_step(self) -> float | None:
+        """The step per pulse the sensor shows where the model's train is steady (positions
+        at the pulses' nominal starts, up to 8 pulses back), or None before three such."""
+        seen = self._seen()
+        if seen is None:
+            return None
+        k, xk = seen
+        span = min(k - self.plan.train_steady_from, 8)
         if span < 2:
             return None
-        xk = np.interp(seen[[k - span, k]] / fs, t, x)
-        return float(xk[1] - xk[0]) / span
-
-    def _predict_train_end(self) -> tuple[float, float]:
-        """(predicted final position of the train as scheduled, step estimate per pulse)."""
-        plan = self.plan
-        fs = plan.sample_rate_hz
+        fs = self.plan.sample_rate_hz
         t, x = self._history()
-        starts = np.asarray(self._train)
+        x0 = float(np.interp(self._train[k - span] / fs, t, x))
+        return (xk - x0) / span
+
+    def _predict_end(self, pulses: int) -> float:
+        """Where a train of ``pulses`` pulses (its first ones as committed) leaves the body:
+        from the latest reading at a pulse's nominal start, the model's own train from there
+        on, or the step the sensor shows once the train is steady."""
+        plan = self.plan
         sign = self._train_sign  # the model's figures are for forward pulses
-        step_model = sign * plan.steady_step
-        seen = starts[starts / fs <= self._latest_t] if t.size else starts[:0]
-        m = len(self._train)
-        if m == 0:
-            return self._train_x0, step_model
-        if seen.size == 0:
-            return self._train_x0 + m * step_model + sign * plan.train_extra, step_model
-        k = seen.size - 1
-        xk = float(np.interp(seen[k] / fs, t, x))
+        if pulses <= 0:
+            return self._train_x0
+        seen = self._seen()
+        if seen is None:
+            return self._train_x0 + sign * plan.advance(pulses)
+        k, xk = seen
         measured = self._measured_step()
-        step = step_model if measured is None else measured
-        # a stalled or reversed train is not extrapolated (and is stopped, see _commit_train)
-        if step * self._train_dir < 0.1 * abs(plan.steady_step):
-            step = self._train_dir * 0.1 * abs(plan.steady_step)
-        end = xk + step * (m - k) + sign * plan.train_end_extra
-        return end, step
+        if measured is None:
+            return xk + sign * (plan.advance(pulses) - plan.position_at(k))
+        return xk + measured * (pulses - k) + sign * plan.train_end_extra
 
     def _after_next_pulse(self) -> float:
         """The distance left (towards the target) once one more pulse is in the train."""
-        end, step = self._predict_train_end()
-        nxt = end + step if self._train else end + step + self._train_sign * self.plan.train_extra
-        return self._train_dir * (self.target - nxt)
+        return self._train_dir * (self.target - self._predict_end(len(self._train) + 1))
 
     def _commit_train(self) -> None:
         plan = self.plan
         n = plan.period_samples
         horizon = self._t + self._train_block  # pulses whose input starts in the next block
+        stop_at = self.settings.approach_steps * abs(plan.steady_step)
         while self._mode == "train":
             nxt = self._train[-1] + n if self._train else self._t + plan.pulse.lead
             if nxt - plan.pulse.lead >= horizon:
                 return
-            after = self._after_next_pulse()
-            stop_at = self.settings.approach_steps * abs(plan.steady_step)
-            if after < stop_at:
+            measured = self._measured_step()
+            if measured is not None and measured * self._train_dir < 0.25 * abs(plan.steady_step):
+                # the body does not go as the model's train does: no more trains
+                self._trains_allowed = False
+                self.log.append(
+                    f"coarse train ended at t = {self._t / plan.sample_rate_hz:.4g} s: the "
+                    f"sensor shows {measured:.3g} {plan.unit} per step, the model "
+                    f"{self._train_sign * plan.steady_step:.3g}; single steps from here"
+                )
+                self._end_train()
+                return
+            if self._after_next_pulse() < stop_at:
                 self._end_train()
                 return
             self._train.append(nxt)
             self._add_pulse(nxt, self._train_sign, "coarse")
             self.coarse_steps += 1
-            measured = self._measured_step()
-            if len(self._train) >= 12 and measured is not None:
-                if measured * self._train_dir < 0.1 * abs(plan.steady_step):
-                    self._end_train()
-                    self._stop(
-                        f"stopped: the body does not advance under the {plan.method} drive "
-                        "(the sensor sees under a tenth of the model's step); check the device "
-                        "and the frequency"
-                    )
-                    return
 
     def _end_train(self) -> None:
         self._train = []
@@ -1096,7 +1137,8 @@ class PositioningController:
             return
         # 2) far: a coarse train
         step_ss = abs(plan.steady_step)
-        if abs(e) >= (s.approach_steps + 1.0) * step_ss and self._offset_ok_for_pulses():
+        far = abs(e) >= (s.approach_steps + 1.0) * step_ss
+        if far and self._trains_allowed and self._offset_ok_for_pulses():
             self._train = []
             self._train_dir = math.copysign(1.0, e)
             self._train_sign = self._train_dir * math.copysign(1.0, plan.steady_step)
