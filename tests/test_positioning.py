@@ -406,3 +406,27 @@ def test_cli_move_compare_every_method(tmp_path, capsys):
     assert meta["compare"][0]["method"] == "inverse"
     for name in METHODS:
         assert name in stdout
+
+
+def test_reproduce_positioning_section(paper, tmp_path):
+    # the report's section on short moves: the drive each method is fastest at in the given
+    # speed curve, every move settled within the tolerance, the table and figure rendered
+    from stickslip._report.reproduce import (
+        ReproduceSettings,
+        _fig_positioning,
+        _positioning_html,
+        positioning_section,
+    )
+
+    speed = {"frequency_hz": [120.0, 200.0], "inverse": [0.25, 0.42], "dc_gain": [0.097, -0.13]}
+    s = ReproduceSettings(move_lengths_rad={"inverse": (1e-3, 2e-2), "dc-gain": (2e-2,)})
+    moves = positioning_section(paper, s, speed)
+    assert moves["methods"]["inverse"]["frequency_hz"] == 200.0
+    assert moves["methods"]["dc-gain"]["frequency_hz"] == pytest.approx(120.0, rel=1e-3)
+    for m in moves["methods"].values():
+        for r in m["moves"]:
+            assert r["settled"] and abs(r["final_error_rad"]) <= 0.5e-7 * (1 + 1e-9)
+    fig = tmp_path / "positioning.png"
+    _fig_positioning(moves, fig)
+    text = _positioning_html({"positioning": moves}, fig)
+    assert "data:image/png;base64," in text and "not run" in text and "0.001" in text

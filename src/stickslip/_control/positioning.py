@@ -243,7 +243,7 @@ class PositioningSettings:
     approach_steps: float = 1.0
     average_s: float = 2e-3
     decision_s: float = 1e-3
-    train_block_s: float = 0.01
+    train_block_s: float = 0.05
     hold_s: float = 0.02
     stick_margin: float = 0.2
     recenter_factor: float = 10.0
@@ -1014,7 +1014,10 @@ class PositioningController:
         t, x = self._history()
         if not t.size or not self._train:
             return None
-        k = int(np.searchsorted(np.asarray(self._train) / fs, self._latest_t, "right")) - 1
+        n = self.plan.period_samples  # the train's starts: self._train[0] + i n
+        k = min(len(self._train) - 1, math.floor((self._latest_t * fs - self._train[0]) / n))
+        while k >= 0 and self._train[k] / fs > self._latest_t:  # rounding at the boundary
+            k -= 1
         if k < 0:
             return None
         return k, float(np.interp(self._train[k] / fs, t, x))
