@@ -145,6 +145,16 @@ def test_pulses_add_up_to_the_methods_train_input(paper, paper_device):
         assert np.max(np.abs(total - um)) < 1e-7 * np.max(np.abs(um)), name
 
 
+def test_plan_steady_step_is_the_settled_motors(paper_device, plan_inverse, plan_dc):
+    # the plan's train of pulses from rest reaches the periodic orbit motor_speed finds by its
+    # fixed-point search (another computation: whole cycles of the periodic input)
+    device, drive = paper_device
+    for plan in (plan_inverse, plan_dc):
+        point = ss.motor_speed(device, ss.paper_model(), plan.frequency_hz, plan.method, drive)
+        assert plan.steady_step == pytest.approx(point.step_per_cycle, rel=1e-4)
+        assert plan.advance(1) == pytest.approx(plan.table_steps[-1], rel=1e-9)  # one pulse
+
+
 # ------------------------------------------------------------------ the controller's logic
 class KinematicPlant:
     """The kinematic limit: no ringing and ideal steps. Each pulse moves the body by its

@@ -19,21 +19,27 @@ How the drive is built
 
 Phases (:class:`PositioningController`)
     ``coarse``: a continuous train at the drive amplitude. At every block the controller
-    predicts where the train will leave the body, from the sensor readings at the pulses'
-    nominal start times (same phase of every cycle), the step they show and the model's end
-    effect, and stops the train when fewer than ``approach_steps`` steps would remain.
-    ``approach``: isolated pulses of reduced amplitude, picked from the model's table of the
-    step of one pulse from rest against its amplitude (corrected by what the sensor saw of the
-    last one), forward or reversed, while the remaining error is beyond the fine stroke.
-    ``fine``: the remaining error taken up by a slow smooth move of the actuator's offset (a
-    polynomial step with zero derivatives up to order r + 1 at both ends, inverted exactly,
+    predicts where the train will leave the body and stops it when fewer than
+    ``approach_steps`` steady steps would remain. The prediction starts from the latest
+    reading at a pulse's nominal start (the same phase of every cycle): while the model's own
+    train from rest is in its start-up, the rest comes from the model's trains of 1-32 pulses
+    (:meth:`PositioningPlan.advance`); once it is steady, from the step the sensor shows plus the
+    model's end effect. A train that the sensor sees not advancing as the model says is ended
+    and not started again. ``approach``: isolated pulses of reduced amplitude, picked from the
+    model's table of the step of one pulse from rest against its amplitude (scaled by what the
+    sensor saw the last one do), forward or reversed, while the error is beyond what the fine
+    stroke has left. ``fine``: the error taken up by a slow smooth move of the actuator's offset
+    (a polynomial step with zero derivatives up to order r + 1 at both ends, inverted exactly,
     Eqs. 6-9, whatever the coarse method; peak acceleration ``stick_margin`` times the stick
-    limit, so the body sticks), measured again and corrected until the measured error is inside
-    the sensor's deadband. ``recenter``: when the error is beyond what the stroke has left and no
-    step helps, the offset is moved to the end of the stroke and then snapped back to zero fast
-    enough that the body slips (a re-centering step). ``hold``: the input is held.
-    Every decision after motion waits until the model says the tip has settled and averages the
-    readings over ``average_s``.
+    limit, so the body sticks), measured again and corrected (scaled by what the last move did)
+    until the measured error is inside the sensor's deadband (half a count, or twice the noise
+    of the averaged readings). ``recenter``: when the error is beyond what the stroke has left
+    and no step helps, the offset moves to the end of the stroke and then snaps back to zero
+    fast enough that the body slips. ``hold``: the input is held.
+    Every measurement after motion waits until the model says the tip has settled (to a fifth
+    of the deadband before a fine move, to 0.5 % of the stroke before choosing a step) and the
+    readings over ``average_s`` are steady (an actuator that rings unlike the model is waited
+    out, up to ``max_settle_s``), and averages them.
 
 The controller reads a :class:`SensorReadings` and returns the next :class:`InputBlock`; it
 does not know what plays the block. :func:`simulate_move` plays it into the device model
@@ -57,6 +63,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._actuator.simulate import Hold, simulate
 from .._control.plant import UM, DevicePlant
 from .._device.device import Device
+from .._device.friction import Coulomb
 from .._errors import StickslipError
 from .._feedforward.core import (
     METHODS,
@@ -486,14 +493,9 @@ def _method_of(method: str | Method) -> Method:
 
 
 def _open_loop(
-    device: Device,
-    model: ActuatorModel,
-    u: NDArray[np.float64],
-    fs: float,
-    hold: Hold,
-    actuator: ActuatorModel | None,
+    device: Device, model: ActuatorModel, u: NDArray[np.float64], fs: float, hold: Hold
 ) -> NDArray[np.float64]:
-    plant = DevicePlant(device, model, fs, hold=hold, actuator=actuator)
+    plant = DevicePlant(device, model, fs, hold=hold)
     x1, _ = plant.play(u)
     x2, _ = plant.finish()
     return np.concatenate([x1, x2])
@@ -509,7 +511,6 @@ def plan_positioning(
     frequencies_hz: tuple[float, ...] = PAPER_FREQUENCIES_HZ,
     limits: InputLimits | None = None,
     fine_stroke_um: float | None = None,
-    actuator: ActuatorModel | None = None,
 ) -> PositioningPlan:
     """Prepare the drive pieces, the step figures and the fine stroke for a device and method.
 
@@ -536,8 +537,12 @@ def plan_positioning(
     fine_stroke_um : float, optional
         The tip offset range (+-, um) the fine phase may use. Default: the drive amplitude, cut
         to what the amplifier range leaves beside the pulses.
-    actuator : ActuatorModel, optional
-        The true actuator of the model runs (steps, train), when it differs from ``model``.
+
+    Notes
+    -----
+    The plan runs the device model (its own actuators if it lists them, else ``model``) on one
+    pulse from rest at 12 amplitudes (the approach's table) and on trains of 1-32 pulses (the
+    coarse phase's prediction); those are the controller's beliefs about the device.
 
     Returns
     -------
@@ -545,6 +550,12 @@ def plan_positioning(
     """
     drive = Drive() if drive is None else drive
     meth = _method_of(method)
+    if not isinstance(device.friction, Coulomb):
+        raise StickslipError(
+            f"positioning simulates the device block by block and needs Coulomb friction, got "
+            f"{device.friction.name}: simulate_device cannot carry LuGre's bristle state from "
+            "one block to the next"
+        )
     if model.output_unit != "um":
         raise StickslipError(
             f"the device simulation needs the model's output in um, got {model.output_unit!r}"
@@ -613,6 +624,13 @@ def plan_positioning(
     hold = ff.hold
     # the fine stroke: the pulses ride on the offset, both within the amplifier range
     peak = float(np.max(np.abs(pulse.input)))
+    if limits is not None and limits.slew_per_s is not None:
+        slew = float(np.max(np.abs(np.diff(pulse.input)))) * fs
+        if slew > limits.slew_per_s:
+            raise StickslipError(
+                f"the {meth.name} pulse at {f:.4g} Hz slews at {slew:.4g} {model.input_unit}/s, "
+                f"above the limit {limits.slew_per_s:g}; lower the amplitude or the frequency"
+            )
     room_v = math.inf
     if limits is not None:
         room_v = min(limits.high - peak, -limits.low - peak)
@@ -639,21 +657,19 @@ def plan_positioning(
     gain = 1.0 if gains is None else float(np.mean(gains))
     a_s = body.stick_acceleration_limit_m_per_s2(device.friction)
     # the model's steps: isolated pulses from rest, and a train
-    n_iso = pulse.settled_after(1.0, 1e-3 * drive.amplitude)
-    u0 = np.concatenate([pulse.input, np.zeros(max(0, n_iso - pulse.input.size))])[:n_iso]
+    # (each record runs until the input has ended and the tip is within 1e-3 of the amplitude
+    # of rest, where the body's position is read)
+    n_rec = max(pulse.input.size, pulse.settled_after(1.0, 1e-3 * drive.amplitude))
+    u0 = np.concatenate([pulse.input, np.zeros(n_rec - pulse.input.size)])
     fr = np.asarray(_TABLE_FRACTIONS)
-    steps = np.array(
-        [_open_loop(device, model, a * u0, fs, hold, actuator)[-1] for a in fr], dtype=float
-    )
+    steps = np.array([_open_loop(device, model, a * u0, fs, hold)[-1] for a in fr], dtype=float)
     # trains of m pulses one period apart: their advance, and (longest) the steady step
     advance = []
     for m in _TRAIN_COUNTS:
-        n_train = (m - 1) * period + n_iso
-        u_train = np.zeros(n_train)
+        u_train = np.zeros((m - 1) * period + n_rec)
         for i in range(m):
-            k = i * period
-            u_train[k : k + n_iso] += u0[: n_train - k]
-        x = _open_loop(device, model, u_train, fs, hold, actuator)
+            u_train[i * period : i * period + n_rec] += u0
+        x = _open_loop(device, model, u_train, fs, hold)
         advance.append(float(x[-1]))
     m = _TRAIN_COUNTS[-1]
     xk = x[pulse.lead + period * np.arange(m)]
@@ -875,6 +891,7 @@ class PositioningController:
         self._k_fine = 1.0  # body motion per commanded offset, as seen, over the model's
         self._last_fine: tuple[float, float] | None = None  # (x before, expected motion)
         self._hold_end = 0
+        self._last_u = 0.0
         self.status = "running"
         self.coarse_steps = 0
         self.approach_steps = 0
@@ -981,7 +998,24 @@ class PositioningController:
         self._events.append(DriveEvent("pulse", phase, nominal, p.samples, fraction))
 
     def _add_offset(self, start: int, delta_um: float, duration_s: float, phase: str) -> int:
-        tpl = self.plan.offset_template(delta_um, duration_s)
+        plan = self.plan
+        lim = plan.limits
+        tpl = plan.offset_template(delta_um, duration_s)
+        if lim is not None and lim.slew_per_s is not None:  # slower until it fits the amplifier
+            for _ in range(40):
+                slew = float(np.max(np.abs(np.diff(tpl.input)), initial=0.0))
+                if slew * plan.sample_rate_hz <= 0.5 * lim.slew_per_s:
+                    break
+                duration_s *= 1.25
+                tpl = plan.offset_template(delta_um, duration_s)
+            if phase == "recenter" and self._peak_acceleration(delta_um, duration_s) < (
+                2.0 * plan.stick_limit_m_per_s2
+            ):
+                raise StickslipError(
+                    f"a re-centering step of {abs(delta_um):.3g} um within the slew-rate limit "
+                    f"{lim.slew_per_s:g} {plan.model.input_unit}/s is too slow for the body to "
+                    "slip; raise the slew-rate limit or lower the fine stroke"
+                )
         self._add_piece(_Piece(start, tpl, 1.0))
         self._events.append(DriveEvent("offset", phase, start, tpl.samples, delta_um))
         self._offset_um += delta_um
@@ -1218,6 +1252,10 @@ class PositioningController:
     def _offset_ok_for_pulses(self) -> bool:
         return abs(self._offset_um) <= self.plan.fine_stroke_um * (1 + 1e-12)
 
+    def _peak_acceleration(self, delta_um: float, duration_s: float) -> float:
+        _, s2 = _smooth_step(self.plan.model.relative_degree + 1)
+        return s2 * abs(delta_um) * UM * self.plan.tip_gain / duration_s**2
+
     def _move_duration_s(self, delta_um: float, margin: float) -> float:
         plan = self.plan
         _, s2 = _smooth_step(plan.model.relative_degree + 1)
@@ -1271,6 +1309,17 @@ class PositioningController:
                 f"outside the amplifier range [{lim.low:g}, {lim.high:g}]; lower the fine "
                 "stroke or the amplitude"
             )
+        if lim is not None and lim.slew_per_s is not None:
+            prev = np.concatenate([[self._last_u], u]) if self._t else u
+            slew = float(np.max(np.abs(np.diff(prev)), initial=0.0)) * plan.sample_rate_hz
+            if slew > lim.slew_per_s * (1 + 1e-9):
+                raise StickslipError(
+                    f"the controller's input slews at {slew:.4g} {plan.model.input_unit}/s near "
+                    f"t = {self._t / plan.sample_rate_hz:.4g} s, above the limit "
+                    f"{lim.slew_per_s:g}; raise the slew-rate limit or lower the amplitude"
+                )
+        if u.size:
+            self._last_u = float(u[-1])
         u.setflags(write=False)
         label = self._label_at(self._t)
         block = InputBlock(self._t, u, plan.sample_rate_hz, label, tuple(self._events), done)
