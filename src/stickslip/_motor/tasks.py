@@ -35,8 +35,8 @@ def speed_task(task: Mapping[str, Any]) -> dict[str, Any]:
     ``step_per_cycle``, ``back_slip_per_cycle``, ``stick_fraction``, ``peak_input``,
     ``max_tracking_error``.
     """
+    from .._device.bodies import RotaryDisk
     from .._device.friction import Coulomb, LuGre
-    from .._device.simulate import RotaryDisk
     from .._model.paper import paper_model
     from .._motor.motor import Device, Drive
 
@@ -133,7 +133,7 @@ def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
     it drives (model error). An input beyond the limits gives ``feasible = False``.
     """
     from .._errors import InputLimitError
-    from .._feedforward.core import InputLimits
+    from .._feedforward.limits import InputLimits
     from .._motor.devicefile import device_from_dict, drive_from_dict
     from .._motor.motor import motor_speed, motor_tips
     from .parameters import apply_threshold, set_parameters
