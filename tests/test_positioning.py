@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 import stickslip as ss
@@ -218,6 +218,21 @@ def test_kinematic_limit_step_count_in_closed_form(plan_inverse, length):
     assert res.settled and abs(res.final_error) <= 0.5 * SENSOR.resolution * (1 + 1e-9)
 
 
+@settings(max_examples=12, deadline=None)
+@given(length=st.floats(5e-3, 0.12), sign=st.sampled_from([1.0, -1.0]))
+def test_kinematic_step_count_property(plan_inverse, length, sign):
+    s = 2.0e-3
+    q = (length - s) / s
+    assume(abs(q - round(q)) > 1e-6)  # not on a step boundary (rounding decides there)
+    ideal = _ideal(plan_inverse, s)
+    res = simulate_move(
+        ideal, sign * length, tolerance=TOL, sensor=SENSOR, plant=KinematicPlant(ideal, s)
+    )
+    assert res.coarse_steps == (math.floor(q) if length >= 2 * s else 0)
+    assert res.settled and abs(res.final_error) <= 0.5 * SENSOR.resolution * (1 + 1e-9)
+    assert res.max_overshoot <= ideal.fine_stroke
+
+
 def test_recentering_when_the_stroke_runs_out(plan_inverse):
     # a fine stroke of a tenth of a step, approach steps that land no closer than a few
     # strokes: the fine phase goes to the end of the stroke and re-centers until it fits
@@ -292,6 +307,17 @@ def test_paper_moves_settle_and_inversion_is_faster(plan_inverse, plan_dc):
     # the coarse phase runs at the design speed (the steady step of the model's train)
     speed = abs(res[1.0].coarse_steps * plan_inverse.steady_step) / res[1.0].coarse_time_s
     assert speed == pytest.approx(abs(plan_inverse.steady_step) * 200.0, rel=0.03)
+
+
+@pytest.mark.parametrize("true", [{"frequency_scale": 1.03}, {"gain_scale": 0.9}])
+def test_closed_loop_copes_with_a_model_that_is_off(paper, plan_inverse, true):
+    # the actuator is not the controller's model: the inversion rings a little and the steps
+    # and fine moves come out 10 % short; the sensor in the loop still brings the body in
+    actuator = paper.perturbed(**true)
+    for target in (0.0567, -0.0123):
+        res = simulate_move(plan_inverse, target, tolerance=TOL, sensor=SENSOR, actuator=actuator)
+        assert res.settled, res.status
+        assert abs(res.final_error) <= TOL and res.max_overshoot <= plan_inverse.fine_stroke
 
 
 @pytest.mark.parametrize("resolution", [1e-6, 1e-7, 1e-8])

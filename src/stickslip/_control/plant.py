@@ -10,7 +10,7 @@ simulated device must be continued from block to block with its state carried:
   blocks are those of one ``simulate`` call on the whole input, sample for sample. Outputs lag
   the input by one sample for the cubic hold; :meth:`ActuatorStream.finish` produces the rest
   with the end extrapolation ``simulate`` uses. Calling ``simulate`` block by block instead would
-  recompute a matrix exponential per block (about 2 ms each) and extrapolate the input at every
+  recompute a matrix exponential per block (2-6 ms each here) and extrapolate the input at every
   block's ends.
 * :class:`DevicePlant` feeds the tip motion of the device's actuators to
   :func:`~stickslip._device.simulate.simulate_device` block by block, each block starting from

@@ -1367,7 +1367,9 @@ class MoveResult:
     target at the end. ``max_overshoot``: the furthest the body went past the target in the
     direction of the move (>= 0). ``coarse_time_s``: the length of the coarse phase (its pulses
     and the settling after them). ``settled``: the controller reached hold and the final error
-    is within the tolerance. ``phases``: (phase, start_s, end_s).
+    is within the tolerance. ``phases``: (phase, start_s, end_s). ``phase`` holds the phase of
+    each trace sample as an index into :data:`PHASES`; ``readings`` are what the controller
+    was given (at ``readings_t_s``, the sampling times).
     """
 
     target: float
@@ -1444,8 +1446,8 @@ def simulate_move(
     target, tolerance : float
         Target position and required final |error| (rad or m).
     sensor : PositionSensor, optional
-        The simulated sensor (default ``PositionSensor()``: 0.1 u-unit counts, no noise,
-        20 kHz, 0.1 ms latency); the controller is told the same.
+        The simulated sensor (default ``PositionSensor()``: 1e-7 per count, 0.1 urad on a disk;
+        no noise; 20 kHz; 0.1 ms latency); the controller is told the same.
     settings : PositioningSettings, optional
     initial_position : float
         Where the body starts, at rest (rad or m).
