@@ -126,6 +126,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     )
     mv.add_argument("--travel", type=_travel, help="the body's travel LOW:HIGH (a slider's ends)")
     mv.add_argument("--seed", type=int, default=0, help="sensor noise seed")
+    mv.add_argument(
+        "--trace-rate-hz",
+        type=positive("trace rate"),
+        default=10_000.0,
+        help="samples per second in trace.csv (default 10000; at most the drive's rate)",
+    )
     mv.add_argument("--max-time-s", type=positive("max time"), help="give up after this long")
     mv.add_argument("--compare", action="store_true", help="run every method on the same move too")
     mv.add_argument("--out", required=True, type=Path, help="output folder")
@@ -207,6 +213,7 @@ def run(args: argparse.Namespace) -> int:
             initial_position=args.start,
             seed=args.seed,
             max_time_s=args.max_time_s,
+            trace_rate_hz=min(args.trace_rate_hz, drive.sample_rate_hz),
         )
 
     res = one(args.method)

@@ -1285,7 +1285,18 @@ class PositioningController:
 
     # ------------------------------------------------------------------ the block
     def step(self, readings: SensorReadings | None = None) -> InputBlock:
-        """Take the readings that arrived; return the next input block."""
+        """Take the readings that arrived since the last call; return the next input block.
+
+        Parameters
+        ----------
+        readings : SensorReadings, optional
+            Readings in time order, later than any given before (none: nothing arrived).
+
+        Returns
+        -------
+        InputBlock
+            The input from :attr:`next_sample` on; ``done`` on the last one.
+        """
         if self._mode == "done":
             raise StickslipError("the move is over; start a new controller for another move")
         self._events = []
