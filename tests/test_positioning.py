@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 
 import stickslip as ss
 from _helpers import run
+from stickslip._cli.move import _compare_names
 from stickslip._control.plant import ActuatorStream, DevicePlant
 from stickslip._control.positioning import (
     PHASES,
@@ -400,6 +401,7 @@ def test_cli_move_writes_trace_sidecar_and_figure(tmp_path, capsys):
     [
         (["--tolerance", "-1"], "tolerance must be positive"),
         (["--method", "nope"], "invalid choice"),
+        (["--method", "band-limited"], "needs --band-hz"),
         (["--tolerance", "1e-8"], "cannot tell"),
         (["--travel", "1:0"], "LOW < HIGH"),
         (["--travel", "0:0.01"], "beyond the travel"),
@@ -437,10 +439,12 @@ def test_cli_move_compare_every_method(tmp_path, capsys):
     assert code == 0, err
     rows = (out / "compare.csv").read_text().splitlines()
     assert rows[0].startswith("method,frequency_hz,time_to_target_s,coarse_time_s")
-    assert sorted(r.split(",")[0] for r in rows[1:]) == sorted(METHODS)
+    names = _compare_names()
+    assert set(names) >= set(METHODS) and "preview" in names  # all but band-limited
+    assert sorted(r.split(",")[0] for r in rows[1:]) == sorted(names)
     meta = json.loads((out / "move.json").read_text())
     assert meta["compare"][0]["method"] == "inverse"
-    for name in METHODS:
+    for name in names:
         assert name in stdout
 
 

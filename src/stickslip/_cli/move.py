@@ -2,9 +2,10 @@
 
 Writes ``DIR/trace.csv`` (``time_s,position,target,input,phase``), ``DIR/move.json`` (the
 figures of the move and its settings) and ``DIR/move.png``; with ``--compare`` also
-``DIR/compare.csv`` (every feedforward method on the same move). An existing ``DIR`` that
-holds results needs ``--force``, which replaces only the files stickslip wrote there. Exit code
-1 when the move did not settle (the files are written), 2 for bad input (nothing written).
+``DIR/compare.csv`` (every feedforward method that needs no setting, on the same move). An
+existing ``DIR`` that holds results needs ``--force``, which replaces only the files stickslip
+wrote there. Exit code 1 when the move did not settle (the files are written), 2 for bad input
+(nothing written).
 """
 
 from __future__ import annotations
@@ -58,8 +59,15 @@ def _travel(text: str) -> tuple[float, float]:
     return lo, hi
 
 
+def _compare_names() -> list[str]:
+    """The methods ``--compare`` runs: every one that needs no setting of its own."""
+    from .._feedforward.registry import METHOD_ENTRIES
+
+    return [e.name for e in METHOD_ENTRIES if not any(o.required for o in e.options)]
+
+
 def add_parser(sub: Any) -> argparse.ArgumentParser:
-    from .._feedforward.core import METHODS
+    from .._feedforward.registry import DEFAULT_METHOD, NAMES
 
     mv = sub.add_parser(
         "move",
@@ -76,9 +84,11 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     )
     mv.add_argument(
         "--method",
-        default="inverse",
-        choices=list(METHODS),
-        help="coarse and approach drive (default inverse); the fine moves are inverted exactly",
+        default=DEFAULT_METHOD,
+        choices=NAMES,
+        metavar="METHOD",
+        help=f"coarse and approach drive, one of {', '.join(NAMES)} (default {DEFAULT_METHOD}; "
+        "with its default settings); the fine moves are inverted exactly",
     )
     device_options(mv)
     mv.add_argument(
@@ -133,7 +143,11 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         help="samples per second in trace.csv (default 10000; at most the drive's rate)",
     )
     mv.add_argument("--max-time-s", type=positive("max time"), help="give up after this long")
-    mv.add_argument("--compare", action="store_true", help="run every method on the same move too")
+    mv.add_argument(
+        "--compare",
+        action="store_true",
+        help="run every method that needs no setting of its own on the same move too",
+    )
     mv.add_argument("--out", required=True, type=Path, help="output folder")
     mv.add_argument(
         "--force", action="store_true", help="write into an existing --out (replacing only "
@@ -175,7 +189,6 @@ def run(args: argparse.Namespace) -> int:
         simulate_move,
         trace_csv,
     )
-    from .._feedforward.core import METHODS
     from .._io import check_output_folder, staged_directory
     from .._studies.speedsweep import parse_range
 
@@ -219,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
     res = one(args.method)
     rows = [_row(res)]
     if args.compare:
-        for m in METHODS:
+        for m in _compare_names():
             if m != args.method:
                 rows.append(_row(one(m)))
     summary = res.summary()

@@ -5,7 +5,7 @@ modes of commercial stick-slip controllers do: a coarse phase of stick-slip step
 with smaller steps, a fine phase on the actuator's own stroke, then hold.
 
 How the drive is built
-    Every method of :data:`~stickslip._feedforward.core.METHODS` maps the desired tip trajectory
+    Every feedforward method (the registry's) maps the desired tip trajectory
     to the input linearly and shift-invariantly. The drive is therefore a sum of *pieces*, each
     computed once by the method itself (:func:`~stickslip.feedforward`): one smoothed sawtooth
     cycle (a *pulse*, the drive's waveform, amplitude and smoothing, from rest to rest), scaled
@@ -66,7 +66,6 @@ from .._device.device import Device
 from .._device.friction import Coulomb
 from .._errors import StickslipError
 from .._feedforward.core import (
-    METHODS,
     InputLimits,
     InversePlan,
     Method,
@@ -484,11 +483,11 @@ class PositioningPlan:
         }
 
 
-def _method_of(method: str | Method) -> Method:
-    if isinstance(method, str):
-        if method not in METHODS:
-            raise StickslipError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
-        return METHODS[method]
+def _method_of(method: str | Method, model: ActuatorModel) -> Method:
+    if isinstance(method, str):  # by its registry name, with its default settings
+        from .._feedforward.registry import method_for
+
+        return method_for(method, model)
     return method
 
 
@@ -521,7 +520,8 @@ def plan_positioning(
     model : ActuatorModel
         The actuator model the inputs are computed from (output in um).
     method : str or Method
-        The coarse and approach drive: any of ``METHODS`` (``"inverse"``, ``"dc-gain"``, ...).
+        The coarse and approach drive: a method, or the name of one in the registry
+        (``"inverse"``, ``"dc-gain"``, ...; built with its default settings).
     drive : Drive, optional
         Waveform, amplitude, smoothing and sample rate (default: ``Drive()``; the device file's
         drive for the paper device).
@@ -549,7 +549,7 @@ def plan_positioning(
     PositioningPlan
     """
     drive = Drive() if drive is None else drive
-    meth = _method_of(method)
+    meth = _method_of(method, model)
     if not isinstance(device.friction, Coulomb):
         raise StickslipError(
             f"positioning simulates the device block by block and needs Coulomb friction, got "
