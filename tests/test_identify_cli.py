@@ -491,3 +491,21 @@ def test_issue_11_actuator_fits_and_inverts_from_the_command_line(tmp_path, caps
     argv += ["--amplitude", "20", "--duty", "0.8", "-o", str(tmp_path / "drive.csv")]
     code, _, err = run(argv, capsys)
     assert code == 0, err
+
+
+def test_fit_records_the_units_it_is_told(tmp_path, capsys):
+    """A sensor in nm gives a model in nm/V (read as um/V unless told, the model would be
+    1000x off when inverted)."""
+    from stickslip._cli.main import main
+
+    model = ss.paper_model()
+    f = np.geomspace(10, 1000, 200)
+    frf = ss.FrequencyResponseData(f, 1000 * model.frequency_response(f), output_unit="nm")
+    path = tmp_path / "frf.csv"
+    ss.write_frequency_response(frf, path)
+    out = tmp_path / "m.toml"
+    assert main(["fit", str(path), "--poles", "6", "--zeros", "4", "--output-unit", "nm",
+                 "-o", str(out)]) == 0  # fmt: skip
+    assert "DC gain 1400 nm/V" in capsys.readouterr().out
+    fitted = ss.load_model(out)
+    assert fitted.output_unit == "nm" and fitted.dc_gain == pytest.approx(1399.95, rel=1e-3)

@@ -55,6 +55,16 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         metavar="P1:P2",
         help="also print the residual against orders from P1 to P2 poles",
     )
+    fi.add_argument(
+        "--input-unit",
+        default="V",
+        help="unit of the measured input (the model's input unit; default V)",
+    )
+    fi.add_argument(
+        "--output-unit",
+        default="um",
+        help="unit of the measured output, e.g. nm if the sensor gives nm (default um)",
+    )
     fi.add_argument("-o", "--output", required=True, type=Path, help="model file to write")
     fi.add_argument("--report", type=Path, help="folder for fit.json and bode.png")
     fi.add_argument("--force", action="store_true")
@@ -77,6 +87,8 @@ def run(args: argparse.Namespace) -> int:
             p,
             columns=columns,
             phase_unit=args.phase_unit,
+            input_unit=args.input_unit,
+            output_unit=args.output_unit,
             skip_rows=args.skip_rows,
             delimiter=args.delimiter,
         )
