@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._actuator.kernels import simulate_recursion
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
+from .._summary import summary_repr
 
 Hold = Literal["zoh", "foh", "cubic"]
 
@@ -112,6 +113,9 @@ class ActuatorResponse:
     final_state: NDArray[np.float64]
     unit: str
     hold: str
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _pad_input(u: NDArray[np.float64], lag: int, count: int) -> NDArray[np.float64]:

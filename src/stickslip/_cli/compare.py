@@ -44,6 +44,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from .._io import staged_directory
+    from .._optional import skip_figure
     from .._studies.calibrate import speeds_csv
     from .._studies.compare import compare, plot_compare
     from .._studies.speedsweep import parse_range
@@ -88,6 +89,8 @@ def run(args: argparse.Namespace) -> int:
                 ]
             )
         )
-        plot_compare(rows, str(tmp / "compare.png"))
-    print(f"wrote {args.out / 'compare.csv'}, compare.json, compare.png")
+        drawn = not skip_figure("compare.png")
+        if drawn:
+            plot_compare(rows, str(tmp / "compare.png"))
+    print(f"wrote {args.out / 'compare.csv'}, compare.json" + (", compare.png" if drawn else ""))
     return 0

@@ -157,6 +157,6 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {args.output}")
     if args.report is not None:
         with staged_directory(args.report, force=args.force) as tmp:
-            write_report(ident, tmp)
-        print(f"wrote {args.report / 'fit.json'} and {args.report / 'bode.png'}")
+            written = write_report(ident, tmp)
+        print(f"wrote {' and '.join(str(args.report / name) for name in written)}")
     return 0

@@ -190,6 +190,7 @@ def run(args: argparse.Namespace) -> int:
         trace_csv,
     )
     from .._io import check_output_folder, staged_directory
+    from .._optional import skip_figure
     from .._studies.speedsweep import parse_range
 
     out: Path = args.out
@@ -238,13 +239,14 @@ def run(args: argparse.Namespace) -> int:
     summary = res.summary()
     if args.compare:
         summary["compare"] = rows
-    png = io.BytesIO()
-    move_figure(res, png)
     files = {
         "trace.csv": trace_csv(res).encode("utf-8"),
         "move.json": (json.dumps(summary, indent=2) + "\n").encode("utf-8"),
-        "move.png": png.getvalue(),
     }
+    if not skip_figure("move.png"):
+        png = io.BytesIO()
+        move_figure(res, png)
+        files["move.png"] = png.getvalue()
     if args.compare:
         files[COMPARE_FILE] = _csv(rows).encode("utf-8")
     with staged_directory(out, force=args.force) as tmp:  # only these files are replaced

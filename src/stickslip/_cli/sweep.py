@@ -66,6 +66,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from .._io import atomic_write_text
+    from .._optional import skip_figure
     from .._studies.calibrate import speeds_csv
     from .._studies.speedsweep import (
         PAPER_THRESHOLD,
@@ -116,7 +117,9 @@ def run(args: argparse.Namespace) -> int:
     rows = speed_rows(res)
     atomic_write_text(out / "speed.csv", speeds_csv(rows), force=True)
     curve = curve_of(res, device.speed_unit)
-    plot_speed(curve, out / "speed.png")
+    drawn = not skip_figure("speed.png")
+    if drawn:
+        plot_speed(curve, out / "speed.png")
     summary: dict[str, Any] = {
         "device": device.name,
         "unit": device.speed_unit,
@@ -142,7 +145,9 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(out / "sweep.json", json.dumps(summary, indent=2) + "\n", force=True)
     print(
         f"{len(rows)} points ({res.n_resumed} resumed) in {res.elapsed_s:.1f} s; wrote "
-        f"{out / 'speed.csv'}, {out / 'speed.png'}, {out / 'sweep.json'}"
+        f"{out / 'speed.csv'}, "
+        + (f"{out / 'speed.png'}, " if drawn else "")
+        + f"{out / 'sweep.json'}"
     )
     if drive.steady_state == "periodic" and unsettled:
         print(

@@ -56,6 +56,7 @@ from .._feedforward.core import InputLimits
 from .._io import atomic_write_text
 from .._model.model import ActuatorModel
 from .._model.modelfile import model_from_dict, model_to_toml
+from .._summary import summary_repr
 from .._waveform.spectral import Spectrum, sample_series
 from .._waveform.waveform import Trajectory
 
@@ -192,6 +193,9 @@ class IterationReport:
         if self.step_scale < 1:
             parts.append(f"step scaled by {self.step_scale:.3g} to respect the input limits")
         return "; ".join(parts)
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _bands(freqs: list[float], df: float) -> tuple[tuple[float, float], ...]:
@@ -602,6 +606,9 @@ class IterationState:
             step_scale=scale,
             unit=self.unit,
         )
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _samples(

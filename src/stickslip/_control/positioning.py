@@ -75,6 +75,7 @@ from .._feedforward.core import (
 from .._model.model import ActuatorModel
 from .._motor.motor import Drive
 from .._studies.speedsweep import PAPER_FREQUENCIES_HZ
+from .._summary import summary_repr
 from .._waveform.waveform import finite_move
 
 __all__ = [
@@ -177,6 +178,9 @@ class SensorReadings:
         object.__setattr__(self, "t_s", t)
         object.__setattr__(self, "position", x)
 
+    def __repr__(self) -> str:
+        return summary_repr(self)
+
 
 # ============================================================================ blocks
 @dataclass(frozen=True)
@@ -208,6 +212,9 @@ class InputBlock:
     @property
     def t_s(self) -> NDArray[np.float64]:
         return (self.start_sample + np.arange(self.input.size)) / self.sample_rate_hz
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 # ============================================================================ settings
@@ -481,6 +488,9 @@ class PositioningPlan:
                 "step": [float(s) for s in self.table_steps],
             },
         }
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _method_of(method: str | Method, model: ActuatorModel) -> Method:
@@ -1432,6 +1442,9 @@ class MoveResult:
             "phases": [list(p) for p in self.phases],
             "settings": self.settings,
         }
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def simulate_move(

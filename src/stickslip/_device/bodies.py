@@ -23,15 +23,21 @@ G_M_PER_S2 = 9.81
 class RotaryDisk:
     """A disk resting on ``n_actuators`` actuator tips at contact radius ``R`` (the paper's device).
 
-    Args:
-        inertia_kg_m2: rotational inertia ``J`` about the axis (kg·m²). A uniform disk of mass
-            ``m`` and radius ``a`` has ``J = m a² / 2``.
-        contact_radius_m: radius ``R`` of the contact points (m); of the order of 1-2 cm for the
-            paper's device.
-        mass_kg: disk mass ``m`` (kg); sets the normal force.
-        preload_n: extra normal force pressing the disk on the contacts, total over all
-            contacts (N); default 0 (the disk rests under its own weight).
-        n_actuators: number of actuators (contacts); default 3 (the paper's 120° layout).
+    Parameters
+    ----------
+    inertia_kg_m2
+        rotational inertia ``J`` about the axis (kg·m²). A uniform disk of mass
+        ``m`` and radius ``a`` has ``J = m a² / 2``.
+    contact_radius_m
+        radius ``R`` of the contact points (m); of the order of 1-2 cm for the
+        paper's device.
+    mass_kg
+        disk mass ``m`` (kg); sets the normal force.
+    preload_n
+        extra normal force pressing the disk on the contacts, total over all
+        contacts (N); default 0 (the disk rests under its own weight).
+    n_actuators
+        number of actuators (contacts); default 3 (the paper's 120° layout).
 
     The disk sticks to identical tips while the tip acceleration stays below
     ``mu_s g (R / R_g)² (1 + preload / (m g))`` with ``J = m R_g²``
@@ -107,10 +113,14 @@ class RotaryDisk:
 class LinearSlider:
     """A mass carried by ``n_actuators`` tips moving along one axis.
 
-    Args:
-        mass_kg: slider mass ``m`` (kg).
-        n_actuators: number of actuators (contacts); default 1.
-        preload_n: extra normal force pressing the slider on the contacts, total (N); default 0.
+    Parameters
+    ----------
+    mass_kg
+        slider mass ``m`` (kg).
+    n_actuators
+        number of actuators (contacts); default 1.
+    preload_n
+        extra normal force pressing the slider on the contacts, total (N); default 0.
 
     Stick limit for identical tips: ``mu_s g (1 + preload / (m g))``.
     """

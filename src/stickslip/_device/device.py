@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
+from .._summary import summary_repr
 from .bodies import LinearSlider, RotaryDisk
 from .friction import Coulomb, FrictionModel
 
@@ -54,3 +55,6 @@ class Device:
     @property
     def speed_unit(self) -> str:
         return self.body.velocity_unit
+
+    def __repr__(self) -> str:
+        return summary_repr(self)

@@ -37,10 +37,14 @@ __all__ = ["Coulomb", "FrictionModel", "LuGre"]
 class FrictionModel(Protocol):
     """What the device simulator needs from a friction model.
 
-    Attributes:
-        mu_static: static friction coefficient (dimensionless), ``F_S = mu_static * N``.
-        mu_kinetic: kinetic (Coulomb) coefficient (dimensionless), ``F_C = mu_kinetic * N``.
-        name: short model name (``"coulomb"`` or ``"lugre"``).
+    Attributes
+    ----------
+    mu_static
+        static friction coefficient (dimensionless), ``F_S = mu_static * N``.
+    mu_kinetic
+        kinetic (Coulomb) coefficient (dimensionless), ``F_C = mu_kinetic * N``.
+    name
+        short model name (``"coulomb"`` or ``"lugre"``).
     """
 
     @property
@@ -82,10 +86,14 @@ class Coulomb:
     ``mu_static * N``; while it slips the force on the body is
     ``-mu_kinetic * N * sign(v) - viscous_n_s_per_m * v``.
 
-    Args:
-        mu_static: static coefficient (dimensionless); default 0.5 (dry steel on glass).
-        mu_kinetic: kinetic coefficient (dimensionless); default 0.3 (dry steel on glass).
-        viscous_n_s_per_m: viscous coefficient per contact (N·s/m); default 0 (dry contact).
+    Parameters
+    ----------
+    mu_static
+        static coefficient (dimensionless); default 0.5 (dry steel on glass).
+    mu_kinetic
+        kinetic coefficient (dimensionless); default 0.3 (dry steel on glass).
+    viscous_n_s_per_m
+        viscous coefficient per contact (N·s/m); default 0 (dry contact).
     """
 
     mu_static: float = 0.5

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._errors import StickslipError
+from .._summary import summary_repr
 from .checks import count
 
 __all__ = ["DeviceResult", "cycle_metrics", "frozen"]
@@ -26,28 +27,43 @@ def frozen(a: NDArray[Any]) -> NDArray[Any]:
 class DeviceResult:
     """Body motion sampled at the tip sample times.
 
-    Attributes:
-        t_s: sample times (s), ``k / sample_rate_hz``.
-        position: body position at ``t_s`` (rad for a disk, m for a slider).
-        velocity: body velocity at ``t_s`` (rad/s or m/s).
-        position_unit, velocity_unit: ``"rad"``/``"rad/s"`` or ``"m"``/``"m/s"``.
-        friction_force_n: total friction force on the body along the positive direction at the
-            contacts (N; multiply by ``R`` for the torque on a disk). For Coulomb while stuck it
-            is the force needed to follow the tip.
-        stick: ``True`` where the body sticks to (at least one) actuator tip at ``t_s``. For
-            LuGre this is a diagnostic: ``|v_rel| < 10 %`` of the Stribeck velocity.
-        transition_t_s: times (s) at which the body switched between stick and slip; exact for
-            the ``"event"`` scheme, at substep resolution otherwise.
-        transition_to_stick: ``True`` where that switch was slip -> stick.
-        transitions_truncated: ``True`` if more transitions occurred than could be recorded.
-        scheme: ``"event"``, ``"timestep"``, ``"sdirk2"`` or ``"expmid"`` (see the module
-            docstring).
-        period_s: drive period given to :func:`simulate_device` (s), or ``None``.
-        cycle_start_s: start time of each complete cycle (s); empty without ``period_s``.
-        cycle_step: net advance per complete cycle (rad or m), ``position(t+T) - position(t)``
-            with positions at cycle boundaries from cubic Hermite interpolation of the samples.
-        cycle_back_slip: backward travel within each cycle, the sum of the decreases of the
-            sampled position (rad or m, >= 0; "backward" is the negative direction).
+    Attributes
+    ----------
+    t_s
+        sample times (s), ``k / sample_rate_hz``.
+    position
+        body position at ``t_s`` (rad for a disk, m for a slider).
+    velocity
+        body velocity at ``t_s`` (rad/s or m/s).
+    position_unit, velocity_unit
+        ``"rad"``/``"rad/s"`` or ``"m"``/``"m/s"``.
+    friction_force_n
+        total friction force on the body along the positive direction at the
+        contacts (N; multiply by ``R`` for the torque on a disk). For Coulomb while stuck it
+        is the force needed to follow the tip.
+    stick
+        ``True`` where the body sticks to (at least one) actuator tip at ``t_s``. For
+        LuGre this is a diagnostic: ``|v_rel| < 10 %`` of the Stribeck velocity.
+    transition_t_s
+        times (s) at which the body switched between stick and slip; exact for
+        the ``"event"`` scheme, at substep resolution otherwise.
+    transition_to_stick
+        ``True`` where that switch was slip -> stick.
+    transitions_truncated
+        ``True`` if more transitions occurred than could be recorded.
+    scheme
+        ``"event"``, ``"timestep"``, ``"sdirk2"`` or ``"expmid"`` (see the module
+        docstring).
+    period_s
+        drive period given to :func:`simulate_device` (s), or ``None``.
+    cycle_start_s
+        start time of each complete cycle (s); empty without ``period_s``.
+    cycle_step
+        net advance per complete cycle (rad or m), ``position(t+T) - position(t)``
+        with positions at cycle boundaries from cubic Hermite interpolation of the samples.
+    cycle_back_slip
+        backward travel within each cycle, the sum of the decreases of the
+        sampled position (rad or m, >= 0; "backward" is the negative direction).
     """
 
     t_s: NDArray[np.float64]
@@ -110,6 +126,9 @@ class DeviceResult:
         if len(ends) < len(starts):
             ends.append(t1)
         return np.column_stack([np.asarray(starts), np.asarray(ends)]).reshape(-1, 2)
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def cycle_metrics(

@@ -90,41 +90,54 @@ def simulate_device(
 ) -> DeviceResult:
     """Simulate the body of a stick-slip device driven by sampled actuator-tip motion.
 
-    Args:
-        device: a :class:`RotaryDisk` or :class:`LinearSlider`.
-        tip_position_m: tangential tip displacement (m), shape ``(n_samples,)`` (all actuators
-            identical) or ``(n_actuators, n_samples)``.
-        tip_velocity_m_per_s: tip velocity (m/s), same shape. Between samples the tip motion is
-            the cubic Hermite interpolant of position and velocity.
-        sample_rate_hz: tip sample rate (Hz); samples are at ``k / sample_rate_hz``.
-        friction: :class:`~stickslip.Coulomb` (default) or
-            :class:`~stickslip.LuGre`, same law at every contact.
-        substeps: integration substeps per sample interval. Ignored by the exact ``"event"``
-            scheme; default 16 for ``"timestep"`` (first order: on the paper device with one
-            actuator 5 % off resonance, 60-200 Hz in 10 Hz steps, the settled speed is within
-            about 0.3 % of a 256-substep run, against about 1 % with 4 substeps, whose coarser
-            stick decisions also left the periodic-orbit map with steps that flagged two points
-            unsettled) and 2 for
-            ``"sdirk2"`` (second order; at 100 kHz tip samples this resolves the bristle
-            dynamics of the defaults).
-            For ``"expmid"`` (second order) the default resolves the contact resonance and
-            damping (1 at 100 kHz for the default LuGre on the paper-like disk) and it is a
-            base count that the scheme refines where a relative velocity sweeps quickly
-            through the Stribeck range.
-        period_s: drive period (s); enables ``cycle_step``, ``cycle_back_slip`` and
-            :meth:`DeviceResult.mean_speed`.
-        initial_position: body position at t = 0 (rad or m).
-        initial_velocity: body velocity at t = 0 (rad/s or m/s). Coulomb: the body starts stuck
-            if this equals the tip velocity (and the tip acceleration is within the stick
-            limit). LuGre: the bristles start undeflected (z = 0) if the body moves with the tip,
-            otherwise in steady sliding (``z = sign(v_rel) g(v_rel) / sigma0``).
-        scheme: ``"auto"`` (``"event"`` for Coulomb with identical tips, ``"timestep"`` for
-            Coulomb with differing tips, ``"expmid"`` for LuGre), one of those names, or
-            ``"sdirk2"`` (LuGre, L-stable SDIRK; about 10x slower than ``"expmid"``).
+    Parameters
+    ----------
+    device
+        a :class:`RotaryDisk` or :class:`LinearSlider`.
+    tip_position_m
+        tangential tip displacement (m), shape ``(n_samples,)`` (all actuators
+        identical) or ``(n_actuators, n_samples)``.
+    tip_velocity_m_per_s
+        tip velocity (m/s), same shape. Between samples the tip motion is
+        the cubic Hermite interpolant of position and velocity.
+    sample_rate_hz
+        tip sample rate (Hz); samples are at ``k / sample_rate_hz``.
+    friction
+        :class:`~stickslip.Coulomb` (default) or
+        :class:`~stickslip.LuGre`, same law at every contact.
+    substeps
+        integration substeps per sample interval. Ignored by the exact ``"event"``
+        scheme; default 16 for ``"timestep"`` (first order: on the paper device with one
+        actuator 5 % off resonance, 60-200 Hz in 10 Hz steps, the settled speed is within
+        about 0.3 % of a 256-substep run, against about 1 % with 4 substeps, whose coarser
+        stick decisions also left the periodic-orbit map with steps that flagged two points
+        unsettled) and 2 for
+        ``"sdirk2"`` (second order; at 100 kHz tip samples this resolves the bristle
+        dynamics of the defaults).
+        For ``"expmid"`` (second order) the default resolves the contact resonance and
+        damping (1 at 100 kHz for the default LuGre on the paper-like disk) and it is a
+        base count that the scheme refines where a relative velocity sweeps quickly
+        through the Stribeck range.
+    period_s
+        drive period (s); enables ``cycle_step``, ``cycle_back_slip`` and
+        :meth:`DeviceResult.mean_speed`.
+    initial_position
+        body position at t = 0 (rad or m).
+    initial_velocity
+        body velocity at t = 0 (rad/s or m/s). Coulomb: the body starts stuck
+        if this equals the tip velocity (and the tip acceleration is within the stick
+        limit). LuGre: the bristles start undeflected (z = 0) if the body moves with the tip,
+        otherwise in steady sliding (``z = sign(v_rel) g(v_rel) / sigma0``).
+    scheme
+        ``"auto"`` (``"event"`` for Coulomb with identical tips, ``"timestep"`` for
+        Coulomb with differing tips, ``"expmid"`` for LuGre), one of those names, or
+        ``"sdirk2"`` (LuGre, L-stable SDIRK; about 10x slower than ``"expmid"``).
 
-    Returns:
-        A :class:`DeviceResult`. The reaction of friction on the actuators is neglected: the
-        tip motion is an imposed input.
+    Returns
+    -------
+    DeviceResult
+        The body's motion. The reaction of friction on the actuators is neglected: the tip
+        motion is an imposed input.
     """
     if not isinstance(device, (RotaryDisk, LinearSlider)):
         raise StickslipError(

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from .._actuator.simulate import Hold, periodic_initial_state
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
+from .._summary import summary_repr
 from .._waveform.spectral import Spectrum
 from .._waveform.waveform import Trajectory
 from .normalform import periodic_state
@@ -64,6 +65,9 @@ class MethodOutput:
     initial_state: NDArray[np.float64]
     spectrum: Spectrum | None
     hold: Hold = "cubic"
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 @dataclass(frozen=True)

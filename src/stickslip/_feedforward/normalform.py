@@ -22,6 +22,7 @@ from .._actuator.kernels import inverse_recursion
 from .._actuator.simulate import polynomial_hold, quintic_hermite_weights
 from .._errors import ModelError
 from .._model.model import ActuatorModel
+from .._summary import summary_repr
 from .._waveform.spectral import Spectrum
 
 __all__ = [
@@ -116,6 +117,9 @@ class NormalForm:
         k = np.arange(derivatives.shape[0]).reshape(-1, 1)
         return np.asarray(derivatives / self.time_scale**k)
 
+    def __repr__(self) -> str:
+        return summary_repr(self)
+
 
 @dataclass(frozen=True)
 class InversePlan:
@@ -178,6 +182,9 @@ class InversePlan:
         """Model state at the first sample: x_ref = T^-1 [xi_d(0); eta(0)]."""
         xi = self.form.scale_derivatives(derivatives_at_0.reshape(-1, 1))[: self.form.r, 0]
         return np.asarray(self.form.t_inv @ np.concatenate([xi, eta0]))
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _periodic_solution(

@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 from .._errors import StickslipError
 from .._feedforward.core import StickslipWarning
 from .._io import atomic_write_text, write_files_atomically
+from .._summary import summary_repr
 
 __all__ = [
     "Excitation",
@@ -95,6 +96,9 @@ class Excitation:
 
     def __len__(self) -> int:
         return int(self.u.size)
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 # ---------------------------------------------------------------------------- checks

@@ -48,6 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 from .._errors import ModelError, StickslipError
 from .._io import atomic_write_bytes
 from .._model.model import S_UNITS, ActuatorModel
+from .._summary import summary_repr
 from .refine import RefinedFit, refine_fit
 
 Method = Literal["sk", "vf"]
@@ -128,6 +129,9 @@ class FitResult:
     removed_zeros: tuple[complex, ...] = ()
     notes: tuple[str, ...] = ()
 
+    def __repr__(self) -> str:
+        return summary_repr(self)
+
 
 @dataclass(frozen=True)
 class OrderScan:
@@ -178,6 +182,9 @@ class OrderScan:
 
     def __str__(self) -> str:
         return self.table()
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 # ---------------------------------------------------------------------------- input checks
@@ -1045,7 +1052,10 @@ def bode_figure(
 ) -> None:
     """Write a PNG Bode plot of the measured response (dots) and the models (lines), like the
     paper's Fig. 3. ``band_hz`` shades the fitted band. Written atomically; an existing file is
-    only replaced with ``force``."""
+    only replaced with ``force``. Needs matplotlib (``pip install 'stickslip[plot]'``)."""
+    from .._optional import require_matplotlib
+
+    require_matplotlib("bode_figure")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

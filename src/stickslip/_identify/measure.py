@@ -40,6 +40,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._errors import StickslipError
 from .._io import atomic_write_text
+from .._summary import summary_repr
 
 PhaseUnit = Literal["deg", "rad"]
 Layout = Literal["magnitude_db", "magnitude", "real_imag"]
@@ -163,7 +164,9 @@ class FrequencyResponseData:
 
     def to_control(self) -> Any:
         """The response as a ``control.FrequencyResponseData`` (``omega`` in rad/s)."""
-        import control
+        from .._optional import import_control
+
+        control = import_control("FrequencyResponseData.to_control()")
 
         return control.FrequencyResponseData(
             np.array(self.response), 2 * np.pi * np.array(self.frequency_hz)
@@ -187,7 +190,9 @@ class FrequencyResponseData:
         FrequencyResponseData
             Frequencies in Hz, sorted; no coherence.
         """
-        import control
+        from .._optional import import_control
+
+        control = import_control("FrequencyResponseData.from_control()")
 
         if not isinstance(frd, control.FrequencyResponseData):
             raise StickslipError(
@@ -210,6 +215,9 @@ class FrequencyResponseData:
             output_unit,
             source="control.FrequencyResponseData",
         )
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 # ---------------------------------------------------------------------------- CSV helpers
@@ -637,6 +645,9 @@ class TimeRecords:
 
     def __len__(self) -> int:
         return int(self.t_s.size)
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 #: Largest deviation of a time step from the mean step, relative to the mean step.

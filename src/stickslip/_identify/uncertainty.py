@@ -43,6 +43,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
+from .._summary import summary_repr
 
 __all__ = ["ModelUncertainty", "model_uncertainty"]
 
@@ -89,6 +90,9 @@ class ModelUncertainty:
     input_edge_hz: float
     recommended_cutoff_hz: float
     reason: str
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _readonly(a: NDArray[_G]) -> NDArray[_G]:

@@ -25,6 +25,7 @@ from .._identify.fit import FitResult, bode_figure, coherence_weight, fit_errors
 from .._identify.measure import FrequencyResponseData
 from .._identify.uncertainty import ModelUncertainty, model_uncertainty
 from .._model.model import ActuatorModel
+from .._summary import summary_repr
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,9 @@ class Identification:
                 "errors": self.lower_order_errors,
             }
         return out
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def identify(
@@ -230,9 +234,18 @@ def noise_weight(relative_noise: ArrayLike, *, width: int = 9) -> NDArray[np.flo
     return np.asarray(w / np.mean(w))
 
 
-def write_report(ident: Identification, out: str | os.PathLike[str]) -> None:
-    """``fit.json`` and ``bode.png`` into the (existing, empty or staged) folder ``out``."""
+def write_report(ident: Identification, out: str | os.PathLike[str]) -> list[str]:
+    """``fit.json`` and ``bode.png`` into the (existing, empty or staged) folder ``out``.
+
+    Without matplotlib the figure is skipped with one line on stderr. Returns the names of the
+    files written.
+    """
+    from .._optional import skip_figure
+
     out = Path(out)
+    (out / "fit.json").write_text(json.dumps(ident.summary(), indent=2) + "\n")
+    if skip_figure("bode.png"):
+        return ["fit.json"]
     models = {"fit": ident.model}
     if ident.lower_order is not None:
         models = {
@@ -248,7 +261,7 @@ def write_report(ident: Identification, out: str | os.PathLike[str]) -> None:
         title="Measured response and fitted models (Fig. 3)",
         force=True,
     )
-    (out / "fit.json").write_text(json.dumps(ident.summary(), indent=2) + "\n")
+    return ["fit.json", "bode.png"]
 
 
 def parse_roots(text: str | None, what: str) -> list[complex]:

@@ -22,6 +22,7 @@ import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from .._errors import ModelError
+from .._summary import summary_repr
 
 #: rad/s represented by one unit of ``s`` in each supported unit.
 S_UNITS: dict[str, float] = {"rad/s": 1.0, "rad/ms": 1.0e3, "rad/us": 1.0e6}
@@ -87,6 +88,9 @@ class StateSpace:
     def order(self) -> int:
         return int(self.a.shape[0])
 
+    def __repr__(self) -> str:
+        return summary_repr(self)
+
 
 @dataclass(frozen=True)
 class DiscreteModel:
@@ -131,9 +135,14 @@ class DiscreteModel:
 
     def to_control(self) -> Any:
         """As a discrete-time python-control ``StateSpace`` (``dt = dt_s``)."""
-        import control
+        from .._optional import import_control
+
+        control = import_control("DiscreteModel.to_control()")
 
         return control.ss(self.a, self.b, self.c, self.d, self.dt_s)
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _eval_zpk(
@@ -710,8 +719,9 @@ class ActuatorModel:
         A state space is returned rather than a transfer function so that no high-order
         polynomial is formed.
         """
-        import control
+        from .._optional import import_control
 
+        control = import_control("ActuatorModel.to_control()")
         ss = self._ss
         return control.ss(ss.a, ss.b, ss.c, ss.d)
 

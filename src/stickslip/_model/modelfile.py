@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _toml as toml
 from .._errors import ModelError, StickslipError
 from .._io import atomic_write_text
 from .._model.model import ActuatorModel
@@ -96,14 +97,6 @@ def load_model(path: str | os.PathLike[str]) -> ActuatorModel:
     return model_from_dict(data, source=f"model file {p}")
 
 
-def _fmt(x: float) -> str:
-    return repr(float(x))
-
-
-def _fmt_root(r: complex) -> str:
-    return _fmt(r.real) if r.imag == 0 else f"[{_fmt(r.real)}, {_fmt(r.imag)}]"
-
-
 def model_to_dict(model: ActuatorModel) -> dict[str, Any]:
     """The ``[model]`` table of a model file as a dict (roots as numbers or ``[real, imag]``)."""
 
@@ -122,24 +115,15 @@ def model_to_dict(model: ActuatorModel) -> dict[str, Any]:
 
 
 def model_to_toml(model: ActuatorModel) -> str:
-    def esc(s: str) -> str:
-        return s.replace("\\", "\\\\").replace('"', '\\"')
-
-    lines = [
-        "# stickslip actuator model: G(s) = gain * prod(s - zeros) / prod(s - poles)",
-        "# a root is a real number or [real, imag]; both members of a conjugate pair are listed",
-        f"# DC gain {model.dc_gain:.6g} {model.unit}",
-        "[model]",
-        f'name = "{esc(model.name)}"',
-        f's_unit = "{model.s_unit}"',
-        f'input_unit = "{esc(model.input_unit)}"',
-        f'output_unit = "{esc(model.output_unit)}"',
-        f"gain = {_fmt(model.gain)}",
-        "zeros = [" + ", ".join(_fmt_root(z) for z in model.zeros) + "]",
-        "poles = [" + ", ".join(_fmt_root(p) for p in model.poles) + "]",
-        "",
-    ]
-    return "\n".join(lines)
+    """The text of ``model``'s model file (keys and strings escaped by tomli-w)."""
+    return toml.dumps(
+        [("model", model_to_dict(model), None)],
+        header=[
+            "stickslip actuator model: G(s) = gain * prod(s - zeros) / prod(s - poles)",
+            "a root is a real number or [real, imag]; both members of a conjugate pair are listed",
+            f"DC gain {model.dc_gain:.6g} {model.unit}",
+        ],
+    )
 
 
 def save_model(model: ActuatorModel, path: str | os.PathLike[str], *, force: bool = False) -> None:

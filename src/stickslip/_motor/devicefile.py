@@ -49,7 +49,6 @@ A ``[calibration]`` table written by ``stickslip calibrate`` records the fit; it
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import tomllib
@@ -58,6 +57,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .. import _toml as toml
 from .._device.bodies import LinearSlider, RotaryDisk
 from .._device.friction import Coulomb, LuGre
 from .._errors import StickslipError
@@ -243,31 +243,6 @@ def load_device(path: str | os.PathLike[str]) -> tuple[Device, Drive | None]:
     return device_from_dict(data, source=src, base_dir=p.parent), drive_from_dict(data, source=src)
 
 
-def _value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        return repr(v)
-    if isinstance(v, str):
-        return json.dumps(v)
-    if isinstance(v, list | tuple):
-        return "[" + ", ".join(_value(x) for x in v) + "]"
-    raise TypeError(f"cannot write {v!r} to TOML")
-
-
-def _lines(name: str, table: dict[str, Any]) -> list[str]:
-    out = [f"[{name}]"]
-    for k, v in table.items():
-        if v is None:
-            continue
-        if isinstance(v, dict):
-            continue
-        out.append(f"{k} = {_value(v)}")
-    return [*out, ""]
-
-
 def drive_to_dict(drive: Drive) -> dict[str, Any]:
     w = drive.waveform
     out: dict[str, Any] = {"waveform": w.name, "duty": getattr(w, "duty", None)}
@@ -308,18 +283,21 @@ def device_to_dict(device: Device) -> dict[str, Any]:
 def device_to_toml(
     device: Device, drive: Drive | None = None, calibration: dict[str, Any] | None = None
 ) -> str:
+    """The text of a device file (keys and strings escaped by tomli-w)."""
     data = device_to_dict(device)
-    lines = ["# stickslip device file (SI units: kg, m, N, kg m^2; drive amplitude in um)", ""]
-    lines += _lines("device", data["device"])
-    lines += _lines("friction", data["friction"])
-    for act in data.get("actuator", []):
-        lines += ["[[actuator]]", *_lines("", act)[1:]]
+    tables: list[tuple[str, Any, str | None]] = [
+        ("device", data["device"], None),
+        ("friction", data["friction"], None),
+    ]
+    if data.get("actuator"):
+        tables.append(("actuator", data["actuator"], None))
     if drive is not None:
-        lines += _lines("drive", drive_to_dict(drive))
+        tables.append(("drive", drive_to_dict(drive), None))
     if calibration:
-        lines.append("# written by `stickslip calibrate`; informational, not read back")
-        lines += _lines("calibration", calibration)
-    return "\n".join(lines)
+        comment = "written by `stickslip calibrate`; informational, not read back"
+        tables.append(("calibration", calibration, comment))
+    header = ["stickslip device file (SI units: kg, m, N, kg m^2; drive amplitude in um)", ""]
+    return toml.dumps(tables, header=header)
 
 
 def save_device(

@@ -33,6 +33,7 @@ from .._feedforward.periodic import PeriodicInverse
 from .._feedforward.registry import method_for
 from .._model.model import ActuatorModel, as_model
 from .._motor.steady import block_cycles, periodic_orbit
+from .._summary import summary_repr
 from .._waveform.waveform import Sawtooth, Smoothing, Waveform, periodic_trajectory
 
 UM = 1e-6  # m per um
@@ -116,6 +117,9 @@ class SpeedPoint:
     unit: str
     velocity_drift: float = 0.0
     settled: bool = True
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def tip_motion(
@@ -206,6 +210,9 @@ class MotorTips:
     block_samples: int = 0
     measured_blocks: int = 0
     repeats: bool = True
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def motor_tips(

@@ -43,6 +43,7 @@ from .._device.friction import Coulomb, FrictionModel
 from .._device.result import DeviceResult
 from .._device.simulate import simulate_device
 from .._errors import StickslipError
+from .._summary import summary_repr
 
 __all__ = ["PeriodicOrbit", "block_cycles", "periodic_orbit"]
 
@@ -85,6 +86,9 @@ class PeriodicOrbit:
     converged: bool
     map_slope: float
     settled: bool
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def block_cycles(
@@ -131,23 +135,35 @@ def periodic_orbit(
 ) -> PeriodicOrbit:
     """Find the body's periodic orbit under a periodic tip motion and simulate it.
 
-    Args:
-        body: the device body.
-        tip_position_m, tip_velocity_m_per_s: the tip motion on its own periodic steady state,
-            as for :func:`~stickslip._device.simulate_device`, with at least
-            ``(1 + measured_blocks) * block_samples + 1`` samples.
-        sample_rate_hz: tip sample rate (Hz).
-        period_s: drive period (s).
-        block_samples: samples per block of whole cycles (from :func:`block_cycles`).
-        measured_blocks: blocks averaged after the warm-up block.
-        friction: the contact law.
-        rtol: fixed-point tolerance on the contact velocity, relative to the largest tip speed.
-        simulate_options: passed on to :func:`~stickslip._device.simulate_device` (``scheme``,
-            ``substeps``).
+    Parameters
+    ----------
+    body
+        the device body.
+    tip_position_m, tip_velocity_m_per_s
+        the tip motion on its own periodic steady state,
+        as for :func:`~stickslip._device.simulate_device`, with at least
+        ``(1 + measured_blocks) * block_samples + 1`` samples.
+    sample_rate_hz
+        tip sample rate (Hz).
+    period_s
+        drive period (s).
+    block_samples
+        samples per block of whole cycles (from :func:`block_cycles`).
+    measured_blocks
+        blocks averaged after the warm-up block.
+    friction
+        the contact law.
+    rtol
+        fixed-point tolerance on the contact velocity, relative to the largest tip speed.
+    simulate_options
+        passed on to :func:`~stickslip._device.simulate_device` (``scheme``,
+        ``substeps``).
 
-    Returns:
-        A :class:`PeriodicOrbit`; ``converged`` is False (and the best iterate is used) if the
-        block map could not be brought below the tolerance.
+    Returns
+    -------
+    PeriodicOrbit
+        ``converged`` is False (and the best iterate is used) if the block map could not be
+        brought below the tolerance.
     """
     p = np.asarray(tip_position_m, dtype=float)
     v = np.asarray(tip_velocity_m_per_s, dtype=float)

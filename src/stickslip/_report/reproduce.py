@@ -666,7 +666,14 @@ def reproduce(
     settings: ReproduceSettings | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Run the reproduction and write it to ``out``; returns the metrics."""
+    """Run the reproduction and write it to ``out``; returns the metrics.
+
+    The report is its figures: without matplotlib (``pip install 'stickslip[plot]'``) this
+    refuses before any work.
+    """
+    from .._optional import require_matplotlib
+
+    require_matplotlib("stickslip reproduce (its report is made of figures)")
     s = ReproduceSettings() if settings is None else settings
     start = time.perf_counter()
 

@@ -38,6 +38,7 @@ from .._motor.parameters import (
     get_parameter,
     set_parameters,
 )
+from .._summary import summary_repr
 
 #: The methods a speed file may name: every registry method that needs no setting.
 METHOD_NAMES = tuple(e.name for e in METHOD_ENTRIES if e.standalone)
@@ -63,6 +64,9 @@ class SpeedData:
 
     def __len__(self) -> int:
         return int(self.frequency_hz.size)
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def read_speeds(path: str | os.PathLike[str]) -> SpeedData:
@@ -173,6 +177,9 @@ class CalibrationResult:
             "threshold": self.threshold,
             "points": list(self.points),
         }
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _residual(measured: float, sim: float, threshold: float | None, relation: str = "=") -> float:

@@ -35,6 +35,7 @@ from .._feedforward.optimal import OptimalInverse
 from .._feedforward.registry import COMPARE_METHODS, NAMES, method_entry, method_for
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive, motor_speed
+from .._summary import summary_repr
 from .._waveform.waveform import periodic_trajectory
 
 __all__ = [
@@ -73,6 +74,9 @@ class CompareRow:
 
     def as_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _method(

@@ -17,6 +17,7 @@ from .._feedforward.core import InputLimits
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive
 from .._studies.speedsweep import speed_sweep
+from .._summary import summary_repr
 
 
 @dataclass(frozen=True)
@@ -36,6 +37,9 @@ class DesignResult:
             "evaluated": len(self.rows),
             "infeasible": sum(1 for r in self.rows if not r["feasible"]),
         }
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def design(

@@ -21,6 +21,7 @@ from .._feedforward.core import METHODS, InputLimits
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive
 from .._motor.tasks import motor_context, motor_task
+from .._summary import summary_repr
 from .._sweep.engine import SweepResult, run_tasks
 
 
@@ -30,6 +31,9 @@ class MonteCarloResult:
 
     sweep: SweepResult
     summary: tuple[dict[str, Any], ...]
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def monte_carlo(

@@ -22,6 +22,7 @@ from .._feedforward.core import METHODS, InputLimits
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive
 from .._motor.tasks import MOTOR_AXES, motor_context, motor_task
+from .._summary import summary_repr
 from .._sweep.engine import SweepResult, grid, run_tasks
 
 PAPER_FREQUENCIES_HZ = tuple(float(f) for f in range(30, 210, 10))
@@ -74,6 +75,9 @@ class SpeedCurve:
         for m, v in self.speed.items():
             out[m.replace("-", "_")] = list(v)
         return out
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def speed_sweep(

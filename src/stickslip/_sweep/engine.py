@@ -38,6 +38,7 @@ from types import FrameType
 from typing import IO, Any, Literal, TypeAlias
 
 from .._errors import StickslipError
+from .._summary import summary_repr
 
 __all__ = [
     "JOURNAL_NAME",
@@ -130,12 +131,17 @@ def _one_line(exc: BaseException) -> str:
 class SweepResult:
     """Tasks and their results, aligned and in task order.
 
-    Attributes:
-        tasks: the tasks that have a result (all of them, unless the sweep was interrupted).
-        results: ``results[i]`` is what the task function returned for ``tasks[i]``
-            (normalized through JSON).
-        n_resumed: how many results were taken from the journal instead of being computed.
-        elapsed_s: wall-clock time of the run, in s.
+    Attributes
+    ----------
+    tasks
+        the tasks that have a result (all of them, unless the sweep was interrupted).
+    results
+        ``results[i]`` is what the task function returned for ``tasks[i]``
+        (normalized through JSON).
+    n_resumed
+        how many results were taken from the journal instead of being computed.
+    elapsed_s
+        wall-clock time of the run, in s.
     """
 
     tasks: tuple[Task, ...]
@@ -159,6 +165,9 @@ class SweepResult:
                 _flatten(row, f"result.{k}" if k in row else k, v)
             rows.append(row)
         return rows
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _flatten(row: dict[str, Any], key: str, value: Any) -> None:
@@ -448,36 +457,49 @@ def run_tasks(
 ) -> SweepResult:
     """Run ``fn(task) -> dict`` over ``tasks``; the results come back in task order.
 
-    Args:
-        fn: a top-level (picklable) function of one task dict returning a dict of
-            JSON-serializable values.
-        tasks: task dicts, e.g. from :func:`grid`; one without a ``task_id`` gets one from its
-            content. Task ids must be unique.
-        executor: ``"serial"`` (in this process), ``"processes"`` (a local process pool,
-            "spawn" start method, ``workers`` processes, default ``os.cpu_count()``) or
-            ``"dask"`` (needs ``scheduler``).
-        scheduler: a Dask scheduler address (``"tcp://HOST:8786"``), a
-            ``dask.distributed.Client`` (used, not closed), or a cluster such as ``LocalCluster``
-            (a client is opened on it and closed at the end). Implies ``executor="dask"``;
-            ``workers`` is then the cluster's business and ignored.
-        workers: number of local processes.
-        out_dir: folder for the journal ``results.jsonl`` (created if missing). Every finished
-            result is appended at once, flushed and fsynced.
-        resume: take the results of tasks already in the journal instead of running them again
-            (a half-written last line is dropped). Without it, a non-empty journal is refused.
-        progress: a progress bar on stderr: ``True`` redraws a line on a terminal and prints at
-            most one line per 10 % otherwise; ``"tty"``/``"log"`` force either; ``False``.
-        chunksize: tasks sent to a worker at a time (more amortizes overhead on tiny tasks; a
-            chunk's results are journaled when the whole chunk is done).
+    Parameters
+    ----------
+    fn
+        a top-level (picklable) function of one task dict returning a dict of
+        JSON-serializable values.
+    tasks
+        task dicts, e.g. from :func:`grid`; one without a ``task_id`` gets one from its
+        content. Task ids must be unique.
+    executor
+        ``"serial"`` (in this process), ``"processes"`` (a local process pool,
+        "spawn" start method, ``workers`` processes, default ``os.cpu_count()``) or
+        ``"dask"`` (needs ``scheduler``).
+    scheduler
+        a Dask scheduler address (``"tcp://HOST:8786"``), a
+        ``dask.distributed.Client`` (used, not closed), or a cluster such as ``LocalCluster``
+        (a client is opened on it and closed at the end). Implies ``executor="dask"``;
+        ``workers`` is then the cluster's business and ignored.
+    workers
+        number of local processes.
+    out_dir
+        folder for the journal ``results.jsonl`` (created if missing). Every finished
+        result is appended at once, flushed and fsynced.
+    resume
+        take the results of tasks already in the journal instead of running them again
+        (a half-written last line is dropped). Without it, a non-empty journal is refused.
+    progress
+        a progress bar on stderr: ``True`` redraws a line on a terminal and prints at
+        most one line per 10 % otherwise; ``"tty"``/``"log"`` force either; ``False``.
+    chunksize
+        tasks sent to a worker at a time (more amortizes overhead on tiny tasks; a
+        chunk's results are journaled when the whole chunk is done).
 
     With ``executor="processes"`` the workers are spawned: as with any ``multiprocessing``
     code, a script calling this must guard its entry point with ``if __name__ == "__main__":``
     (a call from the unguarded top level of the main script is refused with that fix).
 
-    Raises:
-        StickslipError: bad arguments, a refused journal, or a task that raised (the message
-            names the task and the original error; the journal keeps what had finished).
-        SweepInterrupted: on Ctrl-C; carries the finished results as ``.result``.
+    Raises
+    ------
+    StickslipError
+        bad arguments, a refused journal, or a task that raised (the message
+        names the task and the original error; the journal keeps what had finished).
+    SweepInterrupted
+        on Ctrl-C; carries the finished results as ``.result``.
     """
     t0 = time.perf_counter()
     all_tasks = _prepare(tasks)

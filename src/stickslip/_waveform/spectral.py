@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 from scipy.signal import czt
 
 from .._errors import WaveformError
+from .._summary import summary_repr
 
 _MAX_GRID = 1 << 24
 _CZT_BLOCK = 4096  # samples per chirp-z block off the grid
@@ -47,6 +48,9 @@ class Spectrum:
     ) -> NDArray[np.float64]:
         """Values of the listed derivatives at t = n / sample_rate_hz, shape (len(orders), n)."""
         return sample_series(self, sample_rate_hz, n_samples, orders)
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _grid(period_s: float, sample_rate_hz: float) -> tuple[int, int] | None:

@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._budget import check_size
 from .._errors import WaveformError
+from .._summary import summary_repr
 from .._waveform.spectral import Spectrum, harmonic_count
 
 Direction = Literal["forward", "backward"]
@@ -328,6 +329,9 @@ class Samples:
     def decay_order(self) -> int:
         return 2
 
+    def __repr__(self) -> str:
+        return summary_repr(self)
+
 
 def _all_numbers(row: list[str]) -> bool:
     try:
@@ -511,6 +515,10 @@ class Trajectory:
     def range(self) -> float:
         """Peak-to-peak of the sampled trajectory (output units)."""
         return float(np.ptp(self.y))
+
+    def __repr__(self) -> str:
+        shown = ["waveform", "frequency_hz", "amplitude", "unit", "cycles", "periodic"]
+        return summary_repr(self, [*shown, "sample_rate_hz", "t_s", "derivatives"])
 
 
 def _validate_common(
