@@ -2,31 +2,46 @@
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
+# the package with every extra: tests, linters, docs (make venv, make test, make docs, make lint)
 STAMP := $(VENV)/.installed
+# the package and what the demo needs: the [plot] extra (make demo)
+DEMO_STAMP := $(VENV)/.installed-demo
 
-.PHONY: venv demo test lint bench clean
+.PHONY: venv demo test lint docs bench clean
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e ".[test]"
-	touch $(STAMP)
 
-demo: venv
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[plot,control,distributed,test,dev,docs]"
+	touch $(STAMP) $(DEMO_STAMP)
+
+$(DEMO_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[plot]"
+	touch $(DEMO_STAMP)
+
+demo: $(DEMO_STAMP)
 	$(BIN)/stickslip reproduce --out reproduce --force
 
 lint: venv
-	$(BIN)/ruff check src tests benchmarks examples
-	$(BIN)/ruff format --check src tests benchmarks examples
+	$(BIN)/ruff check src tests benchmarks examples docs
+	$(BIN)/ruff format --check src tests benchmarks examples docs
 	$(BIN)/mypy
 
+# The site, tutorials executed, warnings as errors: docs/_build/html/index.html.
+docs: venv
+	$(BIN)/python docs/build.py
+
+# lint, the docs build (so that pytest's summary is the last line CI reads), the test suite
 test: lint
+	$(BIN)/python docs/build.py
 	$(BIN)/python -m pytest -q
 
 bench: venv
 	$(BIN)/python benchmarks/run.py
 
 clean:
-	rm -rf $(VENV) reproduce build dist src/*.egg-info .pytest_cache .mypy_cache .ruff_cache
+	rm -rf $(VENV) reproduce build dist docs/_build src/*.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -35,7 +35,7 @@ def short(value: Any, *, nested: bool = False) -> str:
     >>> short(np.zeros((3, 2000)))
     'float64[3x2000]'
     >>> short(0.123456789), short("a" * 50), short(list(range(10)))
-    ('0.1235', "'aaaaaaaaaaaaaaaaaaaaaaaaaaaaa...'", '[10 items]')
+    ('0.12346', "'aaaaaaaaaaaaaaaaaaaaaaaaaaaaa...'", '[10 items]')
     """
     shape = getattr(value, "shape", None)
     if shape is not None and hasattr(value, "dtype"):  # numpy, without importing it here

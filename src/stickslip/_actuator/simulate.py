@@ -166,6 +166,37 @@ def simulate(
 
     States are those of ``model.state_space()``. ``dy`` is the output's time derivative
     (output unit per s) from the states (exact for strictly proper models).
+
+    Parameters
+    ----------
+    model
+        The actuator model.
+    u
+        Input samples (input unit) at ``t = k / sample_rate_hz``.
+    sample_rate_hz
+        The input's sample rate (Hz).
+    x0
+        The state at t = 0 (of ``model.state_space()``); default rest. A feedforward result
+        gives its own: ``x0=ff.initial_state``.
+    hold
+        The input between samples: ``"cubic"`` (the smooth reconstruction feedforward inputs
+        are computed for), ``"foh"`` (linear) or ``"zoh"`` (a DAC's staircase). The model is
+        integrated exactly for that input.
+
+    Returns
+    -------
+    ActuatorResponse
+        ``t_s``, ``y``, ``dy`` and the final state.
+
+    Examples
+    --------
+    One volt held for half a second settles at the DC gain:
+
+    >>> import numpy as np
+    >>> import stickslip as ss
+    >>> resp = ss.simulate(ss.paper_model(), np.ones(50_000), 100_000.0)
+    >>> f"{resp.y[-1]:.5f} {resp.unit}"
+    '1.39995 um'
     """
     u = np.asarray(u, dtype=float).ravel()
     if u.size == 0:

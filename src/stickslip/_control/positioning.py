@@ -1491,6 +1491,17 @@ def simulate_move(
     Returns
     -------
     MoveResult
+
+    Examples
+    --------
+    A 10 mrad move of the calibrated paper disk, the inverse drive at 200 Hz:
+
+    >>> import stickslip as ss
+    >>> device, drive = ss.load_device(ss.paper_device_path())
+    >>> plan = ss.plan_positioning(device, ss.paper_model(), drive=drive, frequency_hz=200.0)
+    >>> res = ss.simulate_move(plan, 0.01, tolerance=1e-5)
+    >>> res.settled, bool(abs(res.final_error) < 1e-5), res.unit
+    (True, True, 'rad')
     """
     sensor = PositionSensor() if sensor is None else sensor
     s = PositioningSettings() if settings is None else settings

@@ -138,6 +138,20 @@ def simulate_device(
     DeviceResult
         The body's motion. The reaction of friction on the actuators is neglected: the tip
         motion is an imposed input.
+
+    Examples
+    --------
+    A disk carried by tips moving at a constant 1 mm/s sticks to them: 10 ms turn it by
+    10 um / 20 mm = 0.5 mrad.
+
+    >>> import numpy as np
+    >>> import stickslip as ss
+    >>> disk = ss.RotaryDisk(inertia_kg_m2=2.5e-5, contact_radius_m=0.02, mass_kg=0.034)
+    >>> t = np.arange(1001) / 100_000.0
+    >>> res = ss.simulate_device(disk, 1e-3 * t, np.full_like(t, 1e-3), 100_000.0,
+    ...                          initial_velocity=0.05)
+    >>> f"{res.position[-1]:.6f} {res.position_unit}", bool(res.stick.all())
+    ('0.000500 rad', True)
     """
     if not isinstance(device, (RotaryDisk, LinearSlider)):
         raise StickslipError(

@@ -178,6 +178,22 @@ def feedforward(
     ModelError
         A model the method cannot invert (e.g. right-half-plane zeros for the causal exact
         inverse).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import stickslip as ss
+    >>> model = ss.paper_model()
+    >>> traj = ss.periodic_trajectory(
+    ...     ss.Sawtooth(duty=0.8), frequency_hz=200.0, amplitude=50.0,
+    ...     sample_rate_hz=100_000.0, cycles=4,
+    ... )
+    >>> ff = ss.feedforward(model, traj, ss.ExactInverse(), limits=ss.InputLimits(-150, 150))
+    >>> ff  # doctest: +ELLIPSIS
+    Feedforward(method='inverse', 2000 samples at 100000 Hz (0.02 s, periodic), ...)
+    >>> y = ss.simulate(model, ff.input, traj.sample_rate_hz, x0=ff.initial_state).y
+    >>> bool(np.max(np.abs(y - traj.y)) < 1e-4)  # um; the DC-gain drive misses by ~19 um
+    True
     """
     model = as_model(model)
     method = ExactInverse() if method is None else method

@@ -341,6 +341,47 @@ def multisine(
     with a target ``crest_factor`` the iterations stop once it is met, and a target not met is
     reported by a :class:`StickslipWarning` and ``settings["crest_factor_met"] = False``.
     ``periods`` repeats the period (discard the first one as a transient when estimating).
+
+    Parameters
+    ----------
+    f_lo_hz, f_hi_hz
+        The band (Hz); the lowest line is the first multiple of ``1 / period_s`` in it.
+    period_s
+        The period (s): the frequency resolution is its inverse.
+    sample_rate_hz
+        The sample rate (Hz).
+    periods
+        How many periods are written.
+    spacing
+        ``"linear"`` (every line in the band) or ``"log"`` (about ``n_lines`` of them).
+    n_lines
+        How many lines with ``spacing="log"``.
+    crest_factor
+        A target crest factor (peak over rms) at which the phase iterations stop.
+    iterations
+        The most clipping iterations.
+    input_range
+        The amplifier range (input unit): the signal fills it, less ``margin``.
+    margin
+        What is kept free at both ends of the range (input unit).
+    amplitude, offset
+        The peak deviation from ``offset`` (default: the middle of the range) instead of
+        filling the range (see the module docstring).
+
+    Returns
+    -------
+    Excitation
+        Samples ``t_s``, ``u`` and the settings (the scaling, the lines) that
+        :func:`write_excitation` writes into the sidecar.
+
+    Examples
+    --------
+    >>> import stickslip as ss
+    >>> exc = ss.multisine(10.0, 2000.0, 0.25, 20_000.0, periods=6)
+    >>> exc.u.size, exc.band_hz  # lines every 4 Hz: the first in the band is 12 Hz
+    (30000, (12.0, 2000.0))
+    >>> float(abs(exc.u).max()), round(exc.crest_factor, 2)  # V: it fills -150:150
+    (150.0, 1.44)
     """
     lo, hi, fs = _check_band(f_lo_hz, f_hi_hz, sample_rate_hz, allow_zero=False)
     T = _positive("period_s", period_s, "give the multisine period (1 / frequency resolution)")

@@ -707,6 +707,20 @@ def fit_model(
     StickslipError
         For non-finite data, a band outside the data, too few points for the order, more zeros
         than poles, unstable fixed poles or an ill-conditioned fit.
+
+    Examples
+    --------
+    The lower-order model of Table I (4 poles, 2 zeros) from its own response:
+
+    >>> import numpy as np
+    >>> import stickslip as ss
+    >>> truth = ss.paper_lower_order_model()
+    >>> f = np.geomspace(10.0, 1000.0, 300)
+    >>> fit = ss.fit_model(f, truth.frequency_response(f), n_poles=4, n_zeros=2)
+    >>> [round(float(f0), 1) for f0, zeta in fit.model.resonances()], fit.converged
+    ([453.9, 507.8], True)
+    >>> bool(fit.max_relative_error < 1e-6)
+    True
     """
     frequency_hz, response, units = _measurement(frequency_hz, response)
     input_unit = input_unit if input_unit is not None else units[0]

@@ -86,7 +86,25 @@ def model_from_dict(data: dict[str, Any], *, source: str = "model") -> ActuatorM
 
 
 def load_model(path: str | os.PathLike[str]) -> ActuatorModel:
-    """Read a model file (TOML); a malformed, unstable or improper model raises ModelError."""
+    """Read a model file (TOML); a malformed, unstable or improper model raises ModelError.
+
+    Parameters
+    ----------
+    path
+        The model file (the layout is in this module's docstring and the README).
+
+    Returns
+    -------
+    ActuatorModel
+        The model, in the file's ``s`` unit and input/output units.
+
+    Examples
+    --------
+    >>> import stickslip as ss
+    >>> model = ss.load_model(ss.paper_model_path())
+    >>> model.name, model.s_unit, model.unit
+    ('paper Table I (phase-compensated)', 'rad/ms', 'um/V')
+    """
     p = Path(path)
     if not p.is_file():
         raise StickslipError(f"model file {p} not found; give the path of a .toml model file")
@@ -127,7 +145,28 @@ def model_to_toml(model: ActuatorModel) -> str:
 
 
 def save_model(model: ActuatorModel, path: str | os.PathLike[str], *, force: bool = False) -> None:
-    """Write ``model`` as a TOML model file (atomically; an existing file needs ``force``)."""
+    """Write ``model`` as a TOML model file (atomically; an existing file needs ``force``).
+
+    Parameters
+    ----------
+    model
+        The model; its roots and gain are written in its own ``s`` unit.
+    path
+        The file to write.
+    force
+        Replace an existing file.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> import stickslip as ss
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = pathlib.Path(tmp) / "paper.toml"
+    ...     ss.save_model(ss.paper_model(), path)
+    ...     back = ss.load_model(path)
+    >>> back.gain == ss.paper_model().gain, back.order
+    (True, 6)
+    """
     atomic_write_text(path, model_to_toml(model), force=force)
 
 

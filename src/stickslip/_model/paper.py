@@ -46,7 +46,23 @@ PAPER_MEASURED_MAX_ERROR_200HZ_UM = {"dc_gain": 17.4, "inverse": 1.6}
 
 
 def paper_model() -> ActuatorModel:
-    """The phase-compensated model of Table I (6 poles, 4 zeros, DC gain 1.3999 um/V)."""
+    """The phase-compensated model of Table I (6 poles, 4 zeros, DC gain 1.3999 um/V).
+
+    Returns
+    -------
+    ActuatorModel
+        Eq. (2) with Table I's zeros and poles and ``K = 0.2173``, written with ``s`` in rad/ms;
+        input in V, output (the actuator-tip displacement) in um.
+
+    Examples
+    --------
+    >>> import stickslip as ss
+    >>> model = ss.paper_model()
+    >>> f"{model.dc_gain:.5f} {model.unit}", model.relative_degree, model.is_minimum_phase
+    ('1.39995 um/V', 2, True)
+    >>> [round(float(f), 1) for f, zeta in model.resonances()]  # Hz
+    [453.9, 507.8]
+    """
     return ActuatorModel.from_zpk(
         PAPER_ZEROS,
         PAPER_POLES,

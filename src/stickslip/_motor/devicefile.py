@@ -231,7 +231,25 @@ def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | 
 
 
 def load_device(path: str | os.PathLike[str]) -> tuple[Device, Drive | None]:
-    """Read a device file: the device and, if the file has a [drive] table, its drive."""
+    """Read a device file: the device and, if the file has a [drive] table, its drive.
+
+    Parameters
+    ----------
+    path
+        The device file (TOML; the layout is in this module's docstring and the README).
+
+    Returns
+    -------
+    tuple of (Device, Drive or None)
+        The device (body, friction, actuators) and the drive it was calibrated with, if any.
+
+    Examples
+    --------
+    >>> import stickslip as ss
+    >>> device, drive = ss.load_device(ss.paper_device_path())
+    >>> device.name, device.speed_unit, drive.waveform.name, drive.amplitude
+    ('paper-like disk', 'rad/s', 'sawtooth', 50.0)
+    """
     p = Path(path)
     if not p.is_file():
         raise StickslipError(f"device file {p} not found; give the path of a .toml device file")
@@ -308,7 +326,21 @@ def save_device(
     calibration: dict[str, Any] | None = None,
     force: bool = False,
 ) -> None:
-    """Write a device file atomically (an existing file needs ``force``)."""
+    """Write a device file atomically (an existing file needs ``force``).
+
+    Parameters
+    ----------
+    device
+        The device.
+    path
+        The file to write.
+    drive
+        A drive to write as the file's ``[drive]`` table.
+    calibration
+        Informational values written as ``[calibration]`` (not read back).
+    force
+        Replace an existing file.
+    """
     atomic_write_text(path, device_to_toml(device, drive, calibration), force=force)
 
 

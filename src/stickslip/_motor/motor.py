@@ -392,7 +392,42 @@ def motor_speed(
     actuator: ActuatorModel | None = None,
     tips: MotorTips | None = None,
 ) -> SpeedPoint:
-    """Mean speed of the device at one driving frequency and method (see :func:`simulate_motor`)."""
+    """Mean speed of the device at one driving frequency and method (see :func:`simulate_motor`).
+
+    Parameters
+    ----------
+    device
+        The device: body, friction, actuators.
+    model
+        The actuator model the drive is computed from.
+    frequency_hz
+        The driving frequency (Hz).
+    method
+        A feedforward method, or its registry name (``"dc-gain"``, ``"inverse"``, ...).
+    drive
+        Waveform, amplitude, smoothing, sampling and steady state (default :class:`Drive`).
+    limits
+        The amplifier range and slew rate.
+    actuator
+        The actuator that plays the drive when it is not ``model`` (a model error).
+    tips
+        The tip motion from :func:`motor_tips`, when it is reused (over bodies or friction).
+
+    Returns
+    -------
+    SpeedPoint
+        The mean speed (rad/s for a disk, m/s for a slider; of the settled motor unless the
+        drive says ``steady_state = "from-rest"``), the step and back-slip per cycle, the
+        stick fraction, the peak input and the tracking error.
+
+    Examples
+    --------
+    >>> import stickslip as ss
+    >>> device, drive = ss.load_device(ss.paper_device_path())
+    >>> point = ss.motor_speed(device, ss.paper_model(), 180.0, "inverse", drive)
+    >>> f"{point.speed:.3f} {point.unit}", point.settled
+    ('0.394 rad/s', True)
+    """
     return simulate_motor(
         device, model, frequency_hz, method, drive, limits=limits, actuator=actuator, tips=tips
     )[1]

@@ -649,6 +649,47 @@ def periodic_trajectory(
 
     ``derivatives`` is the highest derivative returned (and checked bounded); inversion of a
     model of relative degree r needs r, Remark 2 asks for r + 1.
+
+    Parameters
+    ----------
+    waveform
+        One cycle's shape: :class:`Sawtooth`, :class:`Parabolic`, :class:`Cycloidal`,
+        :class:`Hybrid` or :class:`Samples`.
+    frequency_hz
+        The driving frequency (Hz).
+    amplitude
+        The waveform's amplitude before smoothing (output unit, ``unit``).
+    sample_rate_hz
+        The sample rate (Hz); it must resolve the smoothing (:func:`required_sample_rate_hz`).
+    cycles
+        How many periods are sampled.
+    direction
+        ``"forward"``, or ``"backward"`` for the negated waveform (the motor runs backwards).
+    smoothing
+        The zero-phase smoothing of Remark 2 (default :class:`Smoothing`: 500 Hz Butterworth
+        magnitude of order 4).
+    derivatives
+        The highest derivative returned.
+    unit
+        The output unit.
+
+    Returns
+    -------
+    Trajectory
+        Positions and derivatives at ``t = k / sample_rate_hz`` from the exact Fourier series
+        (``trajectory.spectrum``), never from finite differences.
+
+    Examples
+    --------
+    >>> import stickslip as ss
+    >>> traj = ss.periodic_trajectory(
+    ...     ss.Sawtooth(duty=0.8), frequency_hz=200.0, amplitude=50.0,
+    ...     sample_rate_hz=100_000.0, cycles=4,
+    ... )
+    >>> traj.n_samples, traj.period_s
+    (2000, 0.005)
+    >>> traj.derivatives.shape  # y and its first three derivatives
+    (4, 2000)
     """
     smoothing = Smoothing() if smoothing is None else smoothing
     _validate_common(frequency_hz, amplitude, sample_rate_hz, cycles, direction)
@@ -699,6 +740,19 @@ def finite_move(
     record begins a pre-roll before the first cycle (``settings['pre_roll_s']``) and ends after a
     post-roll plus ``settle_s`` of rest, so the trajectory and its derivatives are zero at both
     ends to about 1e-12 of the amplitude.
+
+    The parameters are those of :func:`periodic_trajectory`, and ``settle_s``, the rest kept
+    after the motion (s). Returns a :class:`Trajectory` (``periodic`` False).
+
+    Examples
+    --------
+    >>> import stickslip as ss
+    >>> move = ss.finite_move(
+    ...     ss.Sawtooth(duty=0.8), frequency_hz=200.0, amplitude=50.0,
+    ...     sample_rate_hz=100_000.0, cycles=4,
+    ... )
+    >>> bool(abs(move.y[0]) < 1e-9 and abs(move.y[-1]) < 1e-9), move.periodic
+    (True, False)
     """
     smoothing = Smoothing() if smoothing is None else smoothing
     _validate_common(frequency_hz, amplitude, sample_rate_hz, cycles, direction)
