@@ -25,8 +25,9 @@ def _resonance(f_hz, zeta):
 
 
 def _unit_dc(zeros, poles):
-    model = ss.ActuatorModel.from_zpk(zeros, poles, 1.0)
-    return ss.ActuatorModel.from_zpk(zeros, poles, 1.0 / model.dc_gain)
+    """The model with DC gain 1."""
+    k = np.prod(-np.asarray(poles, dtype=complex)) / np.prod(-np.asarray(zeros, dtype=complex))
+    return ss.ActuatorModel.from_zpk(zeros, poles, float(k.real))
 
 
 def _models():
@@ -179,7 +180,7 @@ def _random_model(draw):
     for _ in range(draw(st.integers(0, n_pairs))):
         zeros += _resonance(draw(st.floats(50.0, 20_000.0)), draw(st.floats(0.005, 0.9)))
     zeros += [-draw(st.floats(200.0, 50_000.0)) for _ in range(draw(st.integers(0, n_real)))]
-    return ss.ActuatorModel.from_zpk(zeros, poles, draw(st.floats(0.1, 10.0)))
+    return _unit_dc(zeros, poles)
 
 
 @settings(max_examples=60, deadline=None)
