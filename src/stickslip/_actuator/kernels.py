@@ -1,4 +1,4 @@
-"""Compiled inner loops (numba, cached on disk). Pure array in, array out; no allocation inside."""
+"""Compiled inner loops (numba, cached on disk). Pure array in, array out."""
 
 from __future__ import annotations
 
@@ -383,6 +383,163 @@ def inverse_recursion(
         eta,
     )
     return u, eta
+
+
+# ---------------------------------------------------------------------- exact inverse, streamed
+# The recursion of _inverse_kernel with the same floating-point operations in the same order (so
+# the same results, bit for bit), arranged for speed: the internal state (at most _LANES
+# entries, padded with zeros) in registers, the input terms unrolled, and what does not depend on
+# the state (the time scaling of the derivatives and the start of u's numerator) done first for a
+# chunk of samples. Padding adds exact zeros: an accumulator that starts at +0.0 is never -0.0,
+# so adding +-0.0 leaves it unchanged, and the padded states stay +0.0. The chain of dependent
+# operations per sample (1 + n_internal + 3 r additions) sets the speed.
+
+_INVERSE_CHUNK = 256
+_LANES = 4  # internal states held in registers by the stream kernel
+_MAX_TERMS = 9  # input terms (3 r, r <= 3) it unrolls
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _term(a0, a1, a2, a3, wa, wb, t, x0, x1):
+    # the four accumulators plus input term t: W_j[q, m] xi^(j)_m[k] + W_{3+j}[q, m] ...[k+1]
+    return (
+        a0 + (wa[t, 0] * x0 + wb[t, 0] * x1),
+        a1 + (wa[t, 1] * x0 + wb[t, 1] * x1),
+        a2 + (wa[t, 2] * x0 + wb[t, 2] * x1),
+        a3 + (wa[t, 3] * x0 + wb[t, 3] * x1),
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _inverse_stream_kernel(raw, params, r, state, u):
+    # u at the columns of raw (rows y, y', ..., y^(r+1), time in s). params: see inverse_params;
+    # state: [eta (_LANES), 1 if a previous block's last column follows, that column (r + 2)]:
+    # eta is at that column (or, without one, at raw's first column); the kernel leaves eta at
+    # raw's last column and that column in the state. The columns run as v = 0 .. nv - 1:
+    # [previous, raw] or [raw].
+    rows = r + 2
+    nt = 3 * r
+    cab = params[0]
+    div = params[1 : 1 + rows]
+    o = 1 + rows
+    p00, p01, p02, p03 = params[o], params[o + 1], params[o + 2], params[o + 3]
+    p10, p11, p12, p13 = params[o + 4], params[o + 5], params[o + 6], params[o + 7]
+    p20, p21, p22, p23 = params[o + 8], params[o + 9], params[o + 10], params[o + 11]
+    p30, p31, p32, p33 = params[o + 12], params[o + 13], params[o + 14], params[o + 15]
+    o += 16
+    wa = params[o : o + _LANES * nt].reshape((nt, _LANES))
+    o += _LANES * nt
+    wb = params[o : o + _LANES * nt].reshape((nt, _LANES))
+    o += _LANES * nt
+    k_xi = params[o : o + r]
+    o += r
+    k0, k1, k2, k3 = params[o], params[o + 1], params[o + 2], params[o + 3]
+    # the derivative row m + j of input term t = j r + m
+    r0, r1, r2 = 0, 1 % r + 1 // r, 2 % r + 2 // r
+    r3, r4, r5 = 3 % r + 3 // r, 4 % r + 4 // r, 5 % r + 5 // r
+    r6, r7, r8 = 6 % r + 6 // r, 7 % r + 7 // r, 8 % r + 8 // r
+    e0, e1, e2, e3 = state[0], state[1], state[2], state[3]
+    lead = 1 if state[_LANES] != 0.0 else 0
+    n = raw.shape[1]
+    nv = n + lead
+    d = np.empty((rows, _INVERSE_CHUNK + 1))
+    acc = np.empty(_INVERSE_CHUNK)
+    for c0 in range(0, nv, _INVERSE_CHUNK):
+        size = min(_INVERSE_CHUNK, nv - c0)
+        cols = min(size + 1, nv - c0)  # and the next chunk's first column
+        for q in range(rows):
+            dv = div[q]
+            start = 0
+            if c0 == 0 and lead:
+                d[q, 0] = state[_LANES + 1 + q] / dv
+                start = 1
+            for i in range(start, cols):
+                d[q, i] = raw[q, c0 + i - lead] / dv
+        for i in range(size):
+            acc[i] = d[r, i]
+        for m in range(r):
+            km = k_xi[m]
+            for i in range(size):
+                acc[i] -= km * d[m, i]
+        for i in range(size):
+            acc[i] = (((acc[i] - k0 * e0) - k1 * e1) - k2 * e2) - k3 * e3
+            if i < cols - 1:  # eta at the next column (none after the last)
+                a0 = (((0.0 + p00 * e0) + p10 * e1) + p20 * e2) + p30 * e3
+                a1 = (((0.0 + p01 * e0) + p11 * e1) + p21 * e2) + p31 * e3
+                a2 = (((0.0 + p02 * e0) + p12 * e1) + p22 * e2) + p32 * e3
+                a3 = (((0.0 + p03 * e0) + p13 * e1) + p23 * e2) + p33 * e3
+                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 0, d[r0, i], d[r0, i + 1])
+                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 1, d[r1, i], d[r1, i + 1])
+                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 2, d[r2, i], d[r2, i + 1])
+                if nt > 3:
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 3, d[r3, i], d[r3, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 4, d[r4, i], d[r4, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 5, d[r5, i], d[r5, i + 1])
+                if nt > 6:
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 6, d[r6, i], d[r6, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 7, d[r7, i], d[r7, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 8, d[r8, i], d[r8, i + 1])
+                e0, e1, e2, e3 = a0, a1, a2, a3
+        for i in range(lead if c0 == 0 else 0, size):
+            u[c0 + i - lead] = acc[i] / cab
+    state[0], state[1], state[2], state[3] = e0, e1, e2, e3
+    if n > 0:
+        state[_LANES] = 1.0
+        for q in range(rows):
+            state[_LANES + 1 + q] = raw[q, n - 1]
+
+
+def inverse_params(
+    phi: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    k_xi: NDArray[np.float64],
+    k_eta: NDArray[np.float64],
+    cab: float,
+    time_scale: float,
+) -> NDArray[np.float64] | None:
+    """The parameters of :func:`inverse_stream` for the recursion of :func:`inverse_recursion`
+    (the same arguments, and the time scale of the derivatives), or None when the internal
+    state (above 4) or the relative degree (above 3) is too large for the stream kernel.
+
+    One array: cab, the divisors time_scale**k (rows d^k y/dt^k -> d^k y/dtau^k), phi
+    transposed (padded to 4 x 4), the input weights W_j[:, m] and W_{3+j}[:, m] of the terms
+    t = j r + m (padded to 4 states), k_xi and k_eta (padded)."""
+    ni = phi.shape[0]
+    r = k_xi.shape[0]
+    if ni > _LANES or not 1 <= r <= _MAX_TERMS // 3:
+        return None
+    phi_t = np.zeros((_LANES, _LANES))
+    phi_t[:ni, :ni] = phi.T
+    wa = np.zeros((3 * r, _LANES))
+    wb = np.zeros((3 * r, _LANES))
+    for t, (j, m) in enumerate((j, m) for j in range(3) for m in range(r)):
+        wa[t, :ni] = weights[j, :, m]
+        wb[t, :ni] = weights[3 + j, :, m]
+    k_pad = np.zeros(_LANES)
+    k_pad[:ni] = k_eta
+    divisors = time_scale ** np.arange(r + 2)
+    parts = [[cab], divisors, phi_t.ravel(), wa.ravel(), wb.ravel(), k_xi, k_pad]
+    return np.concatenate([np.asarray(x, dtype=np.float64).ravel() for x in parts])
+
+
+def inverse_state(eta: NDArray[np.float64], r: int) -> NDArray[np.float64]:
+    """A new state of :func:`inverse_stream` holding the internal state ``eta`` (no previous
+    block)."""
+    state = np.zeros(_LANES + 1 + r + 2)
+    state[: eta.shape[0]] = eta
+    return state
+
+
+def inverse_stream(
+    raw: NDArray[np.float64], params: NDArray[np.float64], r: int, state: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Exact-inverse input at the columns of ``raw`` (rows y_d, y_d', ..., y_d^(r+1), time in
+    s), continuing from ``state`` (:func:`inverse_state`; updated in place, so the next block
+    continues from this one): bit for bit the input of :func:`inverse_recursion` on the scaled
+    derivatives of all blocks at once."""
+    u = np.empty(raw.shape[1])
+    _inverse_stream_kernel(raw, params, r, state, u)
+    return u
 
 
 @numba.njit(cache=True, nogil=True)

@@ -17,6 +17,7 @@ paper's model has a sampling zero outside the unit circle, so 1/G(z) diverges.
 
 from __future__ import annotations
 
+import functools
 import math
 import warnings
 from collections.abc import Iterable, Iterator
@@ -26,7 +27,13 @@ from typing import Literal, Protocol, Union, cast, runtime_checkable
 import numpy as np
 from numpy.typing import NDArray
 
-from .._actuator.kernels import inverse_recursion, slew_limit
+from .._actuator.kernels import (
+    inverse_params,
+    inverse_recursion,
+    inverse_state,
+    inverse_stream,
+    slew_limit,
+)
 from .._actuator.simulate import (
     Hold,
     periodic_initial_state,
@@ -282,10 +289,23 @@ class InversePlan:
         xi_d = [y_d, ..., y_d^(r-1)] (6th-order accurate), and Eq. (7) gives the input.
         """
         r = self.form.r
+        if self.stream_params is not None:  # the same recursion, bit for bit, faster
+            state = inverse_state(eta0, r)
+            u = inverse_stream(derivatives[: r + 2], self.stream_params, r, state)
+            return u, state[: self.form.n_internal].copy()
         d = self.form.scale_derivatives(derivatives[: r + 2])
         k = self.form.ca_r[0] @ self.form.t_inv  # u = (y^(r) - k [xi; eta]) / cab
         weights = np.stack(self.weights) if self.form.n_internal else np.zeros((6, 0, r))
         return inverse_recursion(self.phi, weights, k[:r], k[r:], self.form.cab, d, eta0)
+
+    @functools.cached_property
+    def stream_params(self) -> NDArray[np.float64] | None:
+        """The plan packed for the stream kernel (``kernels.inverse_params``), or None when it
+        does not fit (more than four internal states, or relative degree above 3)."""
+        r = self.form.r
+        k = self.form.ca_r[0] @ self.form.t_inv
+        weights = np.stack(self.weights) if self.form.n_internal else np.zeros((6, 0, r))
+        return inverse_params(self.phi, weights, k[:r], k[r:], self.form.cab, self.form.time_scale)
 
     def reference_state(
         self, derivatives_at_0: NDArray[np.float64], eta0: NDArray[np.float64]
@@ -332,22 +352,28 @@ def exact_inverse_blocks(
     """
     plan = InversePlan.build(model, sample_rate_hz)
     eta = np.zeros(plan.form.n_internal) if eta0 is None else np.asarray(eta0, dtype=float)
+    params = plan.stream_params
+    r = plan.form.r
+    state = inverse_state(eta, r) if params is not None else None
     last: NDArray[np.float64] | None = None
     for block in blocks:
         block = np.asarray(block, dtype=float)
-        if block.shape[0] < plan.form.r + 2:
+        if block.shape[0] < r + 2:
             raise StickslipError(
-                f"each block needs derivatives up to order {plan.form.r + 1} "
-                f"({plan.form.r + 2} rows), got {block.shape[0]}"
+                f"each block needs derivatives up to order {r + 1} ({r + 2} rows), "
+                f"got {block.shape[0]}"
             )
         if block.shape[1] == 0:
             continue
-        if last is None:
+        if params is not None and state is not None:  # state carried in place
+            u = inverse_stream(block[: r + 2], params, r, state)
+        elif last is None:
             u, eta = plan.run(block, eta)
+            last = block[:, -1:]
         else:
             u, eta = plan.run(np.hstack([last, block]), eta)
             u = u[1:]
-        last = block[:, -1:]
+            last = block[:, -1:]
         yield u
 
 
