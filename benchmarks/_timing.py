@@ -29,3 +29,18 @@ def block_mean(fn: Callable[[], object], block_s: float = 2.0) -> float:
     for _ in range(n):
         fn()
     return (time.perf_counter() - t0) / n
+
+
+def interleaved_best(fns: dict[str, Callable[[], object]], rounds: int) -> dict[str, float]:
+    """The shortest time of each function over ``rounds`` rounds, the functions taken in turn
+    within each round (one warm-up call each first), so that all see the same drift of a
+    shared machine."""
+    for fn in fns.values():
+        fn()
+    best = dict.fromkeys(fns, math.inf)
+    for _ in range(rounds):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            best[name] = min(best[name], time.perf_counter() - t0)
+    return best

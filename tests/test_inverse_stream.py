@@ -2,6 +2,7 @@
 (kernels.inverse_recursion on the scaled derivatives): the same inputs, bit for bit, for any
 split into blocks."""
 
+import gc
 import math
 
 import numpy as np
@@ -11,7 +12,7 @@ from hypothesis import strategies as st
 
 import stickslip as ss
 from stickslip._actuator import kernels
-from stickslip._feedforward import core
+from stickslip._feedforward import core, normalform
 
 FS = 100_000.0
 
@@ -132,3 +133,15 @@ def test_feedforward_input_unchanged():
 def test_stream_params_are_packed_once():
     plan = core.InversePlan.build(MODELS["paper"], FS)
     assert plan.stream_params is plan.stream_params
+
+
+def test_discretization_is_kept_with_the_model_only():
+    model = _unit_dc([-2000.0], [-1000.0, *_resonance(900, 0.05)])
+    a = core.InversePlan.build(model, FS)
+    b = core.InversePlan.build(model, FS)
+    assert a.phi is b.phi and a.model is model
+    assert core.InversePlan.build(model, 2 * FS).phi is not a.phi
+    size = len(normalform._DISCRETIZED)
+    del model, a, b
+    gc.collect()
+    assert len(normalform._DISCRETIZED) == size - 1

@@ -411,9 +411,10 @@ def _term(a0, a1, a2, a3, wa, wb, t, x0, x1):
 
 
 @numba.njit(cache=True, nogil=True)
-def _inverse_stream_kernel(raw, params, r, state, u):
+def _inverse_stream_kernel(raw, strided, params, r, state, u):
     # u at the columns of raw (rows y, y', ..., y^(r+1), time in s). params: see inverse_params;
-    # state: [eta (_LANES), 1 if a previous block's last column follows, that column (r + 2)]:
+    # state: [eta (_LANES), 1 if a previous block's last column follows, that column (r + 2),
+    # scratch]:
     # eta is at that column (or, without one, at raw's first column); the kernel leaves eta at
     # raw's last column and that column in the state. The columns run as v = 0 .. nv - 1:
     # [previous, raw] or [raw].
@@ -442,8 +443,9 @@ def _inverse_stream_kernel(raw, params, r, state, u):
     lead = 1 if state[_LANES] != 0.0 else 0
     n = raw.shape[1]
     nv = n + lead
-    d = np.empty((rows, _INVERSE_CHUNK + 1))
-    acc = np.empty(_INVERSE_CHUNK)
+    head = _LANES + 1 + rows  # the scratch space of the state after its head
+    d = state[head : head + rows * (_INVERSE_CHUNK + 1)].reshape((rows, _INVERSE_CHUNK + 1))
+    acc = state[head + rows * (_INVERSE_CHUNK + 1) : head + (rows + 1) * (_INVERSE_CHUNK + 1)]
     for c0 in range(0, nv, _INVERSE_CHUNK):
         size = min(_INVERSE_CHUNK, nv - c0)
         cols = min(size + 1, nv - c0)  # and the next chunk's first column
@@ -453,8 +455,14 @@ def _inverse_stream_kernel(raw, params, r, state, u):
             if c0 == 0 and lead:
                 d[q, 0] = state[_LANES + 1 + q] / dv
                 start = 1
-            for i in range(start, cols):
-                d[q, i] = raw[q, c0 + i - lead] / dv
+            if strided:  # copy, then scale (vectorized)
+                for i in range(start, cols):
+                    d[q, i] = raw[q, c0 + i - lead]
+                for i in range(start, cols):
+                    d[q, i] /= dv
+            else:
+                for i in range(start, cols):
+                    d[q, i] = raw[q, c0 + i - lead] / dv
         for i in range(size):
             acc[i] = d[r, i]
         for m in range(r):
@@ -524,8 +532,8 @@ def inverse_params(
 
 def inverse_state(eta: NDArray[np.float64], r: int) -> NDArray[np.float64]:
     """A new state of :func:`inverse_stream` holding the internal state ``eta`` (no previous
-    block)."""
-    state = np.zeros(_LANES + 1 + r + 2)
+    block), with the kernel's scratch space."""
+    state = np.zeros(_LANES + 1 + (r + 2) + (r + 3) * (_INVERSE_CHUNK + 1))
     state[: eta.shape[0]] = eta
     return state
 
@@ -538,7 +546,7 @@ def inverse_stream(
     continues from this one): bit for bit the input of :func:`inverse_recursion` on the scaled
     derivatives of all blocks at once."""
     u = np.empty(raw.shape[1])
-    _inverse_stream_kernel(raw, params, r, state, u)
+    _inverse_stream_kernel(raw, not raw.flags.c_contiguous, params, r, state, u)
     return u
 
 

@@ -14,6 +14,7 @@ This module imports no feedforward method: the methods import it.
 from __future__ import annotations
 
 import functools
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -118,6 +119,15 @@ class NormalForm:
         return np.asarray(derivatives / self.time_scale**k)
 
 
+# The normal form and its discretization by model (weakly held: they go with the model) and
+# sample rate; a matrix exponential is most of the cost of a plan, and of a short stream.
+_DISCRETIZED: weakref.WeakKeyDictionary[
+    ActuatorModel,
+    dict[float, tuple[NormalForm, NDArray[np.float64], tuple[NDArray[np.float64], ...]]],
+] = weakref.WeakKeyDictionary()
+_DISCRETIZED_PER_MODEL = 16
+
+
 @dataclass(frozen=True)
 class InversePlan:
     """Precomputed exact discretization of the internal dynamics at one sample rate.
@@ -149,14 +159,21 @@ class InversePlan:
                 "exact inverse is unbounded; use the periodic inverse (--method periodic) or a "
                 "noncausal stable inverse"
             )
-        form = NormalForm.of(model)
-        h = form.time_scale / sample_rate_hz  # step in scaled time
-        if form.n_internal:
-            phi, gammas = polynomial_hold(form.a_eta, form.b_xi, h, degree=5)
-            weights = quintic_hermite_weights(gammas, h)
-        else:
-            phi, weights = np.zeros((0, 0)), tuple(np.zeros((0, form.r)) for _ in range(6))
-        return cls(model, sample_rate_hz, form, phi, tuple(weights))
+        per_model = _DISCRETIZED.setdefault(model, {})
+        key = float(sample_rate_hz)
+        if key not in per_model:
+            form = NormalForm.of(model)
+            h = form.time_scale / sample_rate_hz  # step in scaled time
+            if form.n_internal:
+                phi, gammas = polynomial_hold(form.a_eta, form.b_xi, h, degree=5)
+                weights = quintic_hermite_weights(gammas, h)
+            else:
+                phi, weights = np.zeros((0, 0)), tuple(np.zeros((0, form.r)) for _ in range(6))
+            if len(per_model) >= _DISCRETIZED_PER_MODEL:
+                per_model.pop(next(iter(per_model)))
+            per_model[key] = (form, phi, tuple(weights))
+        form, phi, weights = per_model[key]
+        return cls(model, sample_rate_hz, form, phi, weights)
 
     def run(
         self, derivatives: NDArray[np.float64], eta0: NDArray[np.float64]
