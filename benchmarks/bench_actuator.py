@@ -11,10 +11,12 @@ Run: ``python benchmarks/bench_actuator.py`` (``make bench`` calls :func:`main`)
   against the whole-state recursion that ``simulate`` used before (``_simulate_reference``).
   One line compares the linear hold with ``control.forced_response``.
 * The streamed exact inverse (``exact_inverse_blocks``, paper model, 1e6 samples of a 200 Hz
-  sawtooth trajectory) in blocks of 1000 and of 100 000 samples, in MS/s including the plan
-  (built once per stream), against two baselines in the same rounds: ``sosfilt`` over the
-  same number of samples and the recursion the stream used before (``inverse_recursion`` on
-  the scaled derivatives, one call). Its input must be the same, bit for bit.
+  sawtooth trajectory) in blocks of 1000 and of 100 000 samples (each its own array, as a
+  producer hands them over; and 1000-sample column views of one array), in MS/s per whole
+  stream (the plan is kept with the model after its first build, printed apart), against two
+  baselines in the same rounds: ``sosfilt`` over the same number of samples and the recursion
+  the stream used before (``inverse_recursion`` on the scaled derivatives, one call). Its
+  input must be the same, bit for bit.
 
 Times are the best of interleaved rounds (the machine is shared and drifts); nothing is asserted.
 """
@@ -39,6 +41,7 @@ from _timing import best_of, interleaved_best
 
 FS = 100_000.0
 HOLDS = ("zoh", "foh", "cubic")
+SIZES = (1000, 100_000)
 
 
 def _resonance(f_hz: float, zeta: float) -> list[complex]:
@@ -128,6 +131,9 @@ def bench_inverse() -> None:
     plan = InversePlan.build(model, FS)
     k = plan.form.ca_r[0] @ plan.form.t_inv
     weights = np.stack(plan.weights)
+    # blocks as a producer would hand them over (each its own array), and as column views
+    blocks = {size: [d[:, i : i + size].copy() for i in range(0, n, size)] for size in SIZES}
+    views = [d[:, i : i + 1000] for i in range(0, n, 1000)]
 
     def old() -> np.ndarray:
         scaled = plan.form.scale_derivatives(d)
@@ -135,32 +141,24 @@ def bench_inverse() -> None:
             plan.phi, weights, k[:r], k[r:], plan.form.cab, scaled, np.zeros(4)
         )[0]
 
-    def stream(size: int) -> list[np.ndarray]:
-        blocks = (d[:, i : i + size] for i in range(0, n, size))
-        return list(exact_inverse_blocks(model, blocks, FS))
+    def stream(source: list[np.ndarray]) -> list[np.ndarray]:
+        return list(exact_inverse_blocks(model, iter(source), FS))
 
     y = np.ascontiguousarray(d[0])
     sos = np.array(model.discretize(FS).sos)
-    best = interleaved_best(
-        {
-            "blocks of 1000": lambda: stream(1000),
-            "blocks of 100000": lambda: stream(100_000),
-            "sosfilt": lambda: scipy.signal.sosfilt(sos, y),
-            "old recursion": old,
-        },
-        rounds=9,
-    )
-    same = all(np.array_equal(np.concatenate(stream(size)), old()) for size in (1000, 100_000))
-    print(f"streamed exact inverse: {model.name}, {n} samples, MS/s (best of 9 interleaved)")
+    fns = {f"blocks of {size}": (lambda b=blocks[size]: stream(b)) for size in SIZES}
+    fns["views of 1000"] = lambda: stream(views)
+    fns["sosfilt"] = lambda: scipy.signal.sosfilt(sos, y)
+    fns["old recursion"] = old
+    best = interleaved_best(fns, rounds=11)
+    ref = old()
+    same = all(np.array_equal(np.concatenate(stream(b)), ref) for b in [*blocks.values(), views])
+    print(f"streamed exact inverse: {model.name}, {n} samples (best of 11 interleaved)")
     for name, t in best.items():
-        print(f"  {name:18s} {n / t / 1e6:7.1f} MS/s")
-    print(
-        f"  stream / sosfilt: {best['sosfilt'] / best['blocks of 1000']:.2f} (1000), "
-        f"{best['sosfilt'] / best['blocks of 100000']:.2f} (100000); input identical to the "
-        f"old recursion bit for bit: {same}"
-    )
-    build = best_of(lambda: InversePlan.build(model, FS), repeats=5)
-    print(f"  plan (built once per stream): {build * 1e3:.2f} ms")
+        print(f"  {name:16s} {n / t / 1e6:7.1f} MS/s   ({best['sosfilt'] / t:.2f} x sosfilt's)")
+    print(f"  input identical to the old recursion, bit for bit, for every split: {same}")
+    build = best_of(lambda: InversePlan.build(ss.paper_model(), FS), repeats=5)
+    print(f"  a plan for a new model (a stream's first block): {build * 1e3:.2f} ms")
     ss.feedforward(model, traj, ss.ExactInverse())
     ex = best_of(lambda: ss.feedforward(model, traj, ss.ExactInverse()))
     pe = best_of(lambda: ss.feedforward(model, traj, ss.PeriodicInverse()))

@@ -319,8 +319,11 @@ def sections_recursion(
     ``[pre, u, post]`` (``len(pre)`` is the hold's lag). See the comment above the kernels.
     """
     n = u.shape[0]
-    y = np.empty(n)
-    dy = np.empty(n)
+    # one allocation for both: two large arrays freed together make glibc give the memory back
+    # to the system and fault it in again on the next call (1e6 samples: 4.6 ns/sample with
+    # one allocation, 6-11 with two, in the same run; bench_actuator)
+    out = np.empty((2, n))
+    y, dy = out[0], out[1]
     w = np.array(w0, dtype=np.float64, order="C")
     _sections_kernel(coefs, groups, taps_y, taps_dy, u, pre, post, w, y, dy)
     return y, dy, w

@@ -108,7 +108,9 @@ def quintic_hermite_weights(
 class ActuatorResponse:
     """Simulated actuator output ``y`` (model output unit) and its rate ``dy`` (unit/s) at
     ``t_s``; ``final_state`` is the state at the last sample (to continue a simulation, start
-    the next block from it, repeating that sample)."""
+    the next block from it, repeating that sample). ``y`` and ``dy`` may share one buffer
+    (copy ``y`` to keep it without ``dy``'s memory); ``t_s`` may be shared with other
+    responses of the same length and rate. All are read-only."""
 
     t_s: NDArray[np.float64]
     y: NDArray[np.float64]
