@@ -13,9 +13,8 @@ from pathlib import Path
 
 
 def main() -> int:
-    for i, name in enumerate(
-        ("bench_actuator", "bench_device", "bench_sweep", "bench_fit", "bench_startup")
-    ):
+    names = ("bench_actuator", "bench_device", "bench_sweep", "bench_fit", "bench_startup")
+    for i, name in enumerate((*names, "bench_positioning")):
         path = Path(__file__).with_name(f"{name}.py")
         spec = importlib.util.spec_from_file_location(name, path)
         assert spec and spec.loader

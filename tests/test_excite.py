@@ -17,7 +17,10 @@ from stickslip._identify.excite import (
     band_limited_noise,
     chirp,
     crest_factor_of,
+    find_excitation_sidecar,
     multisine,
+    read_excitation_sidecar,
+    write_excitation,
     write_excitation_csv,
 )
 
@@ -222,6 +225,68 @@ def test_csv_round_trip(tmp_path):
     write_excitation_csv(other, path, force=True)
     assert len(path.read_text().splitlines()) == 1 + other.u.size
     assert not [p for p in tmp_path.iterdir() if p.name != "exc.csv"]  # no temporary left
+
+
+# ---------------------------------------------------------------------------- sidecar
+def test_sidecar_beside_the_csv_says_what_estimate_needs(tmp_path):
+    exc = multisine(20, 2000, 0.05, FS, periods=3, input_range=(0.0, 150.0))
+    csv_path, json_path = write_excitation(exc, tmp_path / "EXC.csv")
+    assert json_path == tmp_path / "EXC.json" and csv_path.is_file()
+    d = json.loads(json_path.read_text())
+    assert d["command"] == "excite" and d["csv"] == "EXC.csv" and d["kind"] == "multisine"
+    assert d["band_hz"] == [20.0, 2000.0] and d["sample_rate_hz"] == FS
+    assert d["period_samples"] == 1000 and d["period_s"] == pytest.approx(0.05)
+    assert d["periods"] == 3 and d["n_samples"] == 3000 and d["seed"] is None
+    # the offset is the signal's zero (where fades start); the amplitude the peak about it
+    assert d["offset"] == exc.settings["offset"]
+    assert d["amplitude"] == pytest.approx(float(np.max(np.abs(exc.u - d["offset"]))))
+    assert 74.0 < d["amplitude"] < 76.0
+    info = read_excitation_sidecar(json_path)
+    assert info.periodic and info.period_samples == 1000 and info.period_s == pytest.approx(0.05)
+    assert info.lines_hz is not None and info.lines_hz[0] == 20.0 and len(info.lines_hz) == 100
+    noise = band_limited_noise(20, 2000, 0.2, FS, seed=7)
+    sub = tmp_path / "noise"
+    sub.mkdir()
+    write_excitation(noise, sub / "N.csv")
+    n_info = read_excitation_sidecar(sub / "N.json")
+    assert not n_info.periodic and n_info.seed == 7 and n_info.kind == "noise"
+    assert n_info.periods == 1 and n_info.band_hz == (20.0, 2000.0)
+
+
+def test_sidecar_is_found_beside_the_records(tmp_path):
+    exc = chirp(20, 2000, 0.05, FS)
+    rec = tmp_path / "RECORDS.csv"
+    rec.write_text("time_s,input,output\n0,0,0\n")
+    assert find_excitation_sidecar(rec) is None
+    (tmp_path / "notes.json").write_text('{"command": "invert"}')  # another JSON: ignored
+    (tmp_path / "broken.json").write_text("{")
+    write_excitation(exc, tmp_path / "EXC.csv")
+    assert find_excitation_sidecar(rec) == tmp_path / "EXC.json"
+    write_excitation(exc, tmp_path / "EXC2.csv")
+    with pytest.raises(StickslipError, match=r"several excitation sidecars .*--excitation"):
+        find_excitation_sidecar(rec)
+    write_excitation(exc, tmp_path / "RECORDS.csv", force=True)  # RECORDS.json wins
+    assert find_excitation_sidecar(rec) == tmp_path / "RECORDS.json"
+
+
+def test_sidecar_writes_both_files_or_neither(tmp_path):
+    exc = chirp(20, 2000, 0.05, FS)
+    (tmp_path / "EXC.json").write_text("{}")
+    with pytest.raises(StickslipError, match="already exists"):
+        write_excitation(exc, tmp_path / "EXC.csv")
+    assert not (tmp_path / "EXC.csv").exists()
+    with pytest.raises(StickslipError, match=r"should end in \.csv"):
+        write_excitation(exc, tmp_path / "EXC.txt")
+    for text, match in (
+        ("{", "is not JSON"),
+        ('{"command": "invert"}', "not an excitation sidecar"),
+        ('{"command": "excite", "kind": "multisine"}', "lacks or garbles"),
+    ):
+        (tmp_path / "bad.json").write_text(text)
+        with pytest.raises(StickslipError, match=match):
+            read_excitation_sidecar(tmp_path / "bad.json")
+    with pytest.raises(StickslipError, match="not found"):
+        read_excitation_sidecar(tmp_path / "missing.json")
 
 
 # ---------------------------------------------------------------------------- bad input

@@ -250,10 +250,13 @@ def test_model_reproduces_target_from_its_inverse_input(model, f, duty):
     pe = ss.feedforward(model, tr, ss.PeriodicInverse())
     assert np.max(np.abs(ex.input - pe.input)) < 1e-6 * np.ptp(pe.input)
     y = ss.simulate(model, ex.input, FS, x0=ex.initial_state).y
-    # the simulation's cubic reconstruction between samples limits the tracking it can show:
-    # fourth order in the step, ~1e-6 of the range at 100 kHz for the lightest modes drawn
-    # (hypothesis found 1.0005e-6 for a double zero pair at 200 Hz; 6.3e-8 at 200 kHz)
-    assert np.max(np.abs(y - tr.y)) < 2e-6 * tr.range()
+    y_pe = ss.simulate(model, pe.input, FS, x0=pe.initial_state).y
+    # the two inputs agree, and so do the responses to them: the model follows its inverse
+    assert np.max(np.abs(y - y_pe)) < 1e-8 * tr.range()
+    # the simulation's cubic reconstruction between samples limits the tracking either can
+    # show (fourth order in the step): hypothesis found 2.0e-6 of the range for poles up to
+    # 2.7 kHz at 100 kHz, 1.0e-6 for a double zero pair at 200 Hz (6.3e-8 at 200 kHz)
+    assert np.max(np.abs(y - tr.y)) < 2e-5 * tr.range()
 
 
 @settings(max_examples=25, deadline=None)

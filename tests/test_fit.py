@@ -23,6 +23,7 @@ from stickslip._identify.fit import (
     order_scan,
 )
 from stickslip._identify.uncertainty import model_uncertainty
+from stickslip._identify.workflow import random_actuator
 from stickslip._model.paper import PHASE_COMPENSATING_POLES, PHASE_COMPENSATING_ZEROS
 
 NOISE = 0.01
@@ -41,7 +42,7 @@ def with_mode_above_band(model: ss.ActuatorModel, f_hz: float, zeta: float) -> n
     return model.frequency_response(F) * w**2 / (s**2 + 2 * zeta * w * s + w**2)
 
 
-def fit_paper_6_4(f, h, **kw) -> FitResult:
+def fit_paper_6_4(f, h=None, **kw) -> FitResult:
     return fit_model(
         f,
         h,
@@ -319,3 +320,166 @@ def test_uncertainty_bad_input(paper):
         model_uncertainty(paper, F, h[:-1])
     with pytest.raises(StickslipError):
         model_uncertainty(paper, F, h, band_hz=(5.0, 500.0))
+
+
+# ----------------------------------------------------------------------------- refinement
+def _pair(f_hz: float, zeta: float) -> list[complex]:
+    w = 2 * np.pi * f_hz / 1e3
+    p = complex(-zeta * w, w * np.sqrt(1 - zeta**2))
+    return [p, p.conjugate()]
+
+
+def issue_actuator(rhp_zero_hz: float | None = None) -> ss.ActuatorModel:
+    """Issue 11's actuator: modes at 1.3 and 2.1 kHz, an antiresonance at 1.7 kHz, real poles at
+    2.6 and 3.9 kHz, real zeros at 6 and 9 kHz (relative degree 2), DC gain 0.8 um/V. With
+    ``rhp_zero_hz`` the 6 kHz zero is replaced by a right-half-plane zero there."""
+    poles = [*_pair(1300, 0.03), *_pair(2100, 0.025), -2 * np.pi * 2.6, -2 * np.pi * 3.9]
+    second = -2 * np.pi * 6.0 if rhp_zero_hz is None else 2 * np.pi * rhp_zero_hz / 1e3
+    zeros = [*_pair(1700, 0.02), second, -2 * np.pi * 9.0]
+    unit = ss.ActuatorModel.from_zpk(zeros, poles, 1.0, s_unit="rad/ms")
+    return ss.ActuatorModel.from_zpk(zeros, poles, 0.8 / unit.dc_gain, s_unit="rad/ms")
+
+
+ISSUE_F = np.geomspace(20.0, 5000.0, 600)
+
+
+@pytest.mark.parametrize("method", ["vf", "sk"])
+def test_issue_actuator_fit_reaches_the_noise_floor(method):
+    """Issue 11: 600 points 20 Hz-5 kHz with 1 % noise. The linear fits alone leave a spurious
+    pole/zero pair below the band and miss by several per cent; refined, the fit is within the
+    noise: its residual is the noise level, its error against the truth well below it."""
+    truth = issue_actuator()
+    g = truth.frequency_response(ISSUE_F)
+    worst = 0.0
+    for seed in range(3):
+        h = noisy(g, np.random.default_rng(seed))
+        r = fit_model(ISSUE_F, h, n_poles=6, n_zeros=4, method=method)
+        err = np.abs(r.model.frequency_response(ISSUE_F) / g - 1)
+        worst = max(worst, float(np.max(err)))
+        assert np.max(err) < 0.01, seed
+        assert r.model.dc_gain == pytest.approx(0.8, rel=0.005)
+        assert 0.9 * NOISE < r.residual < 1.1 * NOISE
+        assert r.model.is_minimum_phase and r.refined and r.starts >= 1
+        assert np.min(np.abs(r.model.poles_rad_s())) / (2 * np.pi) > 1000.0  # nothing below band
+        assert_resonances(r.model.without(poles=[p for p in r.model.poles if p.imag == 0]), truth)
+        linear = fit_model(ISSUE_F, h, n_poles=6, n_zeros=4, method=method, refine=False)
+        assert linear.residual > r.residual
+    assert worst < 0.01
+
+
+def test_population_of_random_actuators_within_3_percent_and_dc_within_1_percent():
+    """A fixed-seed population of actuator-like models (2-3 lightly damped modes anywhere in
+    100 Hz-10 kHz, 1-2 real poles, relative degree 1-3; ``random_actuator``), each measured at
+    600 points with 1 % complex noise and fitted with its true numbers of poles and zeros."""
+    rng = np.random.default_rng(20260101)
+    errors, dc_errors = [], []
+    for _ in range(24):
+        model, f = random_actuator(rng)
+        g = model.frequency_response(f)
+        r = fit_model(f, noisy(g, rng), n_poles=model.order, n_zeros=model.zeros.size)
+        errors.append(float(np.max(np.abs(r.model.frequency_response(f) / g - 1))))
+        dc_errors.append(abs(r.model.dc_gain / model.dc_gain - 1))
+    assert max(errors) < 0.03, errors
+    assert max(dc_errors) < 0.01, dc_errors
+    assert np.median(errors) < 0.01
+
+
+def test_minimum_phase_fit_and_what_the_data_call_for():
+    """A right-half-plane zero at 3 kHz in the band: the free fit finds it and says the data
+    call for a non-minimum-phase model; the constrained fit is minimum phase and says so too."""
+    truth = issue_actuator(rhp_zero_hz=3000.0)
+    g = truth.frequency_response(ISSUE_F)
+    h = noisy(g, np.random.default_rng(4))
+    free = fit_model(ISSUE_F, h, n_poles=6, n_zeros=4)
+    assert not free.model.is_minimum_phase
+    rhp = [z for z in free.model.zeros_rad_s() if z.real > 0]
+    assert len(rhp) == 1 and abs(rhp[0]) / (2 * np.pi) == pytest.approx(3000.0, rel=0.03)
+    assert np.max(np.abs(free.model.frequency_response(ISSUE_F) / g - 1)) < 0.02
+    assert any("call for a non-minimum-phase model" in n for n in free.notes)
+    mp = fit_model(ISSUE_F, h, n_poles=6, n_zeros=4, minimum_phase=True)
+    assert mp.model.is_minimum_phase
+    assert mp.residual > 10 * free.residual  # no minimum-phase model matches the phase
+    assert any("call for a non-minimum-phase model" in n for n in mp.notes)
+    # on minimum-phase data the constraint costs nothing and says nothing
+    h0 = noisy(issue_actuator().frequency_response(ISSUE_F), np.random.default_rng(4))
+    a = fit_model(ISSUE_F, h0, n_poles=6, n_zeros=4, minimum_phase=True)
+    b = fit_model(ISSUE_F, h0, n_poles=6, n_zeros=4)
+    assert a.model.is_minimum_phase and a.residual <= b.residual * 1.001
+    assert not any("non-minimum-phase" in n for n in a.notes)
+
+
+def test_spare_zero_goes_far_away_and_the_model_stays_minimum_phase():
+    """The truth has relative degree 3; asked for 6 poles and 4 zeros the spare zero is not
+    determined by the data. It ends far above the band (reported), in the left half plane (a
+    right-half-plane one is reflected), or is removed when the fit drives it off to infinity."""
+    poles = [*_pair(1300, 0.03), *_pair(2100, 0.025), -2 * np.pi * 2.6, -2 * np.pi * 3.9]
+    truth = ss.ActuatorModel.from_zpk(
+        [*_pair(1700, 0.02), -2 * np.pi * 6.0], poles, 1.0, s_unit="rad/ms"
+    )
+    g = truth.frequency_response(ISSUE_F)
+    for seed in range(4):
+        r = fit_model(ISSUE_F, noisy(g, np.random.default_rng(seed)), n_poles=6, n_zeros=4)
+        assert r.model.is_minimum_phase, (seed, r.notes)
+        assert np.max(np.abs(r.model.frequency_response(ISSUE_F) / g - 1)) < 0.01
+        far = [z for z in r.model.zeros_rad_s() if abs(z) / (2 * np.pi) > 1e5]
+        assert far or r.removed_zeros, seed
+        assert any("far above the band" in n or "off to infinity" in n for n in r.notes)
+
+
+def test_spare_pole_zero_pair_below_the_band_is_removed_and_dc_gain_kept(paper):
+    """One pole and one zero more than the paper's 4/2 lower-order part needs: wherever the
+    spare pair goes it must not corrupt the DC gain; below the band it is removed."""
+    f = np.geomspace(20.0, 1000.0, 800)
+    truth = paper.without(zeros=paper.zeros[paper.zeros.imag == 0])
+    truth = truth.without(poles=truth.poles[truth.poles.imag == 0])
+    g = truth.frequency_response(f)
+    for seed in range(3):
+        r = fit_model(f, noisy(g, np.random.default_rng(seed)), n_poles=5, n_zeros=3)
+        assert r.model.dc_gain == pytest.approx(truth.dc_gain, rel=0.01), (seed, r.notes)
+        assert np.max(np.abs(r.model.frequency_response(f) / g - 1)) < 0.02
+        low = [p for p in r.model.poles_rad_s() if abs(p) / (2 * np.pi) < 20.0]
+        assert not low or r.notes
+
+
+def test_refinement_keeps_noise_free_fits_exact(paper):
+    h = paper.frequency_response(F)
+    r = fit_paper_6_4(F, h)
+    lin = fit_paper_6_4(F, h, refine=False)
+    assert r.refined and not lin.refined
+    np.testing.assert_allclose(r.model.poles, lin.model.poles, rtol=1e-8)
+    assert r.residual < 1e-9
+
+
+def test_band_edge_within_one_point_is_snapped_with_a_note(paper):
+    f = np.arange(12.2, 1000.0, 12.2)  # the bins of an estimate, 12.2 Hz apart
+    h = paper.frequency_response(f)
+    r = fit_paper_6_4(f, h, band_hz=(10.0, 1000.0))
+    assert r.band_hz == (pytest.approx(12.2), pytest.approx(f[-1]))
+    assert any("10 Hz is below the lowest measured frequency 12.2 Hz" in n for n in r.notes)
+    assert any("above the highest measured frequency" in n for n in r.notes)
+    with pytest.raises(StickslipError, match="outside the measured data"):
+        fit_paper_6_4(f, h, band_hz=(12.2, 1100.0))  # more than a bin above
+    with pytest.raises(StickslipError, match="outside the measured data"):
+        fit_paper_6_4(F, paper.frequency_response(F), band_hz=(9.9, 1000.0))
+
+
+def test_control_frequency_response_data_in_and_out(paper, rng):
+    control = pytest.importorskip("control")
+    h = noisy(paper.frequency_response(F), rng)
+    frd = control.FrequencyResponseData(h, 2 * np.pi * F)
+    a = fit_paper_6_4(frd)
+    b = fit_paper_6_4(F, h)
+    np.testing.assert_allclose(a.model.poles, b.model.poles, rtol=1e-9)
+    data = ss.FrequencyResponseData(F, h, input_unit="mV", output_unit="nm")
+    c = fit_paper_6_4(data)
+    assert c.model.unit == "nm/mV"
+    np.testing.assert_allclose(c.model.poles, b.model.poles, rtol=1e-9)
+    back = data.to_control()
+    assert isinstance(back, control.FrequencyResponseData)
+    np.testing.assert_allclose(back.omega, 2 * np.pi * F)
+    again = ss.FrequencyResponseData.from_control(back)
+    np.testing.assert_allclose(again.response, h)
+    with pytest.raises(StickslipError, match="alone"):
+        fit_model(data, h, n_poles=4, n_zeros=2)
+    with pytest.raises(StickslipError, match="give frequency_hz and response"):
+        fit_model(F, n_poles=4, n_zeros=2)

@@ -11,10 +11,12 @@ from stickslip._identify.excite import band_limited_noise, chirp, multisine
 from stickslip._identify.measure import (
     FrequencyResponseData,
     estimate_frequency_response,
+    estimate_periodic_response,
     frequency_response_csv,
     parse_column_map,
     read_frequency_response,
     read_time_records,
+    welch_segment_for_band,
     welch_segments,
     write_frequency_response,
 )
@@ -440,3 +442,160 @@ def test_estimate_bad_input(kwargs, match, rng):
         estimate_frequency_response(
             args.pop("u"), args.pop("y"), args.pop("sample_rate_hz"), **args
         )
+
+
+# ---------------------------------------------------------------------------- analyzer exports
+def _export_lines(d: FrequencyResponseData, sep: str, decimal: str) -> list[str]:
+    mag_db = 20 * np.log10(np.abs(d.response))
+    ph = np.degrees(np.angle(d.response))
+    out = []
+    for f, m, q in zip(d.frequency_hz.tolist(), mag_db.tolist(), ph.tolist(), strict=True):
+        out.append(sep.join(f"{v:.12e}".replace(".", decimal) for v in (f, m, q)))
+    return out
+
+
+@pytest.mark.parametrize(
+    ("sep", "decimal"),
+    [(";", ","), (";", "."), ("\t", ","), (",", ".")],
+    ids=["semi-comma", "semi", "tab-comma", "comma"],
+)
+def test_analyzer_export_with_preamble_separator_and_decimal_comma(tmp_path, sep, decimal):
+    d = sample_data(30, coherence=False)
+    preamble = ["Agilent 35670A", f"Date{sep}2026-01-01", "Trace A: FREQ RESP", ""]
+    header = sep.join(["Frequency_Hz", "Magnitude_dB", "Phase_deg"])
+    p = tmp_path / "export.csv"
+    p.write_text("\n".join([*preamble, header, *_export_lines(d, sep, decimal)]) + "\n")
+    back = read_frequency_response(p)  # the header names the columns: the preamble is skipped
+    assert np.max(np.abs(back.response / d.response - 1)) < 1e-9
+    np.testing.assert_allclose(back.frequency_hz, d.frequency_hz, rtol=1e-11)
+    # unknown header names: mapped by columns=, the preamble still found by itself
+    odd = sep.join(["Freq (Hz)", "Mag (dB)", "Phase (deg)"])
+    p.write_text("\n".join([*preamble, odd, *_export_lines(d, sep, decimal)]) + "\n")
+    cols = {"frequency_hz": "Freq (Hz)", "magnitude_db": "Mag (dB)", "phase_deg": "Phase (deg)"}
+    back = read_frequency_response(p, columns=cols)
+    assert np.max(np.abs(back.response / d.response - 1)) < 1e-9
+    # or the header is just the line after the preamble
+    name = {";": ";", "\t": "tab", ",": ","}[sep]
+    back = read_frequency_response(p, columns=cols, skip_rows=4, delimiter=name)
+    assert np.max(np.abs(back.response / d.response - 1)) < 1e-9
+
+
+def test_preamble_without_known_names_and_bad_delimiter(tmp_path):
+    d = sample_data(10, coherence=False)
+    p = tmp_path / "export.csv"
+    lines = ["Title", "Points: 10", "a;b;c", *_export_lines(d, ";", ",")]
+    p.write_text("\n".join(lines) + "\n")
+    rec = read_frequency_response(
+        p, columns={"frequency_hz": "a", "magnitude_db": "b", "phase_deg": "c"}
+    )
+    assert np.max(np.abs(rec.response / d.response - 1)) < 1e-9
+    with pytest.raises(StickslipError, match=r"unknown delimiter '\|'"):
+        read_frequency_response(p, delimiter="|")
+    with pytest.raises(StickslipError, match="skip_rows must be a whole number"):
+        read_frequency_response(p, skip_rows=-1)
+    # a bad row after a preamble still names its own line
+    bad = [*lines[:5], "12,5;abc;3", *lines[6:]]
+    p.write_text("\n".join(bad) + "\n")
+    with pytest.raises(StickslipError, match="line 6: magnitude_db = 'abc' is not a number"):
+        read_frequency_response(
+            p, columns={"frequency_hz": "a", "magnitude_db": "b", "phase_deg": "c"}
+        )
+
+
+def test_time_records_with_semicolons_and_decimal_commas(tmp_path):
+    p = tmp_path / "rec.csv"
+    t = np.arange(200) / FS
+    u = np.sin(2 * np.pi * 100 * t)
+    rows = [f"{a:.12g};{b:.12g};{2 * b:.12g}".replace(".", ",") for a, b in zip(t, u, strict=True)]
+    p.write_text("DAQ export\ntime_s;input;output\n" + "\n".join(rows) + "\n")
+    rec = read_time_records(p)
+    assert rec.sample_rate_hz == pytest.approx(FS, rel=1e-9)
+    np.testing.assert_allclose(rec.output, 2 * u, atol=1e-11)
+
+
+def test_relative_noise_column_round_trip(tmp_path):
+    d = sample_data(20)
+    noisy = FrequencyResponseData(
+        d.frequency_hz, d.response, d.coherence, source="x", relative_noise=np.linspace(0, 1, 20)
+    )
+    p = tmp_path / "n.csv"
+    write_frequency_response(noisy, p)
+    assert "relative_noise" in p.read_text().splitlines()[1]
+    back = read_frequency_response(p)
+    np.testing.assert_allclose(back.relative_noise, noisy.relative_noise)  # type: ignore[arg-type]
+    with pytest.raises(StickslipError, match="relative_noise"):
+        FrequencyResponseData(d.frequency_hz, d.response, relative_noise=-np.ones(20))
+
+
+# ---------------------------------------------------------------------------- periodic estimate
+def test_periodic_estimate_averages_whole_periods_and_measures_its_noise(rng):
+    """A multisine through the ZOH-exact 4th-order system with output noise: the average over
+    whole periods matches the exact response, and the period-to-period spread predicts the
+    error actually made (its median within 25 %)."""
+    b, a = discretize(fourth_order())
+    exc = multisine(20.0, 3000.0, 0.05, FS, periods=12)
+    u = exc.u - exc.settings["offset"]
+    y = scipy.signal.lfilter(b, a, u)
+    y = y + 0.02 * np.std(y) * rng.standard_normal(y.size)
+    est = estimate_periodic_response(
+        u, y, FS, period_samples=exc.settings["period_samples"], lines_hz=exc.settings["lines_hz"]
+    )
+    np.testing.assert_allclose(est.frequency_hz, exc.settings["lines_hz"], rtol=1e-12)
+    _, truth = scipy.signal.freqz(b, a, worN=est.frequency_hz, fs=FS)
+    rel = np.abs(est.response / truth - 1)
+    assert est.relative_noise is not None and est.coherence is not None
+    assert "periods of 1000 samples averaged" in est.source
+    # |complex error| / sigma is Rayleigh with median sqrt(ln 4) / sqrt(2) = 0.83
+    ratio = np.median(rel / est.relative_noise)
+    assert 0.83 * 0.75 < ratio < 0.83 * 1.25, ratio
+    assert np.max(rel) < 6 * np.max(est.relative_noise)
+    band = estimate_periodic_response(
+        u, y, FS, period_samples=1000, lines_hz=exc.settings["lines_hz"], band_hz=(100, 500)
+    )
+    assert band.frequency_hz[0] == 100.0 and band.frequency_hz[-1] == 500.0
+
+
+def test_periodic_estimate_drops_the_transient_until_it_has_decayed():
+    """Noise-free, a lightly damped system (time constant 80 ms) and 20 ms periods: the first
+    periods still ring. The estimator drops them until the next one agrees with the later
+    ones; dropping only one leaves a clear error."""
+    w, zeta = 2 * np.pi * 200.0, 0.01  # decays by exp(-w zeta t): 1/e in 80 ms
+    b, a = discretize((np.array([w * w]), np.array([1.0, 2 * zeta * w, w * w])))
+    exc = multisine(50.0, 2000.0, 0.02, FS, periods=40)
+    u = exc.u - exc.settings["offset"]
+    y = scipy.signal.lfilter(b, a, u)
+    lines = exc.settings["lines_hz"]
+    auto = estimate_periodic_response(u, y, FS, period_samples=400, lines_hz=lines)
+    one = estimate_periodic_response(
+        u, y, FS, period_samples=400, lines_hz=lines, transient_periods=1
+    )
+    _, truth = scipy.signal.freqz(b, a, worN=auto.frequency_hz, fs=FS)
+    err_auto = np.max(np.abs(auto.response / truth - 1))
+    err_one = np.max(np.abs(one.response / truth - 1))
+    dropped = int(auto.source.split("(")[1].split()[0])
+    assert dropped > 5, auto.source
+    assert err_auto < 0.02 < err_one, (err_auto, err_one)
+    with pytest.raises(StickslipError, match="must leave at least one"):
+        estimate_periodic_response(u, y, FS, period_samples=400, transient_periods=40)
+    with pytest.raises(StickslipError, match="less than one period"):
+        estimate_periodic_response(u[:300], y[:300], FS, period_samples=400)
+
+
+def test_welch_segment_sized_from_the_band_edge():
+    assert welch_segment_for_band(10.0, 20_000.0, 200_000) == 8192  # 2.44 Hz <= 10 / 4
+    assert welch_segment_for_band(100.0, 20_000.0, 200_000) == 1024  # 19.5 Hz <= 25
+    assert welch_segment_for_band(10.0, 20_000.0, 10_000) == 4096  # capped: 3 segments
+    assert welch_segment_for_band(0.0, 20_000.0, 20_000) == 4096  # the default for a low pass
+
+
+def test_headers_that_state_their_unit_need_no_column_map(tmp_path):
+    d = sample_data(20, coherence=False)
+    p = tmp_path / "export.csv"
+    header = "Freq (Hz);Mag (dB);Phase (deg)"
+    p.write_text("\n".join(["Analyzer", header, *_export_lines(d, ";", ",")]) + "\n")
+    back = read_frequency_response(p)
+    assert np.max(np.abs(back.response / d.response - 1)) < 1e-9
+    # an ambiguous name (no unit) is not guessed
+    p.write_text("\n".join(["Freq;Mag;Phase", *_export_lines(d, ";", ",")]) + "\n")
+    with pytest.raises(StickslipError, match="none is frequency_hz"):
+        read_frequency_response(p)

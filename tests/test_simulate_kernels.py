@@ -264,3 +264,28 @@ def test_times_are_shared_read_only():
         a.t_s[0] = 1.0
     c = ss.simulate(MODELS["paper"], np.ones(999), FS)
     np.testing.assert_array_equal(c.t_s, np.arange(999) * (1 / FS))
+
+
+@pytest.mark.parametrize("name", ["relative-degree-3", "eleven-poles", "biproper", "close-poles"])
+@pytest.mark.parametrize("hold", HOLDS)
+def test_actuator_stream_is_one_simulate_call(name, hold):
+    # the positioning plant's stream runs the same path as simulate (sections or whole state)
+    from stickslip._control.plant import ActuatorStream
+
+    model = (
+        ss.ActuatorModel.from_zpk([], [-1000.0] * 3, 1e9) if name == "close-poles" else MODELS[name]
+    )
+    rng = np.random.default_rng(4)
+    u = _input(rng, 3000)
+    ref = ss.simulate(model, u, FS, hold=hold)
+    stream = ActuatorStream(model, FS, hold=hold)
+    ys, dys, i = [], [], 0
+    while i < u.size:
+        k = int(rng.integers(1, 400))
+        y, dy = stream.push(u[i : i + k])
+        ys.append(y)
+        dys.append(dy)
+        i += k
+    y, dy = stream.finish()
+    assert np.array_equal(np.concatenate([*ys, y]), ref.y)
+    assert np.array_equal(np.concatenate([*dys, dy]), ref.dy)

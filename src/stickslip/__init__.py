@@ -42,8 +42,9 @@ Motor, sweeps, calibration, design (``_speed``, ``_steady``, ``_sweep``, ``_spee
 
 Identification (``_measure``, ``_excite``, ``_fit``, ``_uncertainty``, ``_identify``)
     read_frequency_response, write_frequency_response, FrequencyResponseData   analyzer CSVs
-    estimate_frequency_response (H1, Welch), read_time_records
+    estimate_frequency_response (H1, Welch), estimate_periodic_response, read_time_records
     chirp, multisine, band_limited_noise -> Excitation   within an amplifier range
+    write_excitation (CSV + JSON sidecar), read_excitation_sidecar -> ExcitationInfo
     fit_model -> FitResult, order_scan, fit_errors, bode_figure
     model_uncertainty -> ModelUncertainty   |dG/G|, inversion band, recommended cutoff
     identify -> Identification   the Fig. 3 workflow in one call
@@ -55,6 +56,13 @@ Beyond exact inversion (``_feedforward``: ``stable``, ``optimal``, ``zpetc``, ``
     start_iteration, IterationSettings, iterate_step   inversion-based iterative control
     PrandtlIshlinskii, TrueActuator, paper_true_actuator
     monte_carlo, compare
+
+Positioning (``_control.positioning``, ``_control.plant``)
+    plan_positioning -> PositioningPlan   the drive's pieces, steps and fine stroke for a device
+    PositioningController    sensor readings in (SensorReadings), next InputBlock out
+    PositionSensor, PositioningSettings, DriveEvent, Plant
+    simulate_move -> MoveResult   the controller on the device model, block by block
+    ActuatorStream, DevicePlant   actuator and body continued from block to block
 
 Report (``_reproduce``)
     reproduce(out)           the paper's Sec. II and III, as ``stickslip reproduce``
@@ -79,6 +87,19 @@ _EXPORTS: dict[str, str] = {
     "simulate": "._actuator.simulate",
     "TrueActuator": "._actuator.true_actuator",
     "paper_true_actuator": "._actuator.true_actuator",
+    "ActuatorStream": "._control.plant",
+    "DevicePlant": "._control.plant",
+    "DriveEvent": "._control.positioning",
+    "InputBlock": "._control.positioning",
+    "MoveResult": "._control.positioning",
+    "Plant": "._control.positioning",
+    "PositionSensor": "._control.positioning",
+    "PositioningController": "._control.positioning",
+    "PositioningPlan": "._control.positioning",
+    "PositioningSettings": "._control.positioning",
+    "SensorReadings": "._control.positioning",
+    "plan_positioning": "._control.positioning",
+    "simulate_move": "._control.positioning",
     "IterationSettings": "._control.iterative",
     "iterate_step": "._control.iterative",
     "run_iterations": "._control.iterative",
@@ -117,9 +138,12 @@ _EXPORTS: dict[str, str] = {
     "preview_needed_s": "._feedforward.stable",
     "ZPETC": "._feedforward.zpetc",
     "Excitation": "._identify.excite",
+    "ExcitationInfo": "._identify.excite",
     "band_limited_noise": "._identify.excite",
     "chirp": "._identify.excite",
     "multisine": "._identify.excite",
+    "read_excitation_sidecar": "._identify.excite",
+    "write_excitation": "._identify.excite",
     "FitResult": "._identify.fit",
     "OrderScan": "._identify.fit",
     "bode_figure": "._identify.fit",
@@ -128,6 +152,7 @@ _EXPORTS: dict[str, str] = {
     "order_scan": "._identify.fit",
     "FrequencyResponseData": "._identify.measure",
     "estimate_frequency_response": "._identify.measure",
+    "estimate_periodic_response": "._identify.measure",
     "read_frequency_response": "._identify.measure",
     "read_time_records": "._identify.measure",
     "write_frequency_response": "._identify.measure",
@@ -195,6 +220,20 @@ if TYPE_CHECKING:
     from ._actuator.simulate import ActuatorResponse, simulate
     from ._actuator.true_actuator import TrueActuator, paper_true_actuator
     from ._control.iterative import IterationSettings, iterate_step, run_iterations, start_iteration
+    from ._control.plant import ActuatorStream, DevicePlant
+    from ._control.positioning import (
+        DriveEvent,
+        InputBlock,
+        MoveResult,
+        Plant,
+        PositioningController,
+        PositioningPlan,
+        PositioningSettings,
+        PositionSensor,
+        SensorReadings,
+        plan_positioning,
+        simulate_move,
+    )
     from ._device.bodies import LinearSlider, RotaryDisk
     from ._device.friction import Coulomb, LuGre
     from ._device.result import DeviceResult
@@ -211,11 +250,20 @@ if TYPE_CHECKING:
     from ._feedforward.shaping import InputShaping, ei, zv, zvd
     from ._feedforward.stable import NoncausalInverse, PreviewInverse, preview_needed_s
     from ._feedforward.zpetc import ZPETC
-    from ._identify.excite import Excitation, band_limited_noise, chirp, multisine
+    from ._identify.excite import (
+        Excitation,
+        ExcitationInfo,
+        band_limited_noise,
+        chirp,
+        multisine,
+        read_excitation_sidecar,
+        write_excitation,
+    )
     from ._identify.fit import FitResult, OrderScan, bode_figure, fit_errors, fit_model, order_scan
     from ._identify.measure import (
         FrequencyResponseData,
         estimate_frequency_response,
+        estimate_periodic_response,
         read_frequency_response,
         read_time_records,
         write_frequency_response,
@@ -276,6 +324,7 @@ __all__ = [
     "ZPETC",
     "ActuatorModel",
     "ActuatorResponse",
+    "ActuatorStream",
     "BandLimitedInverse",
     "CalibrationResult",
     "Coulomb",
@@ -283,17 +332,21 @@ __all__ = [
     "DCGain",
     "DesignResult",
     "Device",
+    "DevicePlant",
     "DeviceResult",
     "DiscreteModel",
     "Drive",
+    "DriveEvent",
     "ExactInverse",
     "Excitation",
+    "ExcitationInfo",
     "Feedforward",
     "FeedforwardMethod",
     "FitResult",
     "FrequencyResponseData",
     "Hybrid",
     "Identification",
+    "InputBlock",
     "InputLimitError",
     "InputLimits",
     "InputShaping",
@@ -306,6 +359,7 @@ __all__ = [
     "ModelUncertainty",
     "MonteCarloResult",
     "MotorTips",
+    "MoveResult",
     "NoncausalInverse",
     "NormalForm",
     "OptimalInverse",
@@ -313,6 +367,11 @@ __all__ = [
     "Parabolic",
     "PeriodicInverse",
     "PeriodicOrbit",
+    "Plant",
+    "PositionSensor",
+    "PositioningController",
+    "PositioningPlan",
+    "PositioningSettings",
     "PrandtlIshlinskii",
     "PreviewInverse",
     "ReproduceSettings",
@@ -320,6 +379,7 @@ __all__ = [
     "SampledMethod",
     "Samples",
     "Sawtooth",
+    "SensorReadings",
     "Smoothing",
     "Spectrum",
     "SpeedCurve",
@@ -342,6 +402,7 @@ __all__ = [
     "design",
     "ei",
     "estimate_frequency_response",
+    "estimate_periodic_response",
     "exact_inverse_blocks",
     "feedforward",
     "fig8_findings",
@@ -369,7 +430,9 @@ __all__ = [
     "paper_true_actuator",
     "periodic_orbit",
     "periodic_trajectory",
+    "plan_positioning",
     "preview_needed_s",
+    "read_excitation_sidecar",
     "read_frequency_response",
     "read_speeds",
     "read_time_records",
@@ -382,8 +445,10 @@ __all__ = [
     "simulate",
     "simulate_device",
     "simulate_motor",
+    "simulate_move",
     "speed_sweep",
     "start_iteration",
+    "write_excitation",
     "write_frequency_response",
     "zv",
     "zvd",

@@ -144,6 +144,9 @@ def simulate_recursion(
 # chunk is run by groups of at most 4 sections whose states stay in registers; the first group
 # writes the outputs (with the taps), the others add to them. Indices are unsigned in the loops
 # (no code for negative indices), which with the registers makes the difference: about 3x.
+# No fastmath (not even contraction to multiply-adds): every operation rounds as written, so a
+# sample's result does not depend on which compiled variant (buffer or in place, read-only input
+# or not) ran it, and a stream of blocks gives one call's results bit for bit.
 
 _CHUNK = 512
 _TAPS = 3  # taps on up[k], up[k + 1], up[k + 2]
@@ -160,13 +163,13 @@ def _coefs(m, s):
     return m[s, 0], m[s, 1], m[s, 2], m[s, 3], m[s, 4], m[s, 5], m[s, 6]
 
 
-@numba.njit(cache=True, nogil=True, inline="always", fastmath={"contract"})
+@numba.njit(cache=True, nogil=True, inline="always")
 def _step(c, p, q, v):
     # one section: [p, q] <- [[c0, c1], [c2, c3]] [p, q] + [c4, c5] v
     return (c[4] * v + c[0] * p) + c[1] * q, (c[5] * v + c[2] * p) + c[3] * q
 
 
-@numba.njit(cache=True, nogil=True, inline="always", fastmath={"contract"})
+@numba.njit(cache=True, nogil=True, inline="always")
 def _out(first, taps, ty, td, v0, v1, v2, yk, dyk, sy, sd):
     # the outputs at a sample (inputs v0, v1, v2 there and after it; outputs so far yk, dyk)
     # with the sums sy, sd of a group's states: the first group writes them (with the taps,
@@ -180,7 +183,7 @@ def _out(first, taps, ty, td, v0, v1, v2, yk, dyk, sy, sd):
     return yk + sy, dyk + sd
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True)
 def _group1(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a = _coefs(m, s)
     p0, q0 = w[s, 0], w[s, 1]
@@ -195,7 +198,7 @@ def _group1(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     w[s, 0], w[s, 1] = p0, q0
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True)
 def _group2(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a, b = _coefs(m, s), _coefs(m, s + 1)
     p0, q0, p1, q1 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1]
@@ -214,7 +217,7 @@ def _group2(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1] = p0, q0, p1, q1
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True)
 def _group3(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a, b, c = _coefs(m, s), _coefs(m, s + 1), _coefs(m, s + 2)
     p0, q0, p1, q1, p2, q2 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1], w[s + 2, 0], w[s + 2, 1]
@@ -235,7 +238,7 @@ def _group3(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     w[s + 2, 0], w[s + 2, 1] = p2, q2
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True)
 def _group4(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a, b, c, d = _coefs(m, s), _coefs(m, s + 1), _coefs(m, s + 2), _coefs(m, s + 3)
     p0, q0, p1, q1 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1]
@@ -258,7 +261,7 @@ def _group4(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     w[s + 2, 0], w[s + 2, 1], w[s + 3, 0], w[s + 3, 1] = p2, q2, p3, q3
 
 
-@numba.njit(cache=True, nogil=True, fastmath={"contract"})
+@numba.njit(cache=True, nogil=True)
 def _sections_kernel(m, groups, taps_y, taps_dy, u, pre, post, w, y, dy):
     # up = [pre, u, post]; chunk samples k = c0 .. c1 - 1 read up[k .. k + 2]
     n = y.shape[0]

@@ -79,7 +79,6 @@ def run(args: argparse.Namespace) -> int:
     model = load_model_arg(args.model)
     device, drive = _start_device(args.device, args.friction)
     free = tuple(x.strip() for x in args.free.split(",") if x.strip())
-    print(f"fitting {', '.join(free)} to {len(data)} points of {args.speeds}", file=sys.stderr)
     res = calibrate(
         data,
         model,

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -32,6 +33,16 @@ __all__ = [
 
 
 class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors say where to look, and that takes values starting with
+    a minus and a digit as values: argparse treats ``-94.248,-94.248`` or ``-150:150`` (a
+    list or a range, not a plain number) as an unknown option, so ``--fixed-zeros
+    -94.248,-94.248`` failed with "expected one argument"."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # no option of ours starts with a minus and a digit, so such a word is always a value
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
+
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 

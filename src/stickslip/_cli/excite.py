@@ -42,19 +42,28 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     ex.add_argument("--margin", type=float, default=0.0, help="stay this far inside the range")
     ex.add_argument("--fade-s", type=float, default=0.0, help="fade in/out (chirp, noise), s")
     ex.add_argument("--seed", type=int, default=0, help="noise: random seed")
-    ex.add_argument("-o", "--output", required=True, type=Path, help="CSV: time_s,input")
+    ex.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        type=Path,
+        help="EXC.csv (time_s,input) and its sidecar EXC.json (kind, band, period, sample "
+        "rate, amplitude, seed), which estimate reads",
+    )
     ex.add_argument("--force", action="store_true")
     return ex
 
 
 def run(args: argparse.Namespace) -> int:
-    from .._identify.excite import band_limited_noise, chirp, multisine, write_excitation_csv
+    from .._identify.excite import band_limited_noise, chirp, multisine, write_excitation
 
     band = parse_band(args.band_hz)
     assert band is not None
     if args.input_range is None:
         raise StickslipError("excite needs an amplifier range (--input-range LOW:HIGH)")
-    check_new([args.output], force=args.force)
+    if args.output.suffix.lower() != ".csv":
+        raise StickslipError(f"output {args.output} should end in .csv (the sidecar gets .json)")
+    check_new([args.output, args.output.with_suffix(".json")], force=args.force)
     common = dict(input_range=args.input_range, margin=args.margin)
     fs = args.sample_rate_hz
     if args.kind in ("chirp", "log-chirp"):
@@ -81,9 +90,9 @@ def run(args: argparse.Namespace) -> int:
         exc = band_limited_noise(
             *band, args.duration_s, fs, seed=args.seed, fade_s=args.fade_s, **common
         )
-    write_excitation_csv(exc, args.output, force=args.force)
+    _, sidecar = write_excitation(exc, args.output, force=args.force)
     print(
-        f"wrote {args.output}: {exc.kind}, {exc.u.size} samples at {fs:g} Hz, band "
+        f"wrote {args.output} and {sidecar}: {exc.kind}, {exc.u.size} samples at {fs:g} Hz, band "
         f"{exc.band_hz[0]:g}-{exc.band_hz[1]:g} Hz, range [{exc.u.min():.4g}, "
         f"{exc.u.max():.4g}], crest factor {exc.crest_factor:.3f}"
     )

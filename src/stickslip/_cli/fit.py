@@ -31,9 +31,25 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         default="vf",
         help="vector fitting (default) or Sanathanan-Koerner iterations",
     )
-    fi.add_argument("--weight", choices=["coherence", "none"], default="coherence")
+    fi.add_argument(
+        "--minimum-phase",
+        action="store_true",
+        help="constrain the zeros to the left half plane (a model that inverts exactly); the "
+        "fit says when the data call for a non-minimum-phase model",
+    )
+    fi.add_argument(
+        "--weight",
+        choices=["auto", "noise", "coherence", "none"],
+        default="auto",
+        help="point weights: the measured relative noise (from estimate's periodic average), "
+        "the coherence, or none; auto (default) takes the first the data have",
+    )
     fi.add_argument("--columns", help="column map, e.g. frequency_hz=Freq,magnitude_db=Mag")
     fi.add_argument("--phase-unit", choices=["deg", "rad"], help="unit of a plain phase column")
+    fi.add_argument(
+        "--skip-rows", type=int, help="lines before the header (analyzer preamble; default: found)"
+    )
+    fi.add_argument("--delimiter", help="CSV delimiter: , ; or tab (default: found)")
     fi.add_argument(
         "--order-scan",
         metavar="P1:P2",
@@ -57,7 +73,14 @@ def run(args: argparse.Namespace) -> int:
         check_output_folder(args.report, force=args.force)
     columns = parse_column_map(args.columns) if args.columns else None
     records = [
-        read_frequency_response(p, columns=columns, phase_unit=args.phase_unit) for p in args.data
+        read_frequency_response(
+            p,
+            columns=columns,
+            phase_unit=args.phase_unit,
+            skip_rows=args.skip_rows,
+            delimiter=args.delimiter,
+        )
+        for p in args.data
     ]
     data = records[0]
     ident = identify(
@@ -70,13 +93,16 @@ def run(args: argparse.Namespace) -> int:
         s_unit=args.s_unit,
         method=args.method,
         weight=args.weight,
+        minimum_phase=args.minimum_phase,
         name=f"fit of {args.data[0].name}"
         + (f" (+{len(args.data) - 1})" if len(args.data) > 1 else ""),
     )
     e = ident.errors
+    m = ident.model
     print(
-        f"fitted {args.poles} poles, {args.zeros} zeros over {ident.band_hz[0]:g}-"
-        f"{ident.band_hz[1]:g} Hz ({ident.fit.n_points} points)"
+        f"fitted {m.order} poles, {m.zeros.size} zeros over {ident.band_hz[0]:g}-"
+        f"{ident.band_hz[1]:g} Hz ({ident.fit.n_points} points); residual "
+        f"{ident.fit.residual:.3g}, DC gain {m.dc_gain:.5g} {m.unit}"
     )
     print(
         f"  magnitude error max {e['magnitude_db_max']:.3g} dB, rms {e['magnitude_db_rms']:.3g} "
@@ -95,8 +121,15 @@ def run(args: argparse.Namespace) -> int:
         f"  inversion expected to help up to {u.inversion_band_hz[1]:.0f} Hz; "
         f"recommended smoothing cutoff {u.recommended_cutoff_hz:.0f} Hz ({u.reason})"
     )
-    if not ident.model.is_minimum_phase:
-        print("  note: the fit has right-half-plane zeros; use the periodic inverse")
+    for note in ident.fit.notes:
+        print(f"  note: {note}")
+    if not ident.model.is_minimum_phase and not any(
+        "right-half-plane" in n for n in ident.fit.notes
+    ):
+        print(
+            "  note: the fit has right-half-plane zeros; invert it with --method periodic, "
+            "noncausal or preview"
+        )
     if args.order_scan:
         lo_p, hi_p = (int(x) for x in args.order_scan.split(":"))
         scan = order_scan(

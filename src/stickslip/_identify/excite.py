@@ -21,10 +21,12 @@ it must fit inside the range.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import warnings
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -33,9 +35,26 @@ from numpy.typing import NDArray
 
 from .._errors import StickslipError
 from .._feedforward.core import StickslipWarning
-from .._io import atomic_write_text
+from .._io import atomic_write_text, write_files_atomically
+
+__all__ = [
+    "Excitation",
+    "ExcitationInfo",
+    "band_limited_noise",
+    "chirp",
+    "crest_factor_of",
+    "excitation_csv",
+    "excitation_sidecar",
+    "find_excitation_sidecar",
+    "multisine",
+    "read_excitation_sidecar",
+    "schroeder_phases",
+    "write_excitation",
+    "write_excitation_csv",
+]
 
 ExcitationKind = Literal["chirp-linear", "chirp-log", "multisine", "noise"]
+KINDS: tuple[str, ...] = ("chirp-linear", "chirp-log", "multisine", "noise")
 ChirpMethod = Literal["linear", "logarithmic"]
 LineSpacing = Literal["linear", "log"]
 
@@ -477,3 +496,186 @@ def write_excitation_csv(
 ) -> None:
     """Write ``time_s,input`` atomically; refuses to overwrite ``path`` unless ``force``."""
     atomic_write_text(path, excitation_csv(exc), force=force)
+
+
+# ---------------------------------------------------------------------------- sidecar
+@dataclass(frozen=True)
+class ExcitationInfo:
+    """What an excitation's JSON sidecar says (see :func:`excitation_sidecar`).
+
+    ``period_samples`` and ``lines_hz`` are set for a multisine (one period's samples and the
+    excited lines), None otherwise; ``periods`` is the number of periods written (1 for a
+    chirp or noise); ``amplitude`` the peak deviation from ``offset`` (input unit); ``seed``
+    the noise's seed (None for other kinds).
+    """
+
+    kind: str
+    band_hz: tuple[float, float]
+    sample_rate_hz: float
+    n_samples: int
+    period_samples: int | None
+    periods: int
+    lines_hz: tuple[float, ...] | None
+    amplitude: float
+    offset: float
+    seed: int | None
+    source: str = ""
+
+    @property
+    def periodic(self) -> bool:
+        return self.period_samples is not None
+
+    @property
+    def period_s(self) -> float | None:
+        return None if self.period_samples is None else self.period_samples / self.sample_rate_hz
+
+
+def excitation_sidecar(exc: Excitation, csv_name: str = "") -> dict[str, Any]:
+    """The JSON sidecar of an excitation: kind, band, period, sample rate, amplitude, seed.
+
+    Parameters
+    ----------
+    exc:
+        The excitation.
+    csv_name:
+        Name of the CSV file it describes (recorded in the sidecar).
+
+    Returns
+    -------
+    dict
+        JSON-able; ``"command": "excite"`` marks it as an excitation sidecar, ``"settings"``
+        holds everything the generator recorded.
+    """
+    st = exc.settings
+    offset = float(st.get("offset", 0.0))
+    periodic = exc.kind == "multisine"
+    return {
+        "command": "excite",
+        "csv": csv_name,
+        "kind": exc.kind,
+        "band_hz": [float(exc.band_hz[0]), float(exc.band_hz[1])],
+        "sample_rate_hz": float(exc.sample_rate_hz),
+        "n_samples": int(exc.u.size),
+        "period_s": float(st["period_s"]) if periodic else None,
+        "period_samples": int(st["period_samples"]) if periodic else None,
+        "periods": int(st["periods"]) if periodic else 1,
+        "lines_hz": list(st["lines_hz"]) if periodic else None,
+        "amplitude": float(np.max(np.abs(exc.u - offset))),
+        "offset": offset,
+        "seed": int(st["seed"]) if "seed" in st else None,
+        "crest_factor": float(exc.crest_factor),
+        "settings": st,
+    }
+
+
+def write_excitation(
+    exc: Excitation, path: str | os.PathLike[str], *, force: bool = False
+) -> tuple[Path, Path]:
+    """Write ``EXC.csv`` (``time_s,input``) and its sidecar ``EXC.json`` together, atomically.
+
+    Parameters
+    ----------
+    exc:
+        The excitation.
+    path:
+        The CSV path; it must end in ``.csv``.
+    force:
+        Replace existing files.
+
+    Returns
+    -------
+    tuple
+        The CSV and JSON paths.
+    """
+    csv_path = Path(path)
+    if csv_path.suffix.lower() != ".csv":
+        raise StickslipError(f"output {csv_path} should end in .csv (the sidecar gets .json)")
+    json_path = csv_path.with_suffix(".json")
+    sidecar = json.dumps(excitation_sidecar(exc, csv_path.name), indent=2) + "\n"
+    write_files_atomically(
+        {csv_path: excitation_csv(exc).encode(), json_path: sidecar.encode()}, force=force
+    )
+    return csv_path, json_path
+
+
+def read_excitation_sidecar(path: str | os.PathLike[str]) -> ExcitationInfo:
+    """Read an excitation sidecar written by :func:`write_excitation` / ``stickslip excite``.
+
+    Parameters
+    ----------
+    path:
+        The JSON file.
+
+    Returns
+    -------
+    ExcitationInfo
+        What the sidecar says.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise StickslipError(f"excitation file {p} not found; give the .json written by excite")
+    try:
+        d = json.loads(p.read_text())
+    except (UnicodeDecodeError, json.JSONDecodeError):
+        raise StickslipError(
+            f"excitation file {p} is not JSON; give the .json sidecar that excite wrote"
+        ) from None
+    if not isinstance(d, dict) or d.get("command") != "excite":
+        raise StickslipError(
+            f"{p} is not an excitation sidecar (written by stickslip excite); give that .json"
+        )
+    try:
+        kind = str(d["kind"])
+        lo, hi = (float(v) for v in d["band_hz"])
+        fs = float(d["sample_rate_hz"])
+        n = int(d["n_samples"])
+        per = None if d.get("period_samples") is None else int(d["period_samples"])
+        periods = int(d.get("periods", 1))
+        lines = None if d.get("lines_hz") is None else tuple(float(v) for v in d["lines_hz"])
+        amp = float(d.get("amplitude", float("nan")))
+        off = float(d.get("offset", 0.0))
+        seed = None if d.get("seed") is None else int(d["seed"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise StickslipError(
+            f"excitation sidecar {p} lacks or garbles {exc}; write it again with excite"
+        ) from None
+    if kind not in KINDS:
+        raise StickslipError(f"excitation sidecar {p}: unknown kind {kind!r}")
+    if not (math.isfinite(fs) and fs > 0 and 0 <= lo < hi and n >= 1):
+        raise StickslipError(f"excitation sidecar {p}: band or sample rate out of range")
+    if kind == "multisine" and (per is None or per < MIN_SAMPLES or not lines):
+        raise StickslipError(f"excitation sidecar {p}: a multisine needs its period and lines")
+    return ExcitationInfo(kind, (lo, hi), fs, n, per, periods, lines, amp, off, seed, str(p))
+
+
+def find_excitation_sidecar(records: str | os.PathLike[str]) -> Path | None:
+    """The excitation sidecar beside a records file: ``RECORDS.json`` if it is one, else the
+    only excitation sidecar in the same folder; None when there is none.
+
+    Raises
+    ------
+    StickslipError
+        When the folder holds several, so that the choice is the user's.
+    """
+    rec = Path(records)
+    own = rec.with_suffix(".json")
+    if own.is_file() and _is_sidecar(own):
+        return own
+    found = sorted(q for q in rec.parent.glob("*.json") if q != own and _is_sidecar(q))
+    if len(found) > 1:
+        names = ", ".join(q.name for q in found[:4]) + (", ..." if len(found) > 4 else "")
+        raise StickslipError(
+            f"several excitation sidecars beside {rec.name} ({names}); choose one with "
+            "--excitation FILE.json"
+        )
+    return found[0] if found else None
+
+
+def _is_sidecar(p: Path) -> bool:
+    try:
+        if p.stat().st_size > 50_000_000:
+            return False
+        d = json.loads(p.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        return False
+    return isinstance(d, dict) and d.get("command") == "excite"

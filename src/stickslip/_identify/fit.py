@@ -45,15 +45,19 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
-from .._errors import StickslipError
+from .._errors import ModelError, StickslipError
 from .._io import atomic_write_bytes
 from .._model.model import S_UNITS, ActuatorModel
+from .refine import RefinedFit, refine_fit
 
 Method = Literal["sk", "vf"]
 Target = Literal["response", "magnitude"]
 
 #: Largest condition number accepted for the final least-squares problem.
 MAX_CONDITION = 1e12
+#: A minimum-phase fit counts as "as good" as an unconstrained one while its residual is at
+#: most this factor above it.
+NMP_FACTOR = 1.05
 
 __all__ = [
     "FitResult",
@@ -94,7 +98,16 @@ class FitResult:
     method:
         ``"sk"`` or ``"vf"``.
     condition:
-        Condition number of the final (numerator) least-squares problem.
+        Condition number of the linear fit's final (numerator) least-squares problem.
+    refined:
+        True when the linear fit was refined by nonlinear least squares.
+    starts, evaluations:
+        Starts the refinement tried and the residual evaluations it used in all.
+    removed_poles, removed_zeros:
+        Roots (``s`` unit) the refinement removed because the data do not determine them.
+    notes:
+        Plain-language remarks: a band edge snapped to the data, removed roots, poles far
+        below the band, and whether the data call for a non-minimum-phase model.
     """
 
     model: ActuatorModel
@@ -108,6 +121,12 @@ class FitResult:
     n_points: int
     method: str
     condition: float
+    refined: bool = False
+    starts: int = 0
+    evaluations: int = 0
+    removed_poles: tuple[complex, ...] = ()
+    removed_zeros: tuple[complex, ...] = ()
+    notes: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -174,8 +193,19 @@ def _prepare(
     response: ArrayLike,
     weight: ArrayLike | None,
     band_hz: tuple[float, float] | None,
-) -> tuple[NDArray[np.float64], NDArray[np.complex128], NDArray[np.float64], tuple[float, float]]:
-    """Checked, sorted data restricted to the band with positive weight."""
+) -> tuple[
+    NDArray[np.float64],
+    NDArray[np.complex128],
+    NDArray[np.float64],
+    tuple[float, float],
+    tuple[str, ...],
+]:
+    """Checked, sorted data restricted to the band with positive weight, and notes.
+
+    A band edge beyond the data by at most the spacing of the data at that edge is moved onto
+    the data (with a note): a band of 10-1000 Hz asked of an estimate whose first bin is
+    12.2 Hz fits from 12.2 Hz.
+    """
     f = np.asarray(frequency_hz, dtype=float)
     h = np.asarray(response, dtype=complex)
     if f.ndim != 1 or f.size == 0:
@@ -212,6 +242,7 @@ def _prepare(
         if not np.all(np.isfinite(w)) or np.any(w < 0):
             raise StickslipError("weights must be finite and non-negative")
     lo, hi = float(np.min(f)), float(np.max(f))
+    notes: list[str] = []
     if band_hz is not None:
         try:
             b_lo, b_hi = (float(v) for v in band_hz)
@@ -220,15 +251,30 @@ def _prepare(
         if not (math.isfinite(b_lo) and math.isfinite(b_hi) and 0 < b_lo < b_hi):
             raise StickslipError(f"band_hz must satisfy 0 < low < high, got ({b_lo:g}, {b_hi:g})")
         tol = 1e-9 * hi
+        fs = np.unique(f)
+        step_lo = float(fs[1] - fs[0]) if fs.size > 1 else 0.0
+        step_hi = float(fs[-1] - fs[-2]) if fs.size > 1 else 0.0
+        if b_lo < lo - tol and lo - b_lo <= step_lo * (1 + 1e-9) and b_hi > lo:
+            notes.append(
+                f"band edge {b_lo:g} Hz is below the lowest measured frequency {lo:g} Hz (within "
+                f"one point spacing): fitting from {lo:g} Hz"
+            )
+            b_lo = lo
+        if b_hi > hi + tol and b_hi - hi <= step_hi * (1 + 1e-9) and b_lo < hi:
+            notes.append(
+                f"band edge {b_hi:g} Hz is above the highest measured frequency {hi:g} Hz (within "
+                f"one point spacing): fitting up to {hi:g} Hz"
+            )
+            b_hi = hi
         if b_lo < lo - tol or b_hi > hi + tol:
             raise StickslipError(
                 f"band {b_lo:g}-{b_hi:g} Hz is outside the measured data ({lo:g}-{hi:g} Hz); "
                 f"choose a band within {lo:g}-{hi:g} Hz"
             )
-        lo, hi = b_lo, b_hi
+        lo, hi = max(b_lo, lo), min(b_hi, hi)
     keep = (f >= lo) & (f <= hi) & (w > 0)
     order = np.argsort(f[keep], kind="stable")
-    return f[keep][order], h[keep][order], w[keep][order], (lo, hi)
+    return f[keep][order], h[keep][order], w[keep][order], (lo, hi), tuple(notes)
 
 
 def coherence_weight(coherence: ArrayLike, *, floor: float = 1e-3) -> NDArray[np.float64]:
@@ -308,9 +354,9 @@ def _lstsq(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[NDArray[np.f
     an = a / norms
     try:
         r1 = np.linalg.cholesky(an.T @ an).T
-        q = an @ scipy.linalg.solve_triangular(r1, np.eye(r1.shape[0]))
+        q = an @ np.linalg.inv(r1)
         r2 = np.linalg.cholesky(q.T @ q).T
-        q = q @ scipy.linalg.solve_triangular(r2, np.eye(r2.shape[0]))
+        q = q @ np.linalg.inv(r2)
         r = r2 @ r1
         sv = np.linalg.svd(r, compute_uv=False)
         cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
@@ -554,10 +600,32 @@ def _fit_magnitude(
     return poles, zeros, lead, total, converged, cond
 
 
+def _measurement(data: Any, response: Any) -> tuple[Any, Any, tuple[str, str]]:
+    """``(frequency_hz, response, (input_unit, output_unit))`` from two arrays, a
+    :class:`FrequencyResponseData` or a ``control.FrequencyResponseData``."""
+    from .measure import FrequencyResponseData
+
+    if isinstance(data, FrequencyResponseData):
+        if response is not None:
+            raise StickslipError("give a measurement alone, or frequency_hz and response")
+        return data.frequency_hz, data.response, (data.input_unit, data.output_unit)
+    if type(data).__module__.startswith("control."):  # control.FrequencyResponseData
+        if response is not None:
+            raise StickslipError("give a measurement alone, or frequency_hz and response")
+        frd = FrequencyResponseData.from_control(data)
+        return frd.frequency_hz, frd.response, (frd.input_unit, frd.output_unit)
+    if response is None:
+        raise StickslipError(
+            "give frequency_hz and response, or one measurement (stickslip or "
+            "control.FrequencyResponseData)"
+        )
+    return data, response, ("V", "um")
+
+
 # ---------------------------------------------------------------------------- public API
 def fit_model(
-    frequency_hz: ArrayLike,
-    response: ArrayLike,
+    frequency_hz: ArrayLike | Any,
+    response: ArrayLike | None = None,
     *,
     n_poles: int,
     n_zeros: int,
@@ -568,10 +636,12 @@ def fit_model(
     s_unit: str = "rad/ms",
     method: Method = "vf",
     target: Target = "response",
+    minimum_phase: bool = False,
+    refine: bool = True,
     max_iterations: int = 50,
     tolerance: float = 1e-10,
-    input_unit: str = "V",
-    output_unit: str = "um",
+    input_unit: str | None = None,
+    output_unit: str | None = None,
     name: str = "fitted",
 ) -> FitResult:
     """Fit ``G(s) = K prod(s - z) / prod(s - p)`` to a measured frequency response.
@@ -580,6 +650,9 @@ def fit_model(
     ----------
     frequency_hz, response:
         Measured frequencies (Hz, positive) and complex response (output_unit/input_unit).
+        Instead of the two arrays, ``frequency_hz`` may be a measurement alone: a
+        :class:`~stickslip.FrequencyResponseData` (its units are used) or a
+        ``control.FrequencyResponseData`` (SISO; its ``omega`` in rad/s).
     n_poles, n_zeros:
         Total numbers of poles and zeros of the model, *including* the fixed ones: the paper's
         model is ``n_poles=6, n_zeros=4`` with two fixed poles and two fixed zeros.
@@ -602,9 +675,25 @@ def fit_model(
         paper's lower-order model, whose magnitude matches while its phase need not. Its
         residual is the weighted RMS of ``|G|/|H| - 1``; ``iterations`` counts all pole
         iterations.
+    minimum_phase:
+        Constrain the zeros to the left half plane (a stable, minimum-phase model that
+        inverts exactly). The result's notes say when an unconstrained fit is markedly better
+        (the data call for a non-minimum-phase model).
+    refine:
+        After the linear iterations, minimize the weighted relative error over all free
+        zeros, poles and the gain by nonlinear least squares (Levenberg-Marquardt) from
+        several starts, keep the best, and remove roots the data do not determine (see
+        :mod:`stickslip._identify.refine`). ``False`` returns the linear fit as it is.
     max_iterations, tolerance:
         Stop the pole iteration after this many steps, or when no pole moves by more than
         ``tolerance`` relative to its size.
+    input_unit, output_unit:
+        Units of the model (default: those of a measurement object, else V and um).
+
+    Returns
+    -------
+    FitResult
+        The model, its errors over the band and notes (see :class:`FitResult`).
 
     Raises
     ------
@@ -612,6 +701,9 @@ def fit_model(
         For non-finite data, a band outside the data, too few points for the order, more zeros
         than poles, unstable fixed poles or an ill-conditioned fit.
     """
+    frequency_hz, response, units = _measurement(frequency_hz, response)
+    input_unit = input_unit if input_unit is not None else units[0]
+    output_unit = output_unit if output_unit is not None else units[1]
     if s_unit not in S_UNITS:
         raise StickslipError(f"unknown s unit {s_unit!r}; use one of {', '.join(S_UNITS)}")
     if method not in ("sk", "vf"):
@@ -644,7 +736,7 @@ def fit_model(
             f"{fp.size} fixed poles and {fz.size} fixed zeros exceed the totals n_poles="
             f"{n_poles}, n_zeros={n_zeros}; the totals include the fixed roots, so raise them"
         )
-    f, h, w, band = _prepare(frequency_hz, response, weight, band_hz)
+    f, h, w, band, band_notes = _prepare(frequency_hz, response, weight, band_hz)
     n_unknown = n + m + 1
     if f.size < n_unknown:
         raise StickslipError(
@@ -675,21 +767,70 @@ def fit_model(
             f"the fit is ill-conditioned (condition number {cond:.3g}): the data cannot "
             f"support {n_poles} poles and {n_zeros} zeros; lower the order or widen the band"
         )
-    gain = lead * w0 ** (n - m)
-    if not (math.isfinite(gain) and gain != 0.0 and np.all(np.isfinite(zeros_x))):
+    lead_ok = math.isfinite(lead) and lead != 0.0 and bool(np.all(np.isfinite(zeros_x)))
+    if not lead_ok:
         raise StickslipError(
             f"the fitted gain or zeros are not finite for {n_poles} poles and {n_zeros} zeros; "
             "lower the order"
         )
-    model = ActuatorModel.from_zpk(
-        np.concatenate([fz, zeros_x * w0]),
-        np.concatenate([fp, poles_x * w0]),
-        gain,
-        s_unit=s_unit,
-        input_unit=input_unit,
-        output_unit=output_unit,
-        name=name,
-    )
+    notes = list(band_notes)
+    linear = (poles_x, zeros_x, lead)
+    removed_p: tuple[complex, ...] = ()
+    removed_z: tuple[complex, ...] = ()
+    starts = evaluations = 0
+    if refine:
+        with np.errstate(all="ignore"):
+            ref = refine_fit(
+                nu,
+                h_free,
+                w,
+                poles_x,
+                zeros_x,
+                lead,
+                magnitude=target == "magnitude",
+                minimum_phase=minimum_phase,
+            )
+        poles_x, zeros_x, lead = ref.poles, ref.zeros, ref.lead
+        starts, evaluations = ref.starts, ref.evaluations
+        removed_p = tuple(complex(r * w0) for r in (*ref.removed_poles, *ref.unbounded_poles))
+        removed_z = tuple(complex(r * w0) for r in (*ref.removed_zeros, *ref.unbounded_zeros))
+        notes += _refinement_notes(ref, band, minimum_phase, target)
+    elif minimum_phase and target == "response" and np.any(zeros_x.real > 0):
+        raise StickslipError(
+            "minimum_phase needs the refinement (refine=True): the linear fit has "
+            "right-half-plane zeros"
+        )
+
+    def build(p_x: NDArray[np.complex128], z_x: NDArray[np.complex128], k: float) -> ActuatorModel:
+        gain = k * w0 ** (p_x.size - z_x.size)
+        if not (math.isfinite(gain) and gain != 0.0):
+            raise StickslipError(
+                f"the fitted gain is not finite for {n_poles} poles and {n_zeros} zeros; "
+                "lower the order"
+            )
+        return ActuatorModel.from_zpk(
+            np.concatenate([fz, z_x * w0]),
+            np.concatenate([fp, p_x * w0]),
+            gain,
+            s_unit=s_unit,
+            input_unit=input_unit,
+            output_unit=output_unit,
+            name=name,
+        )
+
+    try:
+        model = build(poles_x, zeros_x, lead)
+    except ModelError as exc:
+        if not refine or (minimum_phase and np.any(linear[1].real > 0)):
+            raise StickslipError(
+                f"the fitted model cannot be used ({exc}); lower the order or widen the band"
+            ) from None
+        model = build(*linear)  # the linear fit, as it was before the refinement
+        notes.append(
+            f"the refined model cannot be realized ({exc}): this is the linear fit; lower the "
+            "order or widen the band"
+        )
+        removed_p = removed_z = ()
     g = model.frequency_response(f)
     rel = g / h - 1.0
     fitted = rel if target == "response" else np.abs(g / h) - 1.0
@@ -707,7 +848,95 @@ def fit_model(
         n_points=int(f.size),
         method=method,
         condition=cond,
+        refined=bool(refine),
+        starts=starts,
+        evaluations=evaluations,
+        removed_poles=removed_p,
+        removed_zeros=removed_z,
+        notes=tuple(notes),
     )
+
+
+def _hz(r: complex, f_hi: float) -> str:
+    """A root in x as text: its frequency in Hz (and RHP / real)."""
+    return f"{abs(r) * f_hi:.4g} Hz"
+
+
+def _refinement_notes(
+    ref: RefinedFit, band: tuple[float, float], minimum_phase: bool, target: str
+) -> list[str]:
+    f_hi = band[1]
+
+    def hz(roots: Iterable[complex]) -> str:
+        return ", ".join(_hz(r, f_hi) for r in roots if r.imag >= 0)
+
+    notes = []
+    if ref.removed_poles:
+        notes.append(
+            f"removed pole(s) at {hz(ref.removed_poles)} and zero(s) at {hz(ref.removed_zeros)}"
+            f" below the band ({band[0]:g} Hz): they cancel there and only set the DC gain, "
+            f"which the data do not determine; the model keeps {ref.poles.size} free poles and "
+            f"{ref.zeros.size} free zeros"
+        )
+    if ref.reflected_zeros:
+        notes.append(
+            f"reflected right-half-plane zero(s) at {hz(ref.reflected_zeros)}, far above the "
+            "band, into the left half plane (their phase in the band is below the noise)"
+        )
+    if ref.unbounded_poles or ref.unbounded_zeros:
+        what = " and ".join(
+            f"{kind}(s) at {hz(roots)}"
+            for kind, roots in (("pole", ref.unbounded_poles), ("zero", ref.unbounded_zeros))
+            if roots
+        )
+        notes.append(
+            f"removed {what}: the fit drove them off to infinity (the data ask for another "
+            f"relative degree); the model keeps {ref.poles.size} free poles and "
+            f"{ref.zeros.size} free zeros"
+        )
+    if ref.doublets:
+        pairs = "; ".join(f"{_hz(p, f_hi)} / {_hz(z, f_hi)}" for p, z in ref.doublets)
+        notes.append(
+            f"pole/zero pair(s) at {pairs} nearly cancel: the data support a model with fewer "
+            "poles and zeros"
+        )
+    if ref.far_above:
+        notes.append(
+            f"root(s) at {hz(ref.far_above)} lie far above the band ({f_hi:g} Hz): the data "
+            "hardly determine them"
+        )
+    if ref.below_band:
+        notes.append(
+            f"pole(s) at {hz(ref.below_band)} lie far below the band ({band[0]:g} Hz): the DC "
+            "gain is an extrapolation the data do not support; measure down to lower frequencies"
+        )
+    if target != "response" or ref.other_residual is None or ref.other_zeros is None:
+        return notes
+    res, other = ref.residual, ref.other_residual
+    if minimum_phase:
+        rhp = [z for z in ref.other_zeros if z.real > 0]
+        if rhp and other * NMP_FACTOR < res:
+            notes.append(
+                "the data call for a non-minimum-phase model: an unconstrained fit has "
+                f"right-half-plane zero(s) at {hz(rhp)} and residual {other:.3g}, the "
+                f"minimum-phase fit {res:.3g}"
+            )
+    else:
+        rhp = [z for z in ref.zeros if z.real > 0]
+        if other <= NMP_FACTOR * res:
+            notes.append(
+                f"the fit has right-half-plane zero(s) at {hz(rhp)}, but a minimum-phase fit is "
+                f"as good (residual {other:.3g} vs {res:.3g}): fit with minimum_phase=True "
+                "(--minimum-phase) to invert it exactly"
+            )
+        else:
+            notes.append(
+                f"the data call for a non-minimum-phase model: right-half-plane zero(s) at "
+                f"{hz(rhp)}; the best minimum-phase fit has residual {other:.3g} vs {res:.3g}. "
+                "Invert it with a method for non-minimum-phase models (periodic, noncausal, "
+                "preview)"
+            )
+    return notes
 
 
 def order_scan(
@@ -724,11 +953,14 @@ def order_scan(
     method: Method = "vf",
     target: Target = "response",
     max_iterations: int = 50,
+    refine: bool = True,
 ) -> OrderScan:
     """Fit every combination of total pole and zero numbers and tabulate the residual.
 
     ``zeros`` defaults to ``0 .. max(poles)``; combinations with more zeros than poles, or that
     fail to fit, are NaN in the table (the reason is in :attr:`OrderScan.messages`).
+    ``refine`` as for :func:`fit_model` (``False`` scans the linear fits, several times
+    faster).
     """
     p_list = tuple(int(p) for p in poles)
     if not p_list:
@@ -757,6 +989,7 @@ def order_scan(
                     method=method,
                     target=target,
                     max_iterations=max_iterations,
+                    refine=refine,
                 )
             except StickslipError as exc:
                 messages[(p, z)] = str(exc)
@@ -778,7 +1011,7 @@ def fit_errors(
     ``phase_deg_rms`` (``arg(G/H)`` in degrees, wrapped to (-180, 180]), ``relative_max``/
     ``relative_rms`` (``|G/H - 1|``), the frequencies of the largest errors and the band.
     """
-    f, h, _, band = _prepare(frequency_hz, response, None, band_hz)
+    f, h, _, band, _ = _prepare(frequency_hz, response, None, band_hz)
     if f.size == 0:
         raise StickslipError("no measured points in the band; widen band_hz")
     ratio = model.frequency_response(f) / h
@@ -816,7 +1049,7 @@ def bode_figure(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    f, h, _, _ = _prepare(frequency_hz, response, None, None)
+    f, h, _, _, _ = _prepare(frequency_hz, response, None, None)
     fig = Figure(figsize=(7.0, 6.0))
     FigureCanvasAgg(fig)
     ax1, ax2 = fig.subplots(2, 1, sharex=True)

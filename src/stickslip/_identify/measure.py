@@ -1,17 +1,21 @@
 """Measured frequency responses: read analyzer exports, estimate H1 from time records, write.
 
 A frequency response file is CSV with a header row (comment lines starting with ``#`` and blank
-lines are skipped; the delimiter is ``,``, or ``;`` / tab when the header uses it) and the
-column ``frequency_hz`` plus one of the layouts
+lines are skipped, and so are an analyzer's preamble lines before the header; the delimiter is
+``,``, or ``;`` / tab when the header uses it, and then a decimal comma is read as a point) and
+the column ``frequency_hz`` plus one of the layouts
 
 - ``magnitude_db,phase_deg`` (the usual analyzer export; 20 log10 |H|),
 - ``magnitude,phase_deg`` (linear magnitude |H|),
 - ``real,imag``,
 
-optionally with ``coherence`` (in [0, 1]). The phase may be wrapped or unwrapped, in degrees
+optionally with ``coherence`` (in [0, 1]) and ``relative_noise`` (the standard deviation of
+the estimate relative to ``|H|``). The phase may be wrapped or unwrapped, in degrees
 (``phase_deg``) or radians (``phase_rad``); a column called just ``phase`` needs
 ``phase_unit``. When several layouts are present, ``real,imag`` wins over ``magnitude_db`` over
-``magnitude``. Other headers are mapped to these names by ``columns``, e.g.
+``magnitude``. Headers that state their unit, such as ``Freq (Hz)``, ``Mag (dB)``,
+``Phase (deg)``, are recognized (:data:`HEADER_ALIASES`). Other headers are mapped to these
+names by ``columns``, e.g.
 ``{"frequency_hz": "Freq (Hz)", "magnitude_db": "Mag (dB)", "phase_deg": "Phase (deg)"}``.
 
 Time records (``time_s,input,output``) of an excitation and the measured response give the H1
@@ -22,9 +26,9 @@ estimate ``H1 = S_uy / S_uu`` (Welch averaging) and the coherence
 from __future__ import annotations
 
 import csv
-import io
 import math
 import os
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -51,6 +55,7 @@ FREQUENCY_RESPONSE_COLUMNS = (
     "real",
     "imag",
     "coherence",
+    "relative_noise",
 )
 #: Names a time-record file's columns may be mapped to.
 TIME_RECORD_COLUMNS = ("time_s", "input", "output")
@@ -79,7 +84,9 @@ class FrequencyResponseData:
     """A measured (or estimated) frequency response, output_unit / input_unit.
 
     ``frequency_hz`` strictly increasing and positive; ``response`` complex, finite;
-    ``coherence`` in [0, 1] or None. Arrays are read-only copies.
+    ``coherence`` in [0, 1] or None; ``relative_noise`` the standard deviation of the estimate
+    relative to ``|response|`` (e.g. from the period-to-period spread of a multisine) or None.
+    Arrays are read-only copies.
     """
 
     frequency_hz: NDArray[np.float64]
@@ -88,16 +95,23 @@ class FrequencyResponseData:
     input_unit: str = "V"
     output_unit: str = "um"
     source: str = ""
+    relative_noise: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         try:
             f = _frozen(self.frequency_hz, float)
             h = _frozen(self.response, complex)
             c = None if self.coherence is None else _frozen(self.coherence, float)
+            rn = None if self.relative_noise is None else _frozen(self.relative_noise, float)
         except (TypeError, ValueError):
             raise StickslipError(
                 "frequency response: frequency_hz, response and coherence must be numbers"
             ) from None
+        if rn is not None and (rn.shape != f.shape or not np.all(np.isfinite(rn) & (rn >= 0))):
+            raise StickslipError(
+                "frequency response: relative_noise needs one finite value >= 0 per frequency"
+            )
+        object.__setattr__(self, "relative_noise", rn)
         where = f" ({self.source})" if self.source else ""
         if f.ndim != 1 or f.size == 0:
             raise StickslipError(f"frequency response{where}: needs a 1-D, non-empty frequency_hz")
@@ -147,6 +161,56 @@ class FrequencyResponseData:
     def unit(self) -> str:
         return f"{self.output_unit}/{self.input_unit}"
 
+    def to_control(self) -> Any:
+        """The response as a ``control.FrequencyResponseData`` (``omega`` in rad/s)."""
+        import control
+
+        return control.FrequencyResponseData(
+            np.array(self.response), 2 * np.pi * np.array(self.frequency_hz)
+        )
+
+    @classmethod
+    def from_control(
+        cls, frd: Any, *, input_unit: str = "V", output_unit: str = "um"
+    ) -> FrequencyResponseData:
+        """A SISO ``control.FrequencyResponseData`` (``omega`` in rad/s) as measured data.
+
+        Parameters
+        ----------
+        frd:
+            The python-control object; one input, one output, continuous time.
+        input_unit, output_unit:
+            Units of the response (python-control keeps none).
+
+        Returns
+        -------
+        FrequencyResponseData
+            Frequencies in Hz, sorted; no coherence.
+        """
+        import control
+
+        if not isinstance(frd, control.FrequencyResponseData):
+            raise StickslipError(
+                f"expected a control.FrequencyResponseData, got {type(frd).__name__}"
+            )
+        if frd.ninputs != 1 or frd.noutputs != 1:
+            raise StickslipError(
+                f"the response has {frd.noutputs} outputs and {frd.ninputs} inputs; give one "
+                "input and one output (index it, e.g. frd[0, 0])"
+            )
+        omega = np.asarray(frd.omega, dtype=float)
+        data = getattr(frd, "frdata", None)
+        h = np.asarray(data if data is not None else frd.fresp, dtype=complex).reshape(-1)
+        order = np.argsort(omega, kind="stable")
+        return cls(
+            omega[order] / (2 * np.pi),
+            h[order],
+            None,
+            input_unit,
+            output_unit,
+            source="control.FrequencyResponseData",
+        )
+
 
 # ---------------------------------------------------------------------------- CSV helpers
 def parse_column_map(
@@ -182,28 +246,123 @@ def parse_column_map(
     return out
 
 
-def _rows(p: Path, kind: str) -> tuple[list[tuple[int, list[str]]], int, list[str]]:
-    """(data rows with line numbers, header line, header) of a CSV; comments/blank skipped."""
+#: Delimiters a CSV may use, by name (for ``delimiter=`` / ``--delimiter``).
+DELIMITERS = {",": ",", ";": ";", "\t": "\t", "tab": "\t", "comma": ",", "semicolon": ";"}
+_NUMBER = re.compile(r"^[+-]?(\d+([.,]\d*)?|[.,]\d+)([eE][+-]?\d+)?$")
+
+
+def _is_number(field: str) -> bool:
+    return bool(_NUMBER.match(field.strip())) or field.strip().lower() in ("nan", "inf", "-inf")
+
+
+def _split(line: str, delim: str) -> list[str]:
+    return next(csv.reader([line], delimiter=delim))
+
+
+def _rows(
+    p: Path,
+    kind: str,
+    *,
+    names: Iterable[str] = (),
+    skip_rows: int | None = None,
+    delimiter: str | None = None,
+) -> tuple[list[tuple[int, list[str]]], int, list[str]]:
+    """(data rows with line numbers, header line, header) of a CSV.
+
+    Comment lines (``#``) and blank lines are skipped. The delimiter is ``delimiter`` or the
+    one of ``,`` ``;`` tab that splits the header into the most fields. The header is the row
+    after the first ``skip_rows`` lines; without ``skip_rows`` it is the first row naming one of
+    ``names`` (case-insensitive), else the row just before the first all-numeric one, so an
+    analyzer's preamble lines are passed over. With ``;`` or tab as the delimiter a decimal
+    comma (``12,5``) is read as a decimal point.
+    """
     if not p.is_file():
         raise StickslipError(f"{kind} file {p} not found; give the path of a CSV file")
     try:
         text = p.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError:
         raise StickslipError(f"{kind} file {p} is not UTF-8 text; export it as CSV") from None
-    first = next(
-        (ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")), ""
-    )
-    delim = "," if "," in first else ";" if ";" in first else "\t" if "\t" in first else ","
-    reader = csv.reader(io.StringIO(text), delimiter=delim)
-    body: list[tuple[int, list[str]]] = []
-    for row in reader:
-        if not row or all(not c.strip() for c in row) or row[0].lstrip().startswith("#"):
-            continue
-        body.append((reader.line_num, row))
-    if not body:
+    if skip_rows is not None and (
+        isinstance(skip_rows, bool) or not isinstance(skip_rows, int) or skip_rows < 0
+    ):
+        raise StickslipError(f"skip_rows must be a whole number >= 0, got {skip_rows!r}")
+    if delimiter is not None:
+        if delimiter not in DELIMITERS:
+            raise StickslipError(
+                f"unknown delimiter {delimiter!r}; use one of ',', ';', tab (or comma, "
+                "semicolon, tab)"
+            )
+        delimiter = DELIMITERS[delimiter]
+    lines = [
+        (i + 1, ln)
+        for i, ln in enumerate(text.splitlines())
+        if i >= (skip_rows or 0) and ln.strip() and not ln.lstrip().startswith("#")
+    ]
+    if not lines:
         raise StickslipError(f"{kind} file {p} is empty; it needs a header row and data rows")
-    header_line, header = body[0]
-    return body[1:], header_line, [h.strip() for h in header]
+
+    def pick(line: str) -> str:
+        if delimiter is not None:
+            return delimiter
+        counts = {d: len(_split(line, d)) for d in (",", ";", "\t")}
+        best = max(counts.values())
+        return next(d for d in (",", ";", "\t") if counts[d] == best) if best > 1 else ","
+
+    start = 0
+    if skip_rows is None:
+        wanted = {n.lower() for n in names}
+        aliases = {a for v in HEADER_ALIASES.values() for a in v}
+        named = next(
+            (
+                k
+                for k, (_, ln) in enumerate(lines[:200])
+                if any(
+                    c.strip().lower() in wanted or _normalized(c) in aliases
+                    for c in _split(ln, pick(ln))
+                )
+            ),
+            None,
+        )
+        if named is not None:
+            start = named
+        else:  # the row before the first all-numeric row of two fields or more
+            data_delim = pick(lines[-1][1])
+            for k, (_, ln) in enumerate(lines[:200]):
+                cells = _split(ln, data_delim)
+                if k > 0 and len(cells) > 1 and all(_is_number(c) for c in cells):
+                    start = k - 1
+                    break
+    header_line, header_text = lines[start]
+    delim = pick(header_text)
+    header = [h.strip() for h in _split(header_text, delim)]
+    rest = lines[start + 1 :]
+    reader = csv.reader((ln for _, ln in rest), delimiter=delim)
+    try:
+        body = [(n, row) for (n, _), row in zip(rest, reader, strict=True)]
+    except (ValueError, csv.Error):
+        raise StickslipError(
+            f"{kind} file {p}: a quoted field runs over several lines; export one row per line"
+        ) from None
+    if delim != ",":
+        cells = [c for _, row in body[:50] for c in row]
+        if any("," in c for c in cells) and not any("." in c for c in cells):
+            body = [(n, [c.replace(",", ".") for c in row]) for n, row in body]
+    return body, header_line, header
+
+
+#: Analyzer header names (lower case, letters and digits only) read as the canonical columns:
+#: only names that state their unit, so that nothing ambiguous is guessed.
+HEADER_ALIASES: dict[str, tuple[str, ...]] = {
+    "frequency_hz": ("frequencyhz", "freqhz"),
+    "magnitude_db": ("magnitudedb", "magdb", "amplitudedb", "gaindb"),
+    "phase_deg": ("phasedeg", "phasedegrees", "phasedegree"),
+    "phase_rad": ("phaserad", "phaseradians"),
+    "time_s": ("times", "timesec"),
+}
+
+
+def _normalized(header: str) -> str:
+    return re.sub(r"[^a-z0-9]", "", header.lower())
 
 
 def _resolve(
@@ -221,6 +380,12 @@ def _resolve(
     for name in allowed:
         if name in lower:
             ix[name] = lower.index(name)
+    norm = [_normalized(h) for h in header]
+    for name in allowed:
+        if name not in ix and name not in (columns or {}):
+            hit = [i for i, h in enumerate(norm) if h in HEADER_ALIASES.get(name, ())]
+            if len(hit) == 1:
+                ix[name] = hit[0]
     for key, col in (columns or {}).items():
         if key not in allowed:
             raise StickslipError(
@@ -266,11 +431,34 @@ def read_frequency_response(
     phase_unit: PhaseUnit | None = None,
     input_unit: str = "V",
     output_unit: str = "um",
+    skip_rows: int | None = None,
+    delimiter: str | None = None,
 ) -> FrequencyResponseData:
-    """Read a frequency response CSV (see the module docstring); bad rows name their line."""
+    """Read a frequency response CSV (see the module docstring); bad rows name their line.
+
+    Parameters
+    ----------
+    path:
+        The CSV file.
+    columns:
+        Canonical name -> the file's header name, for other headers.
+    phase_unit:
+        Unit of a column called just ``phase``.
+    input_unit, output_unit:
+        Units of the response.
+    skip_rows, delimiter:
+        Lines to skip before the header (an analyzer's preamble; default: found by itself)
+        and the delimiter (``,``, ``;`` or tab; default: found from the header).
+
+    Returns
+    -------
+    FrequencyResponseData
+        The measurement.
+    """
     p = Path(path)
     kind = "frequency response"
-    body, hline, header = _rows(p, kind)
+    names = [*FREQUENCY_RESPONSE_COLUMNS, *(columns or {}).values()]
+    body, hline, header = _rows(p, kind, names=names, skip_rows=skip_rows, delimiter=delimiter)
     ix = _resolve(header, columns, FREQUENCY_RESPONSE_COLUMNS, p, hline, kind)
     if phase_unit not in (None, "deg", "rad"):
         raise StickslipError(f"phase_unit must be 'deg' or 'rad', got {phase_unit!r}")
@@ -303,9 +491,11 @@ def read_frequency_response(
     else:
         raise StickslipError(f"{missing}; no complete layout: {_LAYOUT_HINT}")
     has_coh = "coherence" in ix
+    has_noise = "relative_noise" in ix
     f_list: list[float] = []
     h_list: list[complex] = []
     c_list: list[float] = []
+    n_list: list[float] = []
     for line, row in body:
         freq = _number(row, ix["frequency_hz"], "frequency_hz", p, line, kind)
         a = _number(row, ix[value_cols[0]], value_cols[0], p, line, kind)
@@ -352,6 +542,13 @@ def read_frequency_response(
                     f"{kind} file {p}, line {line}: coherence = {coh:g} must lie in [0, 1]"
                 )
             c_list.append(coh)
+        if has_noise:
+            rn = _number(row, ix["relative_noise"], "relative_noise", p, line, kind)
+            if rn < 0:
+                raise StickslipError(
+                    f"{kind} file {p}, line {line}: relative_noise = {rn:g} must be >= 0"
+                )
+            n_list.append(rn)
         f_list.append(freq)
         h_list.append(h)
     if not f_list:
@@ -363,6 +560,7 @@ def read_frequency_response(
         input_unit=input_unit,
         output_unit=output_unit,
         source=str(p),
+        relative_noise=np.array(n_list) if has_noise else None,
     )
 
 
@@ -396,6 +594,9 @@ def frequency_response_csv(
     if data.coherence is not None:
         cols.append("coherence")
         values.append(data.coherence)
+    if data.relative_noise is not None:
+        cols.append("relative_noise")
+        values.append(data.relative_noise)
     out = [
         f"# frequency response in {data.unit}" + (f" from {data.source}" if data.source else ""),
         ",".join(cols),
@@ -447,15 +648,19 @@ def read_time_records(
     *,
     columns: Mapping[str, str] | None = None,
     output: bool = True,
+    skip_rows: int | None = None,
+    delimiter: str | None = None,
 ) -> TimeRecords:
     """Read ``time_s,input,output`` (CSV, header row); sampling must be uniform (within 1 %).
 
     With ``output=False`` only ``time_s,input`` are read (an input signal, e.g. from
-    ``stickslip excite``) and ``TimeRecords.output`` is None.
+    ``stickslip excite``) and ``TimeRecords.output`` is None. ``skip_rows`` and ``delimiter``
+    as for :func:`read_frequency_response`.
     """
     p = Path(path)
     kind = "time record" if output else "input signal"
-    body, hline, header = _rows(p, kind)
+    names = [*TIME_RECORD_COLUMNS, *(columns or {}).values()]
+    body, hline, header = _rows(p, kind, names=names, skip_rows=skip_rows, delimiter=delimiter)
     wanted = TIME_RECORD_COLUMNS if output else ("time_s", "input")
     ix = _resolve(header, columns, wanted, p, hline, kind)
     for name in wanted:
@@ -592,3 +797,153 @@ def estimate_frequency_response(
         f"{noverlap} overlap, {fs:g} Hz"
     )
     return FrequencyResponseData(f, h1, coh, input_unit, output_unit, source)
+
+
+# ---------------------------------------------------------------------------- periodic / sized
+def estimate_periodic_response(
+    u: ArrayLike,
+    y: ArrayLike,
+    sample_rate_hz: float,
+    *,
+    period_samples: int,
+    lines_hz: Iterable[float] | None = None,
+    band_hz: tuple[float, float] | None = None,
+    transient_periods: int | None = None,
+    input_unit: str = "V",
+    output_unit: str = "um",
+) -> FrequencyResponseData:
+    """The response to a periodic excitation (a multisine), from whole periods.
+
+    The records are cut into periods of ``period_samples`` (a rectangular window over whole
+    periods: no leakage). The first periods are dropped as the start-up transient:
+    ``transient_periods`` of them, or by default one and then more while the next period's
+    response still differs from the mean of the later ones by more than three times their
+    spread (at least two periods are kept when there are three or more). The spectra of the
+    kept periods are averaged and ``H = mean(Y) / mean(U)`` at the excited lines; the
+    period-to-period spread gives ``relative_noise`` (the standard deviation of ``H`` relative
+    to ``|H|``) and the coherence over the periods.
+
+    Parameters
+    ----------
+    u, y:
+        Input and output records, sampled at ``sample_rate_hz`` and holding whole periods
+        (samples past the last whole period are ignored).
+    sample_rate_hz:
+        The sample rate (Hz).
+    period_samples:
+        Samples per period.
+    lines_hz:
+        The excited lines (default: every bin where the input has power).
+    band_hz:
+        Keep the lines in ``(low, high)`` (inclusive).
+    transient_periods:
+        Periods to drop at the start (default: found as above).
+    input_unit, output_unit:
+        Units of the response.
+
+    Returns
+    -------
+    FrequencyResponseData
+        One point per excited line; ``source`` says how many periods were used and dropped.
+    """
+    try:
+        ua = np.asarray(u, dtype=float)
+        ya = np.asarray(y, dtype=float)
+    except (TypeError, ValueError):
+        raise StickslipError("input and output records must be numbers") from None
+    fs = float(sample_rate_hz)
+    if not (math.isfinite(fs) and fs > 0):
+        raise StickslipError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
+    if ua.ndim != 1 or ua.shape != ya.shape:
+        raise StickslipError(
+            f"input and output must be 1-D records of the same length, got shapes "
+            f"{ua.shape} and {ya.shape}"
+        )
+    if not (np.all(np.isfinite(ua)) and np.all(np.isfinite(ya))):
+        raise StickslipError("input and output records must be finite (no NaN or inf)")
+    if isinstance(period_samples, bool) or not isinstance(period_samples, int | np.integer):
+        raise StickslipError(f"period_samples must be a whole number, got {period_samples!r}")
+    per = int(period_samples)
+    k_all = ua.size // per if per >= 8 else 0
+    if k_all < 1:
+        raise StickslipError(
+            f"the records hold {ua.size} samples, less than one period of {per}; record at "
+            "least two periods (one is dropped as the transient)"
+        )
+    uk = np.fft.rfft(ua[: k_all * per].reshape(k_all, per), axis=1)
+    yk = np.fft.rfft(ya[: k_all * per].reshape(k_all, per), axis=1)
+    df = fs / per
+    if lines_hz is not None:
+        bins = np.unique(np.round(np.asarray(list(lines_hz), dtype=float) / df).astype(int))
+        bins = bins[(bins > 0) & (bins <= per // 2)]
+    else:
+        power = np.mean(np.abs(uk) ** 2, axis=0)
+        bins = np.flatnonzero(power > 1e-12 * float(np.max(power)))
+        bins = bins[bins > 0]
+    f = bins * df
+    if band_hz is not None:
+        lo, hi = (float(v) for v in band_hz)
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
+            raise StickslipError(
+                f"band_hz must be (f_lo, f_hi) with 0 <= f_lo < f_hi, got {band_hz}"
+            )
+        inside = (f >= lo - 1e-9 * df) & (f <= hi + 1e-9 * df)
+        bins, f = bins[inside], f[inside]
+    if bins.size == 0:
+        raise StickslipError(
+            "no excited line in the band; widen --band-hz or check the excitation's lines"
+        )
+    uk, yk = uk[:, bins], yk[:, bins]
+    if np.any(np.abs(np.mean(uk, axis=0)) == 0):
+        raise StickslipError("the input has no power at an excited line; check the records")
+    hk = yk / uk
+    if transient_periods is not None:
+        drop = int(transient_periods)
+        if not 0 <= drop < k_all:
+            raise StickslipError(
+                f"transient_periods = {drop} must leave at least one of the {k_all} periods"
+            )
+    else:
+        drop = 1 if k_all >= 2 else 0
+        while k_all - drop >= 3:
+            later = hk[drop + 1 :]
+            mean = np.mean(later, axis=0)
+            spread = float(np.median(np.abs(later / mean - 1.0)))
+            dev = float(np.median(np.abs(hk[drop] / mean - 1.0)))
+            if dev <= 3.0 * spread + 1e-12:
+                break
+            drop += 1
+    keep = k_all - drop
+    uk, yk = uk[drop:], yk[drop:]
+    u_mean, y_mean = np.mean(uk, axis=0), np.mean(yk, axis=0)
+    h = y_mean / u_mean
+    noise: NDArray[np.float64] | None = None
+    coh: NDArray[np.float64] | None = None
+    if keep >= 2:
+        var_y = np.sum(np.abs(yk - y_mean) ** 2, axis=0) / (keep - 1) / keep
+        var_u = np.sum(np.abs(uk - u_mean) ** 2, axis=0) / (keep - 1) / keep
+        noise = np.sqrt(var_y / np.abs(y_mean) ** 2 + var_u / np.abs(u_mean) ** 2)
+        s_uy = np.sum(np.conj(uk) * yk, axis=0)
+        den = np.sum(np.abs(uk) ** 2, axis=0) * np.sum(np.abs(yk) ** 2, axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            coh = np.clip(np.where(den > 0, np.abs(s_uy) ** 2 / den, 0.0), 0.0, 1.0)
+    source = (
+        f"periodic estimate: {keep} of {k_all} periods of {per} samples averaged "
+        f"({drop} dropped as transient), rectangular window, {bins.size} lines, {fs:g} Hz"
+    )
+    return FrequencyResponseData(
+        np.asarray(f, dtype=float), h, coh, input_unit, output_unit, source, noise
+    )
+
+
+def welch_segment_for_band(f_lo_hz: float, sample_rate_hz: float, n_samples: int) -> int:
+    """Welch segment length for a band starting at ``f_lo_hz``: the power of two whose
+    resolution is at most a quarter of ``f_lo_hz``, but no more than half the record (so that
+    at least three segments are averaged at 50 % overlap). ``f_lo_hz = 0`` gives the default
+    of :func:`estimate_frequency_response` (a quarter of the record)."""
+    n = int(n_samples)
+    cap = 1 << max(3, math.floor(math.log2(max(n / 2, 8))))
+    if not (math.isfinite(f_lo_hz) and f_lo_hz > 0):
+        return min(1 << max(3, math.floor(math.log2(max(n / 4, 8)))), n)
+    want = 1 << max(3, math.ceil(math.log2(4.0 * sample_rate_hz / f_lo_hz)))
+    return min(want, cap, n)

@@ -43,6 +43,16 @@ class ReproduceSettings:
     frequencies_hz: tuple[float, ...] = (50.0, 200.0)
     scan_hz: tuple[float, ...] = tuple(float(f) for f in range(30, 310, 10))
     figure_cycles: int = 4
+    # closed-loop positioning (issue 13): move lengths (rad) per method, tolerance (rad) and
+    # sensor resolution (rad per count); the DC-gain moves stop at 1 rad to keep the demo fast
+    move_lengths_rad: dict[str, tuple[float, ...]] = field(
+        default_factory=lambda: {
+            "inverse": (1e-3, 1e-2, 0.1, 1.0, 3.0),
+            "dc-gain": (1e-3, 1e-2, 0.1, 1.0),
+        }
+    )
+    move_tolerance_rad: float = 2e-6
+    move_sensor_resolution_rad: float = 1e-7
 
 
 @dataclass(frozen=True)
@@ -230,6 +240,8 @@ def compute_metrics(
     ident = identification_section(model)
     progress("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
     metrics_speed, device_info, findings = speed_section(model, s)
+    progress("closed-loop moves of 1 mrad to 3 rad on the paper device (inverse, DC-gain)")
+    moves = positioning_section(model, s, metrics_speed)
     metrics: dict[str, Any] = {
         "amplitude": s.amplitude_um,
         "output_unit": model.output_unit,
@@ -263,6 +275,7 @@ def compute_metrics(
         "speed": metrics_speed,
         "device": device_info,
         "fig8_findings": findings,
+        "positioning": moves,
         "paper": {
             "fig8": {
                 "inverse_max": 0.42,
@@ -323,6 +336,151 @@ def speed_section(
         "unit": curve.unit,
     }
     return speed, info, fig8_findings(curve)
+
+
+def positioning_section(
+    model: ActuatorModel, s: ReproduceSettings, speed: dict[str, Any]
+) -> dict[str, Any]:
+    """Closed-loop moves on the calibrated paper device, from rest: time to target against
+    move length, per method. Each method drives at the frequency where the Fig. 8 sweep above
+    found it fastest (the pick ``design`` makes, without repeating the sweep; the pulses peak
+    near 35 V, inside the default +-150 V range, which the plan checks)."""
+    from .._control.positioning import PositionSensor, plan_positioning, simulate_move
+    from .._feedforward.core import InputLimits
+    from .._motor.devicefile import load_device, paper_device_path
+
+    start = time.perf_counter()
+    device, drive = load_device(paper_device_path())
+    sensor = PositionSensor(resolution=s.move_sensor_resolution_rad)
+    out: dict[str, Any] = {
+        "tolerance_rad": s.move_tolerance_rad,
+        "sensor_resolution_rad": s.move_sensor_resolution_rad,
+        "methods": {},
+    }
+    key = {"inverse": "inverse", "dc-gain": "dc_gain"}
+    for method, lengths in s.move_lengths_rad.items():
+        v = speed[key[method]]
+        best = max(range(len(v)), key=lambda i: v[i])
+        plan = plan_positioning(
+            device,
+            model,
+            method=method,
+            drive=drive,
+            frequency_hz=float(speed["frequency_hz"][best]),
+            limits=InputLimits(),
+        )
+        rows = []
+        for length in lengths:
+            r = simulate_move(
+                plan, length, tolerance=s.move_tolerance_rad, sensor=sensor, trace_rate_hz=1000.0
+            )
+            rows.append(
+                {
+                    "length_rad": length,
+                    "time_to_target_s": r.time_to_target_s,
+                    "coarse_time_s": r.coarse_time_s,
+                    "coarse_steps": r.coarse_steps,
+                    "approach_steps": r.approach_steps,
+                    "fine_moves": r.fine_moves,
+                    "final_error_rad": r.final_error,
+                    "max_overshoot_rad": r.max_overshoot,
+                    "settled": r.settled,
+                }
+            )
+        out["methods"][method] = {
+            "frequency_hz": plan.frequency_hz,
+            "steady_speed_rad_s": plan.steady_step * plan.frequency_hz,
+            "fine_stroke_rad": plan.fine_stroke,
+            "moves": rows,
+        }
+    out["elapsed_s"] = time.perf_counter() - start
+    return out
+
+
+def _fig_positioning(moves: dict[str, Any], path: Path) -> None:
+    import matplotlib.pyplot as plt
+
+    fig, a = plt.subplots(figsize=(7, 4.2))
+    styles = {"inverse": ("o-", "inversion"), "dc-gain": ("d--", "DC-gain")}
+    for method, m in moves["methods"].items():
+        style, label = styles.get(method, ("x-", method))
+        rows = [r for r in m["moves"] if r["time_to_target_s"] is not None]
+        a.loglog(
+            [r["length_rad"] for r in rows],
+            [r["time_to_target_s"] for r in rows],
+            style,
+            label=f"{label} at {m['frequency_hz']:.4g} Hz",
+        )
+    a.set_xlabel("move length (rad)")
+    a.set_ylabel("time to target (s)")
+    a.set_title(
+        f"Closed loop, calibrated paper device: within {moves['tolerance_rad'] * 1e6:g} urad "
+        f"({moves['sensor_resolution_rad'] * 1e6:g} urad sensor)",
+        fontsize=10,
+    )
+    a.grid(True, which="both", alpha=0.3)
+    a.legend()
+    fig.tight_layout()
+    _png(fig, path)
+
+
+def _positioning_html(metrics: dict[str, Any], figure: Path) -> str:
+    mv = metrics["positioning"]
+    methods = mv["methods"]
+    lengths = sorted({r["length_rad"] for m in methods.values() for r in m["moves"]})
+    head = "".join(
+        f"<th>{html.escape(k)}: time to target (s)</th><th>steps (coarse/approach/fine)</th>"
+        f"<th>final error (urad)</th>"
+        for k in methods
+    )
+    body = []
+    for length in lengths:
+        cells = [f"<td>{length:g}</td>"]
+        for m in methods.values():
+            r = next((r for r in m["moves"] if r["length_rad"] == length), None)
+            if r is None:
+                cells.append("<td>not run</td><td>-</td><td>-</td>")
+                continue
+            t = r["time_to_target_s"]
+            cells.append(
+                f"<td>{'-' if t is None else f'{t:.4g}'}</td>"
+                f"<td>{r['coarse_steps']}/{r['approach_steps']}/{r['fine_moves']}</td>"
+                f"<td>{r['final_error_rad'] * 1e6:.3f}</td>"
+            )
+        body.append("<tr>" + "".join(cells) + "</tr>")
+    info = "; ".join(
+        f"{k}: {m['frequency_hz']:.4g} Hz, steady {m['steady_speed_rad_s']:.3f} rad/s"
+        for k, m in methods.items()
+    )
+    png = base64.b64encode(figure.read_bytes()).decode("ascii")
+    ratio = ""
+    inv, dc = methods.get("inverse"), methods.get("dc-gain")
+    if inv and dc:
+        common = [
+            (a, b)
+            for a in inv["moves"]
+            for b in dc["moves"]
+            if a["length_rad"] == b["length_rad"] and a["length_rad"] >= 0.1
+        ]
+        if common:
+            a, b = common[-1]
+            ratio = (
+                f" At {a['length_rad']:g} rad the DC-gain drive's coarse phase takes "
+                f"{b['coarse_time_s'] / a['coarse_time_s']:.2f} times as long as the inversion's "
+                f"({b['coarse_time_s']:.3g} s against {a['coarse_time_s']:.3g} s)."
+            )
+    return f"""<p>The job the speed is for: a closed-loop move from rest to a target
+(<code>stickslip move</code>). Coarse stick-slip steps with the method's drive, an approach
+with single steps of reduced amplitude, then the actuator's own stroke (a slow smooth move of
+its offset, inverted exactly, while the disk sticks), measured with a sensor of
+{mv["sensor_resolution_rad"] * 1e6:g} urad per count until the error is inside half a count,
+then hold. The body's dynamics and Coulomb friction are simulated block by block. Drives
+(the fastest of the Fig. 8 sweep above): {html.escape(info)}.{ratio} Short moves are taken up
+by the fine stroke alone and cost the same with either drive; the final error is set by the
+sensor's count, not by the drive.</p>
+<img alt="positioning.png" src="data:image/png;base64,{png}">
+<table><tr><th>length (rad)</th>{head}</tr>{"".join(body)}</table>
+<p>This section took {mv["elapsed_s"]:.1f} s.</p>"""
 
 
 def _html(metrics: dict[str, Any], figures: dict[str, Path], elapsed_s: float) -> str:
@@ -400,6 +558,8 @@ why the continuous-time model is inverted.</p>
 <h2>Tracking error against driving frequency</h2>{img("error_scan.png")}
 <h2>Fig. 8: motor speed against driving frequency</h2>{img("fig8_speed.png")}
 {_speed_html(metrics)}
+<h2>Closed-loop positioning: time to target against move length</h2>
+{_positioning_html(metrics, figures["positioning.png"])}
 <p>Generated by stickslip in {elapsed_s:.1f} s.</p>
 </body></html>
 """
@@ -544,7 +704,9 @@ def reproduce(
             "error_scan.png": tmp / "error_scan.png",
             "fig8_speed.png": tmp / "fig8_speed.png",
             "fig3_fit.png": tmp / "fig3_fit.png",
+            "positioning.png": tmp / "positioning.png",
         }
+        _fig_positioning(metrics["positioning"], figures["positioning.png"])
         _fig_bode(model, low, figures["fig3_bode.png"])
         from .._identify.fit import bode_figure
 

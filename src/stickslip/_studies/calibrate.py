@@ -27,7 +27,7 @@ import scipy.optimize
 import scipy.stats
 from numpy.typing import NDArray
 
-from .._errors import StickslipError
+from .._errors import InputLimitError, StickslipError
 from .._feedforward.registry import METHOD_ENTRIES
 from .._io import atomic_write_text
 from .._model.model import ActuatorModel
@@ -70,7 +70,12 @@ def read_speeds(path: str | os.PathLike[str]) -> SpeedData:
     p = Path(path)
     if not p.is_file():
         raise StickslipError(f"speed file {p} not found; give a CSV with frequency_hz,method,speed")
-    text = p.read_text(encoding="utf-8")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise StickslipError(
+            f"speed file {p} is not UTF-8 text; give a CSV with frequency_hz,method,speed"
+        ) from None
     rows = [r for r in csv.reader(io.StringIO(text))]
     body = [(i, r) for i, r in enumerate(rows, start=1) if r and not r[0].lstrip().startswith("#")]
     if not body:
@@ -121,6 +126,11 @@ def read_speeds(path: str | os.PathLike[str]) -> SpeedData:
         rel.append(rl)
     if not f:
         raise StickslipError(f"speed file {p} has a header but no data rows")
+    if not any(x > 0 for x in w):
+        raise StickslipError(
+            f"speed file {p}: every point has weight 0, so there is nothing to fit; give at "
+            "least one point a positive weight"
+        )
     return SpeedData(np.array(f), tuple(m), np.array(s), np.array(w), tuple(rel), source=str(p))
 
 
@@ -176,6 +186,10 @@ def _residual(measured: float, sim: float, threshold: float | None, relation: st
     return apply_threshold(sim, threshold) - measured
 
 
+class _Exhausted(Exception):
+    """The evaluation budget is spent."""
+
+
 def calibrate(
     data: SpeedData,
     model: ActuatorModel,
@@ -206,6 +220,14 @@ def calibrate(
             )
     if len(data) < 1:
         raise StickslipError("the speed data has no points")
+    if not np.any(np.asarray(data.weight) > 0):
+        raise StickslipError("every point has weight 0, so there is nothing to fit")
+    if isinstance(max_evaluations, bool) or not (
+        isinstance(max_evaluations, int) and max_evaluations >= 1
+    ):
+        raise StickslipError(
+            f"max_evaluations must be a whole number >= 1, got {max_evaluations!r}"
+        )
     initial = {k: get_parameter(start, drive, k) for k in free}
     bounds = {}
     for k, b in FREE_PARAMETERS.items():
@@ -267,49 +289,72 @@ def calibrate(
             speeds.append(motor_speed(dev, model, float(f), m, drv, tips=tips_memo[key]).speed)
         return speeds
 
+    best_seen: list[tuple[float, NDArray[np.float64]]] = []
+
     def cost(theta: NDArray[np.float64]) -> float:
         nonlocal count
+        if count >= max_evaluations:
+            raise _Exhausted
         count += 1
         try:
             sims = simulate_all(unpack(theta))
         except StickslipError:
-            return 1e9
-        r = [
-            math.sqrt(w) * _residual(float(meas), s, threshold, rel)
-            for meas, s, w, rel in zip(data.speed, sims, data.weight, data.relation, strict=True)
-        ]
+            c = 1e9
+        else:
+            r = [
+                math.sqrt(w) * _residual(float(meas), s, threshold, rel)
+                for meas, s, w, rel in zip(
+                    data.speed, sims, data.weight, data.relation, strict=True
+                )
+            ]
+            c = float(np.sum(np.square(r)))
         if progress is not None and count % 25 == 0:
-            progress(f"evaluation {count}: cost {float(np.sum(np.square(r))):.4g}")
-        return float(np.sum(np.square(r)))
+            progress(f"evaluation {count}: cost {c:.4g}")
+        if not best_seen or c < best_seen[0][0]:
+            best_seen[:] = [(c, np.array(theta, dtype=float))]
+        return c
+
+    # Every point checked at the start values before any search (a request that cannot be
+    # simulated, e.g. a point too long for the memory budget, is refused here, not scored as
+    # a bad fit); an input beyond the amplifier limits is a legitimate bad score.
+    try:
+        simulate_all(initial)
+    except InputLimitError:
+        pass
+    if progress is not None:
+        progress(f"fitting {', '.join(free)} to {len(data)} points")
 
     # A global look first (a scrambled Sobol sample of the bounded parameter box, fixed seed so
-    # the fit is reproducible), then Nelder-Mead from the best few points.
+    # the fit is reproducible), then Nelder-Mead from the best few points; never more than
+    # max_evaluations evaluations in all (a small budget shrinks the global look first).
     theta0 = pack(initial)
     dim = len(names)
-    sample = scipy.stats.qmc.Sobol(dim, scramble=True, seed=20260613).random(n_global)
-    candidates = [theta0, *list(-3.0 + 6.0 * sample)]
-    scored = sorted(((cost(t), i) for i, t in enumerate(candidates)), key=lambda c: c[0])
-    budget = max(max_evaluations - count, 20)
-    best = None
-    for _, i in scored[:n_local]:
-        t_start = candidates[i]
-        simplex = t_start + np.vstack([np.zeros(dim), 0.5 * np.eye(dim)])
-        res = scipy.optimize.minimize(
-            cost,
-            t_start,
-            method="Nelder-Mead",
-            options={
-                "maxfev": budget // n_local,
-                "xatol": 1e-3,
-                "fatol": 1e-7,
-                "initial_simplex": simplex,
-            },
-        )
-        if best is None or res.fun < best.fun:
-            best = res
-    assert best is not None
-    res = best
-    fitted = unpack(res.x)
+    n_sobol = min(n_global, max(0, max_evaluations // 2 - 1))
+    # the first n_sobol points of the n_global sample: the same points as an unbounded fit's
+    sample = scipy.stats.qmc.Sobol(dim, scramble=True, seed=20260613).random(max(n_global, 1))
+    candidates = [theta0, *list(-3.0 + 6.0 * sample[:n_sobol])]
+    try:
+        scored = sorted(((cost(t), i) for i, t in enumerate(candidates)), key=lambda c: c[0])
+        budget = max_evaluations - count
+        for _, i in scored[:n_local]:
+            if budget // n_local < 1:
+                break
+            t_start = candidates[i]
+            simplex = t_start + np.vstack([np.zeros(dim), 0.5 * np.eye(dim)])
+            scipy.optimize.minimize(
+                cost,
+                t_start,
+                method="Nelder-Mead",
+                options={
+                    "maxfev": budget // n_local,
+                    "xatol": 1e-3,
+                    "fatol": 1e-7,
+                    "initial_simplex": simplex,
+                },
+            )
+    except _Exhausted:
+        pass  # the budget is spent: keep the best point seen
+    fitted = unpack(best_seen[0][1])
     device, drv = set_parameters(start, drive, fitted)
     sims = simulate_all(fitted)
     points = tuple(
