@@ -289,3 +289,14 @@ def test_actuator_stream_is_one_simulate_call(name, hold):
     y, dy = stream.finish()
     assert np.array_equal(np.concatenate([*ys, y]), ref.y)
     assert np.array_equal(np.concatenate([*dys, dy]), ref.dy)
+
+
+def test_a_cancelled_section_takes_the_reference_path():
+    # zeros on a pole pair: that section is not seen at the output (found by hypothesis in
+    # test_feedforward); the whole-state recursion handles it
+    pair = _resonance(200, 0.5)
+    model = ss.ActuatorModel.from_zpk(pair, [-1256.6370614359173, *pair], 1256.6370614359173)
+    assert sim._sections(model, FS, "cubic") is None
+    t = np.arange(3000) / FS
+    r = ss.simulate(model, np.ones(t.size), FS, hold="zoh")
+    np.testing.assert_allclose(r.y, 1 - np.exp(-1256.6370614359173 * t), atol=1e-12)

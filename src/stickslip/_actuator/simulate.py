@@ -235,8 +235,9 @@ def _build_sections(model: ActuatorModel, sample_rate_hz: float, hold: Hold) -> 
         to_w[2 * s : 2 * s + 2, rows] = obs
         b_w[2 * s : 2 * s + 2, 0] = obs @ ss.b[rows, 0]
         if size == 2:
-            if np.linalg.cond(obs / np.linalg.norm(obs, axis=1, keepdims=True)) > _MAX_CONDITION:
-                return None  # a section hardly seen in y (or y') alone
+            norms = np.linalg.norm(obs, axis=1, keepdims=True)
+            if not np.all(norms > 0) or np.linalg.cond(obs / norms) > _MAX_CONDITION:
+                return None  # a section not seen in y (or y') on its own, e.g. cancelled
             from_w[rows, 2 * s : 2 * s + 2] = np.linalg.inv(obs)
             # d/dt [c x, c A x / om] by Cayley-Hamilton (A^2 = tr(A) A - det(A) I)
             a_w[2 * s : 2 * s + 2, 2 * s : 2 * s + 2] = [[0.0, om], [-om, np.trace(block)]]
@@ -269,6 +270,8 @@ def _build_sections(model: ActuatorModel, sample_rate_hz: float, hold: Hold) -> 
         coefs[s, :4] = phi[rows, rows].ravel()
         coefs[s, 4:6] = g[rows]
         coefs[s, 6] = omega[s]
+    if not all(np.all(np.isfinite(a)) for a in (coefs, taps_y, taps_dy, e, to_w, from_w)):
+        return None  # pragma: no cover - a safeguard; the reference path reports what it can
     return _Sections(
         coefs=coefs,
         groups=section_groups(len(blocks)),
