@@ -266,7 +266,9 @@ def test_times_are_shared_read_only():
     np.testing.assert_array_equal(c.t_s, np.arange(999) * (1 / FS))
 
 
-@pytest.mark.parametrize("name", ["relative-degree-3", "eleven-poles", "biproper", "close-poles"])
+@pytest.mark.parametrize(
+    "name", ["paper", "first-order", "relative-degree-3", "eleven-poles", "biproper", "close-poles"]
+)
 @pytest.mark.parametrize("hold", HOLDS)
 def test_actuator_stream_is_one_simulate_call(name, hold):
     # the positioning plant's stream runs the same path as simulate (sections or whole state)
@@ -280,8 +282,9 @@ def test_actuator_stream_is_one_simulate_call(name, hold):
     ref = ss.simulate(model, u, FS, hold=hold)
     stream = ActuatorStream(model, FS, hold=hold)
     ys, dys, i = [], [], 0
+    sizes = iter([1, 1, 2, 1])  # the first blocks shorter than the hold's reach, then random
     while i < u.size:
-        k = int(rng.integers(1, 400))
+        k = next(sizes, None) or int(rng.integers(1, 400))
         y, dy = stream.push(u[i : i + k])
         ys.append(y)
         dys.append(dy)

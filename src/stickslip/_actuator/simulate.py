@@ -177,7 +177,7 @@ class _Sections:
     taps_dy: NDArray[np.float64]
     lag: int
     width: int
-    e: NDArray[np.float64]  # (width, 2 * sections): E_j
+    e: NDArray[np.float64]  # (width - 1, 2 * sections): E_j (E_{width-1} = 0 left out)
     to_w: NDArray[np.float64]  # (2 * sections, n): w = to_w x
     from_w: NDArray[np.float64]  # (n, 2 * sections): x = from_w w
 
@@ -279,7 +279,7 @@ def _build_sections(model: ActuatorModel, sample_rate_hz: float, hold: Hold) -> 
         taps_dy=np.pad(taps_dy, (0, _TAPS))[:_TAPS],
         lag=lag,
         width=width,
-        e=e,
+        e=np.ascontiguousarray(e[: width - 1]),
         to_w=to_w,
         from_w=from_w,
     )
@@ -392,9 +392,9 @@ def simulate(
         return _simulate_reference(model, u, sample_rate_hz, x_init, hold)
     width, lag = sec.width, sec.lag
     pre, post = _pad_values(u, lag, width - lag - 1)
-    # the padded input up = [pre, u, post] at 0 .. width - 1 and at n - 1 .. n + width - 2
-    first = np.array((pre + u[:width].tolist() + post)[:width])
-    last = np.array((pre + u[-width:].tolist() + post)[-width:])
+    # the padded input up = [pre, u, post] at 0 .. width - 2 and at n - 1 .. n + width - 3
+    first = np.array((pre + u[:width].tolist() + post)[: width - 1])
+    last = np.array((pre + u[-width:].tolist() + post)[-width:][: width - 1])
     with np.errstate(invalid="ignore", over="ignore"):  # non-finite samples: refused below
         w0 = (sec.to_w @ x_init - first @ sec.e).reshape(-1, 2)
     y, dy, w = sections_recursion(

@@ -119,7 +119,7 @@ class ActuatorStream:
             lag, count = self._lag, stop - first
             if self._w is None:  # rest at the first sample, as simulate starts from x0 = 0
                 x_init = np.zeros(self.model.state_space().order)
-                self._w = (sec.to_w @ x_init - up[: sec.width] @ sec.e).reshape(-1, 2)
+                self._w = (sec.to_w @ x_init - up[: sec.width - 1] @ sec.e).reshape(-1, 2)
             post = np.zeros(_TAPS - 1 - lag)  # the kernel's taps read up[k + 2] at most
             tail_in = up[lag + count : lag + count + post.size]
             post[: tail_in.size] = tail_in
