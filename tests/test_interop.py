@@ -82,3 +82,10 @@ def test_discrete_model_converts_back(paper_rad_s):
         n = a.shape[0]
         h = [(c @ np.linalg.solve(zk * np.eye(n) - a, b))[0, 0] + dd[0, 0] for zk in z]
         np.testing.assert_allclose(h, d.frequency_response(f), rtol=1e-8)
+
+
+def test_simulate_takes_foreign_models(paper_systems, paper_rad_s):
+    u = np.sin(2 * np.pi * 300 * np.arange(2000) / 100_000.0)
+    want = ss.simulate(paper_rad_s, u, 100_000.0).y
+    got = ss.simulate(paper_systems["control.ss"], u, 100_000.0).y
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9 * np.max(np.abs(want)))

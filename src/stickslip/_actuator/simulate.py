@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._actuator.kernels import _TAPS, section_groups, sections_recursion, simulate_recursion
 from .._errors import StickslipError
-from .._model.model import ActuatorModel
+from .._model.model import ActuatorModel, as_model
 
 Hold = Literal["zoh", "foh", "cubic"]
 
@@ -367,7 +367,8 @@ def simulate(
     Parameters
     ----------
     model:
-        The actuator model.
+        The actuator model (a python-control or :mod:`scipy.signal` continuous-time system is
+        converted, s in rad/s).
     u:
         Input samples (model input unit), one per sample interval.
     sample_rate_hz:
@@ -385,6 +386,7 @@ def simulate(
         discretization is computed once per model, sample rate and hold, and kept with the
         model.
     """
+    model = as_model(model)
     u, x_init = _check_arguments(model, u, sample_rate_hz, x0)
     sec = _sections(model, sample_rate_hz, hold)
     if sec is None:
