@@ -1,4 +1,4 @@
-"""Compiled inner loops (numba, cached on disk). Pure array in, array out; no allocation inside."""
+"""Compiled inner loops (numba, cached on disk). Pure array in, array out."""
 
 from __future__ import annotations
 
@@ -131,6 +131,207 @@ def simulate_recursion(
     return y, dy, x
 
 
+# ---------------------------------------------------------------------- sections (fast path)
+# The model in block-diagonal coordinates is a sum of independent sections (2x2 or 1x1 blocks).
+# Each section is run as a 2x2 recursion whose states are its contributions to y and to
+# dy / omega_s, driven by one input sample: the hold's other input samples are taken out of the
+# state and put back as three taps on the outputs (the coordinates are set up by
+# ``simulate._Sections``). The outputs are then sums of states: per sample and section, six
+# multiply-adds for the step and one for dy.
+#
+# The samples go in chunks; a chunk reads the input record in place, or (at the two ends, where
+# the hold needs samples before or after the record) a small buffer of the padded input. Each
+# chunk is run by groups of at most 4 sections whose states stay in registers; the first group
+# writes the outputs (with the taps), the others add to them. Indices are unsigned in the loops
+# (no code for negative indices), which with the registers makes the difference: about 3x.
+# No fastmath (not even contraction to multiply-adds): every operation rounds as written, so a
+# sample's result does not depend on which compiled variant (buffer or in place, read-only input
+# or not) ran it, and a stream of blocks gives one call's results bit for bit.
+
+_CHUNK = 512
+_TAPS = 3  # taps on up[k], up[k + 1], up[k + 2]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _u(i):
+    # an index as unsigned: no code for negative (wrap-around) indices in the loops
+    return numba.uint64(i)
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _coefs(m, s):
+    return m[s, 0], m[s, 1], m[s, 2], m[s, 3], m[s, 4], m[s, 5], m[s, 6]
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _step(c, p, q, v):
+    # one section: [p, q] <- [[c0, c1], [c2, c3]] [p, q] + [c4, c5] v
+    return (c[4] * v + c[0] * p) + c[1] * q, (c[5] * v + c[2] * p) + c[3] * q
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _out(first, taps, ty, td, v0, v1, v2, yk, dyk, sy, sd):
+    # the outputs at a sample (inputs v0, v1, v2 there and after it; outputs so far yk, dyk)
+    # with the sums sy, sd of a group's states: the first group writes them (with the taps,
+    # if any), the others add to them
+    if first and taps:
+        ay = (ty[0] * v0 + ty[1] * v1) + ty[2] * v2
+        ad = (td[0] * v0 + td[1] * v1) + td[2] * v2
+        return ay + sy, ad + sd
+    if first:
+        return sy, sd
+    return yk + sy, dyk + sd
+
+
+@numba.njit(cache=True, nogil=True)
+def _group1(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+    a = _coefs(m, s)
+    p0, q0 = w[s, 0], w[s, 1]
+    c0, off, n_upd = _u(c0), _u(off), _u(n_upd)
+    for i in range(_u(n_out)):
+        j, k = off + i, c0 + i
+        y[k], dy[k] = _out(
+            first, taps, ty, td, src[j], src[j + _u(1)], src[j + _u(2)], y[k], dy[k], p0, a[6] * q0
+        )
+        if i < n_upd:
+            p0, q0 = _step(a, p0, q0, src[j])
+    w[s, 0], w[s, 1] = p0, q0
+
+
+@numba.njit(cache=True, nogil=True)
+def _group2(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+    a, b = _coefs(m, s), _coefs(m, s + 1)
+    p0, q0, p1, q1 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1]
+    c0, off, n_upd = _u(c0), _u(off), _u(n_upd)
+    for i in range(_u(n_out)):
+        j, k = off + i, c0 + i
+        sy = p0 + p1
+        sd = a[6] * q0 + b[6] * q1
+        y[k], dy[k] = _out(
+            first, taps, ty, td, src[j], src[j + _u(1)], src[j + _u(2)], y[k], dy[k], sy, sd
+        )
+        if i < n_upd:
+            v = src[j]
+            p0, q0 = _step(a, p0, q0, v)
+            p1, q1 = _step(b, p1, q1, v)
+    w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1] = p0, q0, p1, q1
+
+
+@numba.njit(cache=True, nogil=True)
+def _group3(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+    a, b, c = _coefs(m, s), _coefs(m, s + 1), _coefs(m, s + 2)
+    p0, q0, p1, q1, p2, q2 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1], w[s + 2, 0], w[s + 2, 1]
+    c0, off, n_upd = _u(c0), _u(off), _u(n_upd)
+    for i in range(_u(n_out)):
+        j, k = off + i, c0 + i
+        sy = (p0 + p1) + p2
+        sd = (a[6] * q0 + b[6] * q1) + c[6] * q2
+        y[k], dy[k] = _out(
+            first, taps, ty, td, src[j], src[j + _u(1)], src[j + _u(2)], y[k], dy[k], sy, sd
+        )
+        if i < n_upd:
+            v = src[j]
+            p0, q0 = _step(a, p0, q0, v)
+            p1, q1 = _step(b, p1, q1, v)
+            p2, q2 = _step(c, p2, q2, v)
+    w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1] = p0, q0, p1, q1
+    w[s + 2, 0], w[s + 2, 1] = p2, q2
+
+
+@numba.njit(cache=True, nogil=True)
+def _group4(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+    a, b, c, d = _coefs(m, s), _coefs(m, s + 1), _coefs(m, s + 2), _coefs(m, s + 3)
+    p0, q0, p1, q1 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1]
+    p2, q2, p3, q3 = w[s + 2, 0], w[s + 2, 1], w[s + 3, 0], w[s + 3, 1]
+    c0, off, n_upd = _u(c0), _u(off), _u(n_upd)
+    for i in range(_u(n_out)):
+        j, k = off + i, c0 + i
+        sy = (p0 + p1) + (p2 + p3)
+        sd = (a[6] * q0 + b[6] * q1) + (c[6] * q2 + d[6] * q3)
+        y[k], dy[k] = _out(
+            first, taps, ty, td, src[j], src[j + _u(1)], src[j + _u(2)], y[k], dy[k], sy, sd
+        )
+        if i < n_upd:
+            v = src[j]
+            p0, q0 = _step(a, p0, q0, v)
+            p1, q1 = _step(b, p1, q1, v)
+            p2, q2 = _step(c, p2, q2, v)
+            p3, q3 = _step(d, p3, q3, v)
+    w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1] = p0, q0, p1, q1
+    w[s + 2, 0], w[s + 2, 1], w[s + 3, 0], w[s + 3, 1] = p2, q2, p3, q3
+
+
+@numba.njit(cache=True, nogil=True)
+def _sections_kernel(m, groups, taps_y, taps_dy, u, pre, post, w, y, dy):
+    # up = [pre, u, post]; chunk samples k = c0 .. c1 - 1 read up[k .. k + 2]
+    n = y.shape[0]
+    lag = pre.shape[0]
+    ty = (taps_y[0], taps_y[1], taps_y[2])
+    td = (taps_dy[0], taps_dy[1], taps_dy[2])
+    taps = False
+    for j in range(_TAPS):
+        taps = taps or ty[j] != 0.0 or td[j] != 0.0
+    buf = np.empty(_CHUNK + _TAPS - 1)
+    for c0 in range(0, n, _CHUNK):
+        c1 = min(n, c0 + _CHUNK)
+        size = c1 - c0
+        base = c0 - lag  # index in u of up[c0]
+        if base >= 0 and base + size + _TAPS - 1 <= n:
+            src, off = u, base
+        else:
+            for i in range(size + _TAPS - 1):
+                j = base + i
+                buf[i] = pre[j + lag] if j < 0 else (u[j] if j < n else post[j - n])
+            src, off = buf, 0
+        n_upd = size if c1 < n else size - 1  # no step after the last sample
+        s = 0
+        for g in range(groups.shape[0]):
+            count = groups[g]
+            if count == 1:
+                _group1(m, w, s, src, off, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
+            elif count == 2:
+                _group2(m, w, s, src, off, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
+            elif count == 3:
+                _group3(m, w, s, src, off, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
+            else:
+                _group4(m, w, s, src, off, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
+            s += count
+
+
+def section_groups(n_sections: int) -> NDArray[np.int64]:
+    """Sizes of the groups of sections run together (at most 4 each, as even as possible)."""
+    n_groups = -(-n_sections // 4)
+    base, more = divmod(n_sections, n_groups)
+    return np.array([base + 1] * more + [base] * (n_groups - more), dtype=np.int64)
+
+
+def sections_recursion(
+    coefs: NDArray[np.float64],
+    groups: NDArray[np.int64],
+    taps_y: NDArray[np.float64],
+    taps_dy: NDArray[np.float64],
+    u: NDArray[np.float64],
+    pre: NDArray[np.float64],
+    post: NDArray[np.float64],
+    w0: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Outputs y, dy at the samples of ``u`` and the section states at the last one.
+
+    ``coefs`` has one row ``[m00, m01, m10, m11, g0, g1]`` per section, ``w0`` (sections, 2)
+    the states at the first sample; the input seen by the recursion and the taps is
+    ``[pre, u, post]`` (``len(pre)`` is the hold's lag). See the comment above the kernels.
+    """
+    n = u.shape[0]
+    # one allocation for both: two large arrays freed together make glibc give the memory back
+    # to the system and fault it in again on the next call (1e6 samples: 4.6 ns/sample with
+    # one allocation, 6-11 with two, in the same run; bench_actuator)
+    out = np.empty((2, n))
+    y, dy = out[0], out[1]
+    w = np.array(w0, dtype=np.float64, order="C")
+    _sections_kernel(coefs, groups, taps_y, taps_dy, u, pre, post, w, y, dy)
+    return y, dy, w
+
+
 @numba.njit(cache=True, nogil=True)
 def _inverse_kernel(phi, weights, k_xi, k_eta, cab, d, eta0, u, eta):
     # d: rows y, y', ..., y^(r+1) in scaled time, shape (r + 2, N)
@@ -188,6 +389,171 @@ def inverse_recursion(
         eta,
     )
     return u, eta
+
+
+# ---------------------------------------------------------------------- exact inverse, streamed
+# The recursion of _inverse_kernel with the same floating-point operations in the same order (so
+# the same results, bit for bit), arranged for speed: the internal state (at most _LANES
+# entries, padded with zeros) in registers, the input terms unrolled, and what does not depend on
+# the state (the time scaling of the derivatives and the start of u's numerator) done first for a
+# chunk of samples. Padding adds exact zeros: an accumulator that starts at +0.0 is never -0.0,
+# so adding +-0.0 leaves it unchanged, and the padded states stay +0.0. The chain of dependent
+# operations per sample (1 + n_internal + 3 r additions) sets the speed.
+
+_INVERSE_CHUNK = 256
+_LANES = 4  # internal states held in registers by the stream kernel
+_MAX_TERMS = 9  # input terms (3 r, r <= 3) it unrolls
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _term(a0, a1, a2, a3, wa, wb, t, x0, x1):
+    # the four accumulators plus input term t: W_j[q, m] xi^(j)_m[k] + W_{3+j}[q, m] ...[k+1]
+    return (
+        a0 + (wa[t, 0] * x0 + wb[t, 0] * x1),
+        a1 + (wa[t, 1] * x0 + wb[t, 1] * x1),
+        a2 + (wa[t, 2] * x0 + wb[t, 2] * x1),
+        a3 + (wa[t, 3] * x0 + wb[t, 3] * x1),
+    )
+
+
+@numba.njit(cache=True, nogil=True)
+def _inverse_stream_kernel(raw, strided, params, r, state, u):
+    # u at the columns of raw (rows y, y', ..., y^(r+1), time in s). params: see inverse_params;
+    # state: [eta (_LANES), 1 if a previous block's last column follows, that column (r + 2),
+    # scratch]:
+    # eta is at that column (or, without one, at raw's first column); the kernel leaves eta at
+    # raw's last column and that column in the state. The columns run as v = 0 .. nv - 1:
+    # [previous, raw] or [raw].
+    rows = r + 2
+    nt = 3 * r
+    cab = params[0]
+    div = params[1 : 1 + rows]
+    o = 1 + rows
+    p00, p01, p02, p03 = params[o], params[o + 1], params[o + 2], params[o + 3]
+    p10, p11, p12, p13 = params[o + 4], params[o + 5], params[o + 6], params[o + 7]
+    p20, p21, p22, p23 = params[o + 8], params[o + 9], params[o + 10], params[o + 11]
+    p30, p31, p32, p33 = params[o + 12], params[o + 13], params[o + 14], params[o + 15]
+    o += 16
+    wa = params[o : o + _LANES * nt].reshape((nt, _LANES))
+    o += _LANES * nt
+    wb = params[o : o + _LANES * nt].reshape((nt, _LANES))
+    o += _LANES * nt
+    k_xi = params[o : o + r]
+    o += r
+    k0, k1, k2, k3 = params[o], params[o + 1], params[o + 2], params[o + 3]
+    # the derivative row m + j of input term t = j r + m
+    r0, r1, r2 = 0, 1 % r + 1 // r, 2 % r + 2 // r
+    r3, r4, r5 = 3 % r + 3 // r, 4 % r + 4 // r, 5 % r + 5 // r
+    r6, r7, r8 = 6 % r + 6 // r, 7 % r + 7 // r, 8 % r + 8 // r
+    e0, e1, e2, e3 = state[0], state[1], state[2], state[3]
+    lead = 1 if state[_LANES] != 0.0 else 0
+    n = raw.shape[1]
+    nv = n + lead
+    head = _LANES + 1 + rows  # the scratch space of the state after its head
+    d = state[head : head + rows * (_INVERSE_CHUNK + 1)].reshape((rows, _INVERSE_CHUNK + 1))
+    acc = state[head + rows * (_INVERSE_CHUNK + 1) : head + (rows + 1) * (_INVERSE_CHUNK + 1)]
+    for c0 in range(0, nv, _INVERSE_CHUNK):
+        size = min(_INVERSE_CHUNK, nv - c0)
+        cols = min(size + 1, nv - c0)  # and the next chunk's first column
+        for q in range(rows):
+            dv = div[q]
+            start = 0
+            if c0 == 0 and lead:
+                d[q, 0] = state[_LANES + 1 + q] / dv
+                start = 1
+            if strided:  # copy, then scale (vectorized)
+                for i in range(start, cols):
+                    d[q, i] = raw[q, c0 + i - lead]
+                for i in range(start, cols):
+                    d[q, i] /= dv
+            else:
+                for i in range(start, cols):
+                    d[q, i] = raw[q, c0 + i - lead] / dv
+        for i in range(size):
+            acc[i] = d[r, i]
+        for m in range(r):
+            km = k_xi[m]
+            for i in range(size):
+                acc[i] -= km * d[m, i]
+        for i in range(size):
+            acc[i] = (((acc[i] - k0 * e0) - k1 * e1) - k2 * e2) - k3 * e3
+            if i < cols - 1:  # eta at the next column (none after the last)
+                a0 = (((0.0 + p00 * e0) + p10 * e1) + p20 * e2) + p30 * e3
+                a1 = (((0.0 + p01 * e0) + p11 * e1) + p21 * e2) + p31 * e3
+                a2 = (((0.0 + p02 * e0) + p12 * e1) + p22 * e2) + p32 * e3
+                a3 = (((0.0 + p03 * e0) + p13 * e1) + p23 * e2) + p33 * e3
+                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 0, d[r0, i], d[r0, i + 1])
+                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 1, d[r1, i], d[r1, i + 1])
+                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 2, d[r2, i], d[r2, i + 1])
+                if nt > 3:
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 3, d[r3, i], d[r3, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 4, d[r4, i], d[r4, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 5, d[r5, i], d[r5, i + 1])
+                if nt > 6:
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 6, d[r6, i], d[r6, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 7, d[r7, i], d[r7, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 8, d[r8, i], d[r8, i + 1])
+                e0, e1, e2, e3 = a0, a1, a2, a3
+        for i in range(lead if c0 == 0 else 0, size):
+            u[c0 + i - lead] = acc[i] / cab
+    state[0], state[1], state[2], state[3] = e0, e1, e2, e3
+    if n > 0:
+        state[_LANES] = 1.0
+        for q in range(rows):
+            state[_LANES + 1 + q] = raw[q, n - 1]
+
+
+def inverse_params(
+    phi: NDArray[np.float64],
+    weights: NDArray[np.float64],
+    k_xi: NDArray[np.float64],
+    k_eta: NDArray[np.float64],
+    cab: float,
+    time_scale: float,
+) -> NDArray[np.float64] | None:
+    """The parameters of :func:`inverse_stream` for the recursion of :func:`inverse_recursion`
+    (the same arguments, and the time scale of the derivatives), or None when the internal
+    state (above 4) or the relative degree (above 3) is too large for the stream kernel.
+
+    One array: cab, the divisors time_scale**k (rows d^k y/dt^k -> d^k y/dtau^k), phi
+    transposed (padded to 4 x 4), the input weights W_j[:, m] and W_{3+j}[:, m] of the terms
+    t = j r + m (padded to 4 states), k_xi and k_eta (padded)."""
+    ni = phi.shape[0]
+    r = k_xi.shape[0]
+    if ni > _LANES or not 1 <= r <= _MAX_TERMS // 3:
+        return None
+    phi_t = np.zeros((_LANES, _LANES))
+    phi_t[:ni, :ni] = phi.T
+    wa = np.zeros((3 * r, _LANES))
+    wb = np.zeros((3 * r, _LANES))
+    for t, (j, m) in enumerate((j, m) for j in range(3) for m in range(r)):
+        wa[t, :ni] = weights[j, :, m]
+        wb[t, :ni] = weights[3 + j, :, m]
+    k_pad = np.zeros(_LANES)
+    k_pad[:ni] = k_eta
+    divisors = time_scale ** np.arange(r + 2)
+    parts = [[cab], divisors, phi_t.ravel(), wa.ravel(), wb.ravel(), k_xi, k_pad]
+    return np.concatenate([np.asarray(x, dtype=np.float64).ravel() for x in parts])
+
+
+def inverse_state(eta: NDArray[np.float64], r: int) -> NDArray[np.float64]:
+    """A new state of :func:`inverse_stream` holding the internal state ``eta`` (no previous
+    block), with the kernel's scratch space."""
+    state = np.zeros(_LANES + 1 + (r + 2) + (r + 3) * (_INVERSE_CHUNK + 1))
+    state[: eta.shape[0]] = eta
+    return state
+
+
+def inverse_stream(
+    raw: NDArray[np.float64], params: NDArray[np.float64], r: int, state: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Exact-inverse input at the columns of ``raw`` (rows y_d, y_d', ..., y_d^(r+1), time in
+    s), continuing from ``state`` (:func:`inverse_state`; updated in place, so the next block
+    continues from this one): bit for bit the input of :func:`inverse_recursion` on the scaled
+    derivatives of all blocks at once."""
+    u = np.empty(raw.shape[1])
+    _inverse_stream_kernel(raw, not raw.flags.c_contiguous, params, r, state, u)
+    return u
 
 
 @numba.njit(cache=True, nogil=True)

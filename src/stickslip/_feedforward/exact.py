@@ -21,6 +21,7 @@ from typing import ClassVar, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from .._actuator.kernels import inverse_state, inverse_stream
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.waveform import Trajectory
@@ -112,6 +113,8 @@ def exact_inverse_blocks(
     """
     plan = InversePlan.build(model, sample_rate_hz)
     eta = np.zeros(plan.form.n_internal) if eta0 is None else np.asarray(eta0, dtype=float)
+    params, r = plan.stream_params, plan.form.r
+    state = None if params is None else inverse_state(eta, r)  # carried in place
     last: NDArray[np.float64] | None = None
     for block in blocks:
         block = np.asarray(block, dtype=float)
@@ -122,7 +125,9 @@ def exact_inverse_blocks(
             )
         if block.shape[1] == 0:
             continue
-        if last is None:
+        if params is not None and state is not None:
+            u = inverse_stream(block[: r + 2], params, r, state)
+        elif last is None:
             u, eta = plan.run(block, eta)
         else:
             u, eta = plan.run(np.hstack([last, block]), eta)
