@@ -60,10 +60,20 @@ def _topic_of(module: str) -> str | None:
     return None
 
 
+def _source_order(name: str) -> tuple[str, int]:
+    """(module, line of the definition): a page lists its names as the modules define them."""
+    module = stickslip._EXPORTS.get(name, "")
+    try:
+        line = inspect.getsourcelines(getattr(stickslip, name))[1]
+    except (TypeError, OSError):
+        line = 0  # a constant
+    return module, line
+
+
 def names_by_topic() -> dict[str, list[str]]:
-    """The names of ``stickslip.__all__`` by topic, in the order of ``__all__`` (sorted)."""
+    """The names of ``stickslip.__all__`` by topic, module by module in definition order."""
     out: dict[str, list[str]] = {slug: [] for slug in TOPICS}
-    for name in stickslip.__all__:
+    for name in sorted(stickslip.__all__, key=_source_order):
         slug = _topic_of(stickslip._EXPORTS.get(name, ""))
         if slug is not None:
             out[slug].append(name)
