@@ -107,8 +107,12 @@ def method_options(p: argparse.ArgumentParser, *, skip: tuple[str, ...] = ()) ->
         for o in entry.options:
             if o.name not in seen:
                 seen.add(o.name)
+                shared = all(o in e.options for e in METHOD_ENTRIES)
                 p.add_argument(
-                    o.flag, type=o.type, metavar=o.metavar, help=f"{entry.name}: {o.help}"
+                    o.flag,
+                    type=o.type,
+                    metavar=o.metavar,
+                    help=o.help if shared else f"{entry.name}: {o.help}",
                 )
 
 

@@ -5,11 +5,13 @@ A method is a small frozen dataclass subclassing :class:`FeedforwardMethod`. It 
 trajectory derivatives (:meth:`~FeedforwardMethod.derivatives_needed`), a minimum-phase model
 or not (``minimum_phase_only``), the rest a finite move must hold before and after the motion
 (:meth:`~FeedforwardMethod.finite_move_rest`), the reconstruction between samples its input is
-meant for (``hold``), its name (the ``name`` field) and how it is built from command-line
-settings (:meth:`~FeedforwardMethod.from_settings`; the settings themselves are listed in
-:mod:`~stickslip._feedforward.registry`). :func:`~stickslip._feedforward.core.feedforward` checks
-the needs, calls ``compute``, applies the amplifier limits and returns the
-:class:`~stickslip._feedforward.core.Feedforward` result.
+meant for (``hold``: ``"cubic"``, the ideal smooth reconstruction, inverts the continuous
+model; ``"zoh"`` and ``"foh"`` invert the model held by a DAC, see
+:mod:`~stickslip._feedforward.held`), its name (the ``name`` field) and how it is built from
+command-line settings (:meth:`~FeedforwardMethod.from_settings`; the settings themselves are
+listed in :mod:`~stickslip._feedforward.registry`).
+:func:`~stickslip._feedforward.core.feedforward` checks the needs, calls ``compute``, applies
+the amplifier limits and returns the :class:`~stickslip._feedforward.core.Feedforward` result.
 
 :class:`SampledMethod` is the base of methods that map the desired samples to input samples
 (ZPETC, input shaping, a given input): they implement ``input_for`` only; the initial state and,
@@ -31,7 +33,7 @@ from .._errors import StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.spectral import Spectrum
 from .._waveform.waveform import Trajectory
-from .normalform import periodic_state
+from .held import check_hold, periodic_state_for
 
 __all__ = [
     "FeedforwardMethod",
@@ -87,8 +89,10 @@ class FeedforwardMethod(ABC):
     name
         The method's name in the registry, the command line and the results.
     hold
-        The reconstruction between samples the input is meant for (``"cubic"``: the smooth one
-        of the exact derivatives; ``"zoh"``: a DAC's staircase).
+        The reconstruction between samples the input is meant for: ``"cubic"`` (default for
+        most methods), the ideal smooth one (the samples of the continuous inverse input);
+        ``"zoh"``, a DAC's staircase, and ``"foh"``, linear interpolation (the model held by
+        that reconstruction is inverted on its samples). Each method says what it does with it.
     minimum_phase_only
         True when the method refuses models with right-half-plane zeros (its causal inverse of
         them is unbounded).
@@ -97,6 +101,9 @@ class FeedforwardMethod(ABC):
     name: str
     hold: Hold = "cubic"
     minimum_phase_only: ClassVar[bool] = False
+
+    def __post_init__(self) -> None:
+        check_hold(self.hold)
 
     @abstractmethod
     def compute(self, model: ActuatorModel, trajectory: Trajectory) -> MethodOutput:
@@ -167,7 +174,7 @@ class SampledMethod(FeedforwardMethod):
             x0 = (
                 periodic_initial_state(model, u[:per], fs, hold=hold)
                 if hold != "cubic"
-                else periodic_state(model, spectrum)
+                else periodic_state_for(model, spectrum, fs, hold)
             )
         return MethodOutput(u, x0, spectrum, hold)
 

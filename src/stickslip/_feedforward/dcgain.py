@@ -6,10 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._actuator.simulate import Hold
 from .._model.model import ActuatorModel
 from .._waveform.waveform import Trajectory
 from .base import FeedforwardMethod, MethodOutput
-from .normalform import periodic_state
+from .held import periodic_state_for
 
 __all__ = ["DCGain"]
 
@@ -22,9 +23,13 @@ class DCGain(FeedforwardMethod):
     ----------
     name
         The method's name in results (default ``"dc-gain"``).
+    hold
+        Hold-agnostic: the input is the same for every reconstruction; ``hold`` only says how
+        it is played, so the initial state is the periodic steady state under that hold.
     """
 
     name: str = "dc-gain"
+    hold: Hold = "cubic"
 
     def compute(self, model: ActuatorModel, trajectory: Trajectory) -> MethodOutput:
         """The scaled trajectory; on a periodic trajectory, with the state of the actuator's
@@ -32,5 +37,10 @@ class DCGain(FeedforwardMethod):
         n = model.state_space().order
         u = trajectory.y / model.dc_gain
         spectrum = trajectory.spectrum.scaled(1.0 / model.dc_gain)
-        x0 = periodic_state(model, spectrum) if trajectory.periodic else np.zeros(n)
-        return MethodOutput(u, x0, spectrum)
+        fs = trajectory.sample_rate_hz
+        x0 = (
+            periodic_state_for(model, spectrum, fs, self.hold)
+            if trajectory.periodic
+            else np.zeros(n)
+        )
+        return MethodOutput(u, x0, spectrum, self.hold)

@@ -8,8 +8,11 @@ derivatives: :class:`~stickslip._feedforward.normalform.InversePlan`), and the i
 from Eq. (7), ``u = (y_d^(r) - C A^r x_ref) / (C A^(r-1) B)``. :func:`exact_inverse_blocks`
 does it block by block with the state carried over.
 
-The continuous-time model is inverted, never the zero-order-hold discretization: G(z) of the
-paper's model has a sampling zero outside the unit circle, so 1/G(z) diverges.
+For the ideal smooth reconstruction (``hold="cubic"``) the continuous-time model is inverted,
+never the zero-order-hold discretization: G(z) of the paper's model has a sampling zero outside
+the unit circle, so 1/G(z) diverges. For a DAC's hold (``"zoh"``, ``"foh"``) the held model is
+inverted on its samples (:mod:`~stickslip._feedforward.held`): causal in the model's zeros,
+with the few samples of preview the sampling zero needs.
 """
 
 from __future__ import annotations
@@ -21,10 +24,13 @@ from typing import ClassVar, Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from .._actuator.simulate import Hold
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
+from .._waveform.spectral import sample_series
 from .._waveform.waveform import Trajectory
 from .base import FeedforwardMethod, MethodOutput
+from .held import HeldInverse, check_move_edges, held_periodic_inverse, held_periodic_state
 from .normalform import InversePlan, periodic_internal_state
 
 __all__ = ["ExactInverse", "exact_inverse_blocks"]
@@ -45,18 +51,30 @@ class ExactInverse(FeedforwardMethod):
         (default) is ``"periodic"`` for periodic trajectories and ``"zero"`` for finite moves.
     name
         The method's name in results (default ``"inverse"``).
+    hold
+        ``"cubic"`` (default): Eqs. (6)-(9) on the continuous model, the input's samples meant
+        for a smooth reconstruction. ``"zoh"`` / ``"foh"``: the model held by the DAC is
+        inverted so that the output samples equal the desired ones exactly: on a periodic
+        trajectory its periodic steady state (each harmonic divided by the held response), on
+        a finite move from rest causally in the model's zeros and backward in time (a preview
+        of a few tens of samples) in the sampling zeros. ``internal_state="zero"`` on a
+        periodic trajectory has no held counterpart and is refused.
     """
 
     internal_state: Literal["auto", "zero", "periodic"] = "auto"
     name: str = "inverse"
+    hold: Hold = "cubic"
     minimum_phase_only: ClassVar[bool] = True
 
     def derivatives_needed(self, model: ActuatorModel) -> int:
-        """r + 1: Eq. (7) reads y_d^(r), the quintic hold on xi_d one derivative more."""
-        return model.relative_degree + 1
+        """r + 1: Eq. (7) reads y_d^(r), the quintic hold on xi_d one derivative more; none with
+        a DAC's hold (the held model is inverted on the samples)."""
+        return model.relative_degree + 1 if self.hold == "cubic" else 0
 
     def compute(self, model: ActuatorModel, trajectory: Trajectory) -> MethodOutput:
         """The inverse input by Eq. (7) and the model state at t = 0 (Eq. 8)."""
+        if self.hold != "cubic":
+            return self._held(model, trajectory)
         r = model.relative_degree
         plan = InversePlan.build(model, trajectory.sample_rate_hz)
         start = self.internal_state
@@ -77,6 +95,36 @@ class ExactInverse(FeedforwardMethod):
         u, _ = plan.run(trajectory.derivatives[: r + 2], eta0)
         x0 = plan.reference_state(trajectory.derivatives[:, 0], eta0)
         return MethodOutput(u, x0, None)
+
+    def _held(self, model: ActuatorModel, trajectory: Trajectory) -> MethodOutput:
+        """The inverse of the held model (zoh/foh); see the class docstring."""
+        fs = trajectory.sample_rate_hz
+        hold = self.hold
+        start = self.internal_state
+        if start not in ("auto", "zero", "periodic"):
+            raise StickslipError(
+                f"unknown internal_state {start!r}; use 'auto', 'zero' or 'periodic'"
+            )
+        if trajectory.periodic:
+            if start == "zero":
+                raise StickslipError(
+                    f"internal_state='zero' on a periodic trajectory is defined for the cubic "
+                    f"reconstruction only; with hold={hold!r} use 'auto' (the periodic steady "
+                    "state) or a finite move from rest"
+                )
+            spec = held_periodic_inverse(model, trajectory.spectrum, fs, hold)
+            u = sample_series(spec, fs, trajectory.n_samples)[0]
+            return MethodOutput(u, held_periodic_state(model, spec, fs, hold), spec, hold)
+        if start == "periodic":
+            raise StickslipError(
+                "internal_state='periodic' needs a periodic trajectory; use 'zero' for moves"
+            )
+        sol = HeldInverse.of(model, fs, hold).move(trajectory.y)  # type: ignore[arg-type]
+        check_move_edges(
+            model, trajectory.y, sol.u, hold=hold, what="exact inverse", tolerance=1e-6,
+            post=False,
+        )  # fmt: skip
+        return MethodOutput(sol.u, sol.x0, None, hold)
 
 
 def exact_inverse_blocks(

@@ -25,6 +25,9 @@ trajectory's Fourier series into an :class:`~stickslip._feedforward.stable.Inver
 
 Both treat a finite move as one period of its record, so the record must end with enough rest
 for the (noncausal) input to settle; it is refused otherwise.
+
+With a DAC's hold (``hold="zoh"`` or ``"foh"``) G is the held model's response H(e^{j w T})
+(:mod:`~stickslip._feedforward.held`): the trade-off is made for the samples the DAC plays.
 """
 
 from __future__ import annotations
@@ -37,12 +40,13 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._actuator.simulate import Hold
 from .._errors import ModelError, StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.spectral import sample_series
 from .._waveform.waveform import Trajectory
 from .base import MoveRest, check_trajectory
-from .normalform import periodic_state
+from .held import inversion_response, periodic_state_for
 from .stable import _EDGE_TOL, InverseInput, StableMethod, _result, actuation_times, noncausal_rest
 
 __all__ = [
@@ -70,11 +74,15 @@ class OptimalInverse(StableMethod):
         R: a non-negative constant or callable of frequency in Hz.
     name
         The method's name in results (default ``"optimal"``).
+    hold
+        ``"cubic"`` (default): G of the continuous model; ``"zoh"`` / ``"foh"``: the held
+        model's response.
     """
 
     input_weight: Weight = 0.0
     error_weight: Weight = 1.0
     name: str = "optimal"
+    hold: Hold = "cubic"
 
     def inverse(self, model: ActuatorModel, trajectory: Trajectory) -> InverseInput:
         """:func:`optimal_inverse` with this method."""
@@ -88,7 +96,7 @@ class OptimalInverse(StableMethod):
         w = settings.get("input_weight", 0.0)
         if not (math.isfinite(w) and w >= 0):
             raise StickslipError(f"--input-weight must be >= 0, got {w}")
-        return cls(input_weight=w * model.dc_gain**2)
+        return cls(input_weight=w * model.dc_gain**2, hold=settings.get("hold", "cubic"))
 
 
 @dataclass(frozen=True)
@@ -106,14 +114,19 @@ class BandLimitedInverse(StableMethod):
         ``"dc-gain"``: the DC-gain drive outside the band; ``"zero"``: no input there.
     name
         The method's name in results (default ``"band-limited"``).
+    hold
+        ``"cubic"`` (default): G of the continuous model; ``"zoh"`` / ``"foh"``: the held
+        model's response inside the band (its DC gain is the model's).
     """
 
     band_hz: tuple[float, float]
     transition_hz: float | None = None
     outside: Literal["dc-gain", "zero"] = "dc-gain"
     name: str = "band-limited"
+    hold: Hold = "cubic"
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         lo, hi = (float(v) for v in self.band_hz)
         if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo <= hi):
             raise StickslipError(f"band_hz must be (low, high) with 0 <= low <= high, got {lo, hi}")
@@ -142,7 +155,7 @@ class BandLimitedInverse(StableMethod):
         band = settings.get("band_hz")
         if band is None:
             raise StickslipError("--method band-limited needs --band-hz LOW:HIGH")
-        return cls(band)
+        return cls(band, hold=settings.get("hold", "cubic"))
 
     @classmethod
     def from_uncertainty(
@@ -199,10 +212,12 @@ def _spectral_result(
     factor: NDArray[np.complex128],
     name: str,
     tolerance: float = _EDGE_TOL,
+    hold: Hold = "cubic",
 ) -> InverseInput:
     spec = trajectory.spectrum.scaled(factor)
-    u = sample_series(spec, trajectory.sample_rate_hz, trajectory.n_samples)[0]
-    x0 = periodic_state(model, spec)
+    fs = trajectory.sample_rate_hz
+    u = sample_series(spec, fs, trajectory.n_samples)[0]
+    x0 = periodic_state_for(model, spec, fs, hold)
     if not trajectory.periodic:
         edge = max(abs(u[0]), abs(u[-1]))
         if edge > tolerance * max(float(np.max(np.abs(u))), 1e-300):
@@ -222,7 +237,7 @@ def optimal_inverse(
     """U = conj(G) R / (R |G|^2 + Q) Y_d per harmonic of the trajectory's series."""
     check_trajectory(model, trajectory, 0)
     f = trajectory.spectrum.frequencies_hz
-    g = model.frequency_response(f)
+    g = inversion_response(model, f, trajectory.sample_rate_hz, method.hold)
     q = _weight(method.input_weight, f, "input weight")
     r = _weight(method.error_weight, f, "error weight")
     den = r * np.abs(g) ** 2 + q
@@ -231,7 +246,7 @@ def optimal_inverse(
         raise StickslipError(
             f"R |G|^2 + Q is zero at {bad:g} Hz: give a positive error or input weight there"
         )
-    return _spectral_result(model, trajectory, np.conj(g) * r / den, method.name)
+    return _spectral_result(model, trajectory, np.conj(g) * r / den, method.name, hold=method.hold)
 
 
 def band_weight(
@@ -261,7 +276,7 @@ def band_limited_inverse(
     """Exact inversion in the band, DC-gain drive (or no input) outside; see the module doc."""
     check_trajectory(model, trajectory, 0)
     f = trajectory.spectrum.frequencies_hz
-    g = model.frequency_response(f)
+    g = inversion_response(model, f, trajectory.sample_rate_hz, method.hold)
     w = band_weight(f, method.band_hz, method.transition_hz)
     inv = np.zeros_like(g)
     use = w > 0
@@ -271,4 +286,6 @@ def band_limited_inverse(
     rest = (1.0 - w) / model.dc_gain if method.outside == "dc-gain" else 0.0
     # the band edge's raised-cosine taper has a time kernel that decays only algebraically
     # (~1/t^3), so the record ends hold ~1e-6 of the input: allow 1e-5 there
-    return _spectral_result(model, trajectory, w * inv + rest, method.name, tolerance=1e-5)
+    return _spectral_result(
+        model, trajectory, w * inv + rest, method.name, tolerance=1e-5, hold=method.hold
+    )

@@ -6,12 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._actuator.simulate import Hold
 from .._errors import ModelError, StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.spectral import sample_series
 from .._waveform.waveform import Trajectory
 from .base import FeedforwardMethod, MethodOutput, MoveRest
-from .normalform import periodic_state
+from .held import inversion_response, periodic_state_for
 from .stable import noncausal_rest
 
 __all__ = ["PeriodicInverse"]
@@ -29,9 +30,14 @@ class PeriodicInverse(FeedforwardMethod):
     ----------
     name
         The method's name in results (default ``"periodic"``).
+    hold
+        ``"cubic"`` (default): divide by G(j w_k) of the continuous model; ``"zoh"`` /
+        ``"foh"``: divide by the held model's response H(e^{j w_k T}) (the exact periodic inverse
+        of the sampled model: the output samples equal the desired ones).
     """
 
     name: str = "periodic"
+    hold: Hold = "cubic"
 
     def finite_move_rest(self, model: ActuatorModel) -> MoveRest:
         """The rest of the noncausal inverse (the same bounded input)."""
@@ -42,7 +48,7 @@ class PeriodicInverse(FeedforwardMethod):
         periodic steady state. A finite move without enough rest at its ends is refused."""
         fs = trajectory.sample_rate_hz
         spec = trajectory.spectrum
-        g = model.frequency_response(spec.frequencies_hz)
+        g = inversion_response(model, spec.frequencies_hz, fs, self.hold)
         if np.any(np.abs(g) == 0):
             raise ModelError(
                 "the model has a zero on the imaginary axis at a harmonic; "
@@ -50,7 +56,7 @@ class PeriodicInverse(FeedforwardMethod):
             )
         spectrum = spec.scaled(1.0 / g)
         u = sample_series(spectrum, fs, trajectory.n_samples)[0]
-        x0 = periodic_state(model, spectrum)
+        x0 = periodic_state_for(model, spectrum, fs, self.hold)
         if not trajectory.periodic:
             edge = max(abs(u[0]), abs(u[-1]))
             if edge > 1e-6 * max(np.max(np.abs(u)), 1e-300):
@@ -60,4 +66,4 @@ class PeriodicInverse(FeedforwardMethod):
                     f"(input {edge:.3g} {model.input_unit} at the ends); add rest: settle_s >= "
                     f"{tail:.3g} s"
                 )
-        return MethodOutput(u, x0, spectrum)
+        return MethodOutput(u, x0, spectrum, self.hold)

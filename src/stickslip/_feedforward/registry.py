@@ -30,6 +30,7 @@ if TYPE_CHECKING:
 __all__ = [
     "COMPARE_METHODS",
     "DEFAULT_METHOD",
+    "HOLD_OPTION",
     "METHOD_ENTRIES",
     "NAMES",
     "MethodEntry",
@@ -38,6 +39,7 @@ __all__ = [
     "method_entry",
     "method_for",
     "parse_band_hz",
+    "parse_hold",
 ]
 
 
@@ -52,6 +54,15 @@ def parse_band_hz(text: str) -> tuple[float, float]:
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
         raise argparse.ArgumentTypeError(f"band needs 0 <= LOW < HIGH, got {text!r}")
     return lo, hi
+
+
+def parse_hold(text: str) -> str:
+    """``zoh``, ``foh`` or ``cubic``; the type of ``--hold``."""
+    if text not in ("zoh", "foh", "cubic"):
+        raise argparse.ArgumentTypeError(
+            f"hold must be zoh (a DAC's staircase), foh or cubic (smooth), got {text!r}"
+        )
+    return text
 
 
 @dataclass(frozen=True)
@@ -94,23 +105,52 @@ class MethodEntry:
         return getattr(importlib.import_module(f"{__package__}.{module}"), cls)
 
 
+#: The reconstruction between samples, a setting of every method (``--hold``): what each
+#: method does with it is in its class docstring (DC-gain and input shaping are hold-agnostic;
+#: the inverses invert the held model; ZPETC is a zero-order-hold design).
+HOLD_OPTION = MethodOption(
+    "hold",
+    "the reconstruction between samples the input is computed for: zoh (a DAC's staircase), "
+    "foh (linear), cubic (ideal smooth); default: the method's (cubic; zoh for zpetc)",
+    parse_hold,
+    metavar="zoh|foh|cubic",
+)
+
 #: Every feedforward method, in the order the command line lists them.
 METHOD_ENTRIES: tuple[MethodEntry, ...] = (
-    MethodEntry("dc-gain", "dcgain:DCGain", "u = y_d / K_dc (Eq. 1)"),
-    MethodEntry("inverse", "exact:ExactInverse", "causal exact inversion, Eqs. (6)-(9)"),
-    MethodEntry("periodic", "periodic:PeriodicInverse", "U_k = Y_k / G(j w_k) per harmonic"),
-    MethodEntry("noncausal", "stable:NoncausalInverse", "stable inversion (Devasia et al. 1996)"),
+    MethodEntry("dc-gain", "dcgain:DCGain", "u = y_d / K_dc (Eq. 1)", (HOLD_OPTION,)),
+    MethodEntry(
+        "inverse", "exact:ExactInverse", "causal exact inversion, Eqs. (6)-(9)", (HOLD_OPTION,)
+    ),
+    MethodEntry(
+        "periodic",
+        "periodic:PeriodicInverse",
+        "U_k = Y_k / G(j w_k) per harmonic",
+        (HOLD_OPTION,),
+    ),
+    MethodEntry(
+        "noncausal",
+        "stable:NoncausalInverse",
+        "stable inversion (Devasia et al. 1996)",
+        (HOLD_OPTION,),
+    ),
     MethodEntry(
         "preview",
         "stable:PreviewInverse",
         "preview-based stable inversion (Zou and Devasia 1999)",
-        (MethodOption("preview_s", "preview time in s (default: what 1e-6 accuracy needs)"),),
+        (
+            MethodOption("preview_s", "preview time in s (default: what 1e-6 accuracy needs)"),
+            HOLD_OPTION,
+        ),
     ),
     MethodEntry(
         "optimal",
         "optimal:OptimalInverse",
         "optimal inversion, U = conj(G) R / (R |G|^2 + Q) Y_d",
-        (MethodOption("input_weight", "input weight relative to |G(0)|^2 (0: exact inversion)"),),
+        (
+            MethodOption("input_weight", "input weight relative to |G(0)|^2 (0: exact inversion)"),
+            HOLD_OPTION,
+        ),
     ),
     MethodEntry(
         "band-limited",
@@ -124,10 +164,21 @@ METHOD_ENTRIES: tuple[MethodEntry, ...] = (
                 required=True,
                 metavar="LOW:HIGH",
             ),
+            HOLD_OPTION,
         ),
     ),
-    MethodEntry("zpetc", "zpetc:ZPETC", "zero-phase-error tracking control (Tomizuka 1987)"),
-    MethodEntry("input-shaping", "shaping:InputShaping", "the DC-gain drive through ZVD shapers"),
+    MethodEntry(
+        "zpetc",
+        "zpetc:ZPETC",
+        "zero-phase-error tracking control (Tomizuka 1987)",
+        (HOLD_OPTION,),
+    ),
+    MethodEntry(
+        "input-shaping",
+        "shaping:InputShaping",
+        "the DC-gain drive through ZVD shapers",
+        (HOLD_OPTION,),
+    ),
 )
 
 #: The method names, in the order of :data:`METHOD_ENTRIES`.

@@ -40,6 +40,7 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
+from .._actuator.simulate import Hold
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.waveform import Trajectory
@@ -423,6 +424,9 @@ class InputShaping(SampledMethod):
         lags the trajectory by ``shaper.centroid_s`` (the usual causal shaper).
     name
         The method's name in results (default ``"input-shaping"``).
+    hold
+        Hold-agnostic (the shaped command is the same for every reconstruction); ``hold`` says
+        how it is played, so the initial state is the periodic steady state under that hold.
     """
 
     kind: ShaperKind = "zvd"
@@ -430,8 +434,10 @@ class InputShaping(SampledMethod):
     min_weight: float = 0.05
     centered: bool = False
     name: str = "input-shaping"
+    hold: Hold = "cubic"
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.kind not in ("zv", "zvd", "ei"):
             raise StickslipError(f"unknown shaper kind {self.kind!r}; use zv, zvd or ei")
         if not (0 < self.tolerance < 1):

@@ -38,6 +38,13 @@ for the frequency-domain methods, the input's Fourier series.
 The frequency-domain methods treat a finite move as one period of its record, so the record
 must end with enough rest for the (noncausal) input to settle; it is refused otherwise. How much
 rest a finite move needs for these methods: :func:`noncausal_rest`.
+
+With a DAC's hold (``hold="zoh"`` or ``"foh"``) every method here inverts the held model on its
+samples instead (:mod:`~stickslip._feedforward.held`): the zeros outside the unit circle (the
+sampling zeros and the images of right-half-plane zeros) are integrated backward in time,
+the others forward; the preview inverse truncates the backward part to ``preview_s`` (whole
+samples). Periodic trajectories: the held periodic steady state (exactly, in the frequency
+domain).
 """
 
 from __future__ import annotations
@@ -53,12 +60,13 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from .._actuator.simulate import polynomial_hold, quintic_hermite_weights, simulate
+from .._actuator.simulate import Hold, polynomial_hold, quintic_hermite_weights, simulate
 from .._errors import ModelError, StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.spectral import Spectrum, sample_series
 from .._waveform.waveform import Trajectory
 from .base import FeedforwardMethod, MethodOutput, MoveRest, check_trajectory
+from .held import HeldInverse, check_move_edges, held_periodic_inverse, held_periodic_state
 from .normalform import NormalForm, periodic_internal_state
 
 __all__ = [
@@ -70,6 +78,7 @@ __all__ = [
     "PreviewInverse",
     "StableMethod",
     "actuation_times",
+    "held_preview_needed_s",
     "impulse_response_l1",
     "inverse_input",
     "noncausal_inverse",
@@ -99,7 +108,7 @@ class StableMethod(FeedforwardMethod):
     def compute(self, model: ActuatorModel, trajectory: Trajectory) -> MethodOutput:
         """The input, initial state and spectrum of :meth:`inverse`."""
         inv = self.inverse(model, trajectory)
-        return MethodOutput(inv.input, inv.initial_state, inv.spectrum)
+        return MethodOutput(inv.input, inv.initial_state, inv.spectrum, self.hold)
 
     def finite_move_rest(self, model: ActuatorModel) -> MoveRest:
         """Pre- and post-actuation rest (:func:`noncausal_rest`)."""
@@ -118,14 +127,18 @@ class NoncausalInverse(StableMethod):
         fraction of its peak (not enough rest for pre-/post-actuation).
     name
         The method's name in results (default ``"noncausal"``).
+    hold
+        ``"cubic"`` (default): the continuous model; ``"zoh"`` / ``"foh"``: the held model, its
+        zeros outside the unit circle (the sampling zeros too) backward in time.
     """
 
     tolerance: float = _EDGE_TOL
     name: str = "noncausal"
+    hold: Hold = "cubic"
 
     def derivatives_needed(self, model: ActuatorModel) -> int:
-        """r + 1, as the exact inverse."""
-        return model.relative_degree + 1
+        """r + 1, as the exact inverse; none with a DAC's hold (the samples are inverted)."""
+        return model.relative_degree + 1 if self.hold == "cubic" else 0
 
     def inverse(self, model: ActuatorModel, trajectory: Trajectory) -> InverseInput:
         """:func:`noncausal_inverse` with this method."""
@@ -140,26 +153,40 @@ class PreviewInverse(StableMethod):
     ----------
     preview_s
         Preview time in seconds (rounded to whole samples); :func:`preview_needed_s` gives
-        what an accuracy needs.
+        what an accuracy needs. With a DAC's hold the preview also covers the sampling zeros
+        (:func:`held_preview_needed_s`); None there means what an accuracy of 1e-6 needs at the
+        trajectory's sample rate.
     tolerance
         As for :class:`NoncausalInverse`.
     name
         The method's name in results (default ``"preview"``).
+    hold
+        ``"cubic"`` (default): the continuous model; ``"zoh"`` / ``"foh"``: the held model, its
+        backward part (sampling zeros, right-half-plane zeros) truncated to the preview.
     """
 
-    preview_s: float
+    preview_s: float | None
     tolerance: float = _EDGE_TOL
     name: str = "preview"
+    hold: Hold = "cubic"
 
     def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.preview_s is None:
+            if self.hold == "cubic":
+                raise StickslipError(
+                    "preview_s=None (what 1e-6 needs at the sample rate) is for a DAC's hold; "
+                    "give the preview time, e.g. preview_needed_s(model, 1e-6)"
+                )
+            return
         if not (math.isfinite(self.preview_s) and self.preview_s >= 0):
             raise StickslipError(
                 f"preview_s must be a non-negative number of seconds, got {self.preview_s!r}"
             )
 
     def derivatives_needed(self, model: ActuatorModel) -> int:
-        """r + 1, as the exact inverse."""
-        return model.relative_degree + 1
+        """r + 1, as the exact inverse; none with a DAC's hold (the samples are inverted)."""
+        return model.relative_degree + 1 if self.hold == "cubic" else 0
 
     def inverse(self, model: ActuatorModel, trajectory: Trajectory) -> InverseInput:
         """:func:`preview_inverse` with this method."""
@@ -167,12 +194,16 @@ class PreviewInverse(StableMethod):
 
     @classmethod
     def from_settings(cls, model: ActuatorModel, settings: Mapping[str, Any]) -> PreviewInverse:
-        """``preview_s`` as given, else what an accuracy of 1e-6 needs on ``model``."""
+        """``preview_s`` as given, else what an accuracy of 1e-6 needs on ``model`` (with a
+        DAC's hold: at the trajectory's sample rate, the sampling zeros included)."""
+        hold = settings.get("hold", "cubic")
         t = settings.get("preview_s")
+        if t is None and hold != "cubic":
+            return cls(None, hold=hold)
         t = preview_needed_s(model, 1e-6) if t is None else t
         if not (math.isfinite(t) and t >= 0):
             raise StickslipError(f"--preview-s must be a non-negative time, got {t}")
-        return cls(t)
+        return cls(t, hold=hold)
 
 
 # ---------------------------------------------------------------------------- results
@@ -530,6 +561,8 @@ def noncausal_inverse(
 ) -> InverseInput:
     """Bounded (noncausal) stable inverse input; see the module docstring."""
     method = NoncausalInverse() if method is None else method
+    if method.hold != "cubic":
+        return _held_inverse(model, trajectory, method.hold, None, method.tolerance, method.name)
     split, d, z_s, z_u, _ = _solve_time_domain(model, trajectory, None)
     u, u_s, u_u, x0 = _assemble(split, d, z_s, z_u)
     if not trajectory.periodic:
@@ -541,6 +574,17 @@ def preview_inverse(
     model: ActuatorModel, trajectory: Trajectory, method: PreviewInverse
 ) -> InverseInput:
     """Preview-based stable inverse (backward integral truncated to the preview window)."""
+    if method.hold != "cubic":
+        fs = trajectory.sample_rate_hz
+        t = (
+            held_preview_needed_s(model, fs, method.hold, 1e-6)
+            if method.preview_s is None
+            else method.preview_s
+        )
+        return _held_inverse(
+            model, trajectory, method.hold, round(t * fs), method.tolerance, method.name
+        )
+    assert method.preview_s is not None
     p = round(method.preview_s * trajectory.sample_rate_hz)
     split, d, z_s, z_u, p = _solve_time_domain(model, trajectory, p)
     u, u_s, u_u, x0 = _assemble(split, d, z_s, z_u)
@@ -550,6 +594,63 @@ def preview_inverse(
             model, trajectory, u, u_s, u_u, method.tolerance, "preview inverse", pre
         )
     return _result(trajectory, u, x0, None, method.name, p)
+
+
+def _held_inverse(
+    model: ActuatorModel,
+    trajectory: Trajectory,
+    hold: Hold,
+    preview: int | None,
+    tolerance: float,
+    name: str,
+) -> InverseInput:
+    """The noncausal (``preview`` None) or preview inverse of the held model."""
+    _check(model, trajectory, 0)
+    fs = trajectory.sample_rate_hz
+    inv = HeldInverse.of(model, fs, hold)  # type: ignore[arg-type]
+    if trajectory.periodic:
+        desired = trajectory.spectrum
+        if preview is not None:
+            desired = desired.scaled(inv.periodic_factor(desired.frequencies_hz, preview))
+        spec = held_periodic_inverse(model, desired, fs, hold)
+        u = sample_series(spec, fs, trajectory.n_samples)[0]
+        x0 = held_periodic_state(model, spec, fs, hold)
+        return _result(trajectory, u, x0, spec, name, preview or 0)
+    sol = inv.move(trajectory.y, preview)
+    check_move_edges(
+        model, trajectory.y, sol.u, hold=hold, what=f"{name} inverse", tolerance=tolerance,
+        post=True,
+    )  # fmt: skip
+    return _result(trajectory, sol.u, sol.x0, None, name, preview or 0)
+
+
+def held_preview_needed_s(
+    model: ActuatorModel, sample_rate_hz: float, hold: Hold, accuracy: float
+) -> float:
+    """The preview (s, whole samples) the held model needs for ``accuracy``: the backward
+    part's truncation (sampling zeros and right-half-plane zeros) leaves at most ``accuracy``
+    of the desired output's scale (:meth:`~stickslip._feedforward.held.HeldInverse.preview_needed`).
+
+    Parameters
+    ----------
+    model
+        The continuous model.
+    sample_rate_hz
+        The DAC rate.
+    hold
+        ``"zoh"`` or ``"foh"``.
+    accuracy
+        In (0, 1).
+
+    Returns
+    -------
+    float
+        The preview time in seconds.
+    """
+    if not (0 < accuracy < 1):
+        raise StickslipError(f"accuracy must lie in (0, 1), got {accuracy!r}")
+    inv = HeldInverse.of(model, sample_rate_hz, hold)  # type: ignore[arg-type]
+    return inv.preview_needed(accuracy) / sample_rate_hz
 
 
 def preview_needed_s(model: ActuatorModel, accuracy: float) -> float:
@@ -592,7 +693,7 @@ def preview_error_bound(
     model: ActuatorModel, trajectory: Trajectory, preview_s: float
 ) -> PreviewError:
     """What a preview of ``preview_s`` costs on ``trajectory`` (see :class:`PreviewError`)."""
-    PreviewInverse(preview_s)  # validates
+    PreviewInverse(preview_s)  # validates (the continuous model's preview)
     p = round(preview_s * trajectory.sample_rate_hz)
     split, _, _, z_u_p, p = _solve_time_domain(model, trajectory, p)
     z_u = _solve_time_domain(model, trajectory, None)[3]

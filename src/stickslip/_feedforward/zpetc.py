@@ -78,7 +78,9 @@ class ZPETC(SampledMethod):
     name
         The method's name in results (default ``"zpetc"``).
     hold
-        The reconstruction the input is played with (default ``"zoh"``: a DAC).
+        The reconstruction the input is played with: ``"zoh"`` only (ZPETC is designed on the
+        zero-order-hold model; for the first-order hold or the smooth reconstruction use the
+        exact, periodic or noncausal inverse with that hold).
     """
 
     max_radius: float = 1.0
@@ -87,6 +89,12 @@ class ZPETC(SampledMethod):
     hold: Hold = "zoh"  # designed for a DAC playing the samples
 
     def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.hold != "zoh":
+            raise StickslipError(
+                f"ZPETC is designed on the zero-order-hold model; hold must be 'zoh', not "
+                f"{self.hold!r} (for {self.hold} use --method inverse --hold {self.hold})"
+            )
         if not (0 < self.max_radius <= 1.0):
             raise StickslipError(f"max_radius must be in (0, 1], got {self.max_radius!r}")
         if not (0 <= self.minus_one_distance < 2):
