@@ -68,54 +68,51 @@ def _with_hysteresis_inverse(
     )
 
 
-def add_parser(sub: Any) -> argparse.ArgumentParser:
-    inv = sub.add_parser("invert", help="compute a feedforward input for a driving waveform")
-    inv.add_argument("--model", type=Path, help="model file (TOML); default: the paper's model")
-    inv.add_argument(
+def add_waveform_options(p: argparse.ArgumentParser) -> None:
+    """The model and the driving waveform (shared with ``export``)."""
+    p.add_argument("--model", type=Path, help="model file (TOML); default: the paper's model")
+    p.add_argument(
         "--waveform", required=True, choices=["sawtooth", "parabolic", "cycloidal", "hybrid", "csv"]
     )
-    inv.add_argument(
+    p.add_argument(
         "--waveform-file",
         type=Path,
         help="with --waveform csv: one period of positions (header row)",
     )
-    inv.add_argument("--frequency-hz", required=True, type=positive("frequency"))
-    inv.add_argument(
+    p.add_argument("--frequency-hz", required=True, type=positive("frequency"))
+    p.add_argument(
         "--amplitude",
         required=True,
         type=positive("amplitude"),
         help="peak-to-peak of the ramp, in the model's output unit (um)",
     )
-    inv.add_argument(
+    p.add_argument(
         "--duty",
         type=duty,
         default=1.0,
         help="ramp fraction of the period, in (0, 1]; 1.0 = instant retrace",
     )
-    inv.add_argument("--blend", type=float, default=0.5, help="hybrid: parabolic share in [0, 1]")
-    inv.add_argument("--direction", choices=["forward", "backward"], default="forward")
-    inv.add_argument(
+    p.add_argument("--blend", type=float, default=0.5, help="hybrid: parabolic share in [0, 1]")
+    p.add_argument("--direction", choices=["forward", "backward"], default="forward")
+    p.add_argument(
         "--cutoff-hz",
         type=positive("cutoff"),
         default=500.0,
         help="smoothing cutoff (Remark 2), default 500 Hz",
     )
-    inv.add_argument(
+    p.add_argument(
         "--filter",
         choices=["butterworth", "bessel", "gaussian", "none"],
         default="butterworth",
         help="zero-phase smoothing filter",
     )
-    inv.add_argument("--filter-order", type=int, default=4)
-    inv.add_argument("--sample-rate-hz", type=positive("sample rate"), default=100_000.0)
-    inv.add_argument("--cycles", type=cycles, default=10)
-    inv.add_argument(
-        "--start",
-        choices=["rest", "periodic"],
-        default="rest",
-        help="rest: a finite move from and to rest (default); periodic: periodic steady state",
-    )
-    inv.add_argument(
+    p.add_argument("--filter-order", type=int, default=4)
+    p.add_argument("--sample-rate-hz", type=positive("sample rate"), default=100_000.0)
+
+
+def add_method_options(p: argparse.ArgumentParser) -> None:
+    """``--method`` and the methods' settings (``--hold`` among them; shared with ``export``)."""
+    p.add_argument(
         "--method",
         choices=NAMES,
         default=DEFAULT_METHOD,
@@ -123,7 +120,40 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         help=f"feedforward method (default {DEFAULT_METHOD}): "
         + "; ".join(f"{e.name}: {e.summary}" for e in METHOD_ENTRIES),
     )
-    method_options(inv)
+    method_options(p)
+
+
+def waveform_from(args: argparse.Namespace) -> Any:
+    """The waveform named by ``--waveform`` (and ``--duty``, ``--blend``, ``--waveform-file``)."""
+    from .._waveform.waveform import WAVEFORMS, Hybrid, Samples
+
+    if args.waveform == "csv":
+        if args.waveform_file is None:
+            raise StickslipError("--waveform csv needs --waveform-file FILE.csv")
+        return Samples.from_csv(args.waveform_file)
+    if args.waveform == "hybrid":
+        return Hybrid(args.duty, args.blend)
+    return WAVEFORMS[args.waveform](args.duty)
+
+
+def smoothing_from(args: argparse.Namespace) -> Any:
+    """The smoothing of ``--cutoff-hz``, ``--filter``, ``--filter-order``."""
+    from .._waveform.waveform import Smoothing
+
+    return Smoothing(args.cutoff_hz, args.filter, args.filter_order)
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    inv = sub.add_parser("invert", help="compute a feedforward input for a driving waveform")
+    add_waveform_options(inv)
+    inv.add_argument("--cycles", type=cycles, default=10)
+    inv.add_argument(
+        "--start",
+        choices=["rest", "periodic"],
+        default="rest",
+        help="rest: a finite move from and to rest (default); periodic: periodic steady state",
+    )
+    add_method_options(inv)
     inv.add_argument(
         "--hysteresis-inverse",
         choices=["paper"],
@@ -149,13 +179,7 @@ def run(args: argparse.Namespace) -> int:
     from .._feedforward.core import feedforward
     from .._io import write_files_atomically
     from .._model.modelfile import model_to_toml
-    from .._waveform.waveform import (
-        WAVEFORMS,
-        Hybrid,
-        Samples,
-        Smoothing,
-        periodic_trajectory,
-    )
+    from .._waveform.waveform import periodic_trajectory
 
     out_csv = args.output
     out_json = out_csv.with_suffix(".json")
@@ -163,15 +187,8 @@ def run(args: argparse.Namespace) -> int:
         raise StickslipError(f"output {out_csv} should end in .csv")
     check_new([out_csv, out_json], force=args.force)
     model = load_model_arg(args.model)
-    if args.waveform == "csv":
-        if args.waveform_file is None:
-            raise StickslipError("--waveform csv needs --waveform-file FILE.csv")
-        wf: Any = Samples.from_csv(args.waveform_file)
-    elif args.waveform == "hybrid":
-        wf = Hybrid(args.duty, args.blend)
-    else:
-        wf = WAVEFORMS[args.waveform](args.duty)
-    smoothing = Smoothing(args.cutoff_hz, args.filter, args.filter_order)
+    wf = waveform_from(args)
+    smoothing = smoothing_from(args)
     method = _invert_method(args, model)
     common: dict[str, Any] = dict(
         frequency_hz=args.frequency_hz,

@@ -20,6 +20,7 @@ from . import (
     design,
     estimate,
     excite,
+    export,
     fit,
     invert,
     iterate,
@@ -35,6 +36,7 @@ from .common import Parser
 COMMANDS = {
     "reproduce": reproduce,
     "invert": invert,
+    "export": export,
     "calibrate": calibrate,
     "sweep": sweep,
     "design": design,

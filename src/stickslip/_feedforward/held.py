@@ -312,6 +312,7 @@ class HeldInverse:
     gamma_mp: NDArray[np.float64]
     k: NDArray[np.float64]
     cg: float
+    d_mp: float = 0.0
 
     @classmethod
     def of(cls, model: ActuatorModel, sample_rate_hz: float, hold: SampledHold) -> HeldInverse:
@@ -383,6 +384,7 @@ class HeldInverse:
             gamma_mp=gamma_mp,
             k=np.asarray(kk, dtype=float),
             cg=float(cg),
+            d_mp=float(d_mp) if shift == 0 else 0.0,
         )
 
     # ------------------------------------------------------------------ the anticausal factor
@@ -508,6 +510,26 @@ class HeldInverse:
         u_rest = float(w[0] / dc)
         u, _ = self.causal(w, n, self.causal_rest_state(u_rest))
         return HeldSolution(u=u, x0=self.model_rest_state(self.rest_input(y[0])), w=w)
+
+    def causal_periodic_state(
+        self, desired: Spectrum, preview: int | None = None, t_s: float = 0.0
+    ) -> NDArray[np.float64]:
+        """The causal part's state at ``t_s`` on the periodic steady state that tracks
+        ``desired`` (its ``w`` the full ``B^-1 y``, or the taps truncated to ``preview``)."""
+        f = desired.frequencies_hz
+        z = np.exp(2j * np.pi * f / self.held.sample_rate_hz)
+        c = np.asarray(desired.coefficients) * np.exp(2j * np.pi * f * t_s)
+        if self.outside_zeros.size:
+            if preview is None:
+                c = c / self.factor_response(f)
+            else:
+                c = c * np.polynomial.polynomial.polyval(z, self.taps(preview))
+        n = self.held.order
+        mat = z[:, None, None] * np.eye(n)[None] - self.phi[None]
+        s = np.linalg.solve(mat, np.broadcast_to(self.gamma_mp, (f.size, n))[..., None])[..., 0]
+        h_mp = s @ self.held.c + self.d_mp
+        x = s * (c / h_mp)[:, None]
+        return np.asarray(x[0].real + 2.0 * np.sum(x[1:], axis=0).real)
 
     def periodic_factor(
         self, frequency_hz: ArrayLike, preview: int | None = None

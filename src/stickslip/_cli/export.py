@@ -1,0 +1,262 @@
+"""``stickslip export``: a drive as DAC codes a looping generator or a DAQ card plays."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from .._errors import StickslipError
+from .._io import check_new
+from .common import limit_options, limits_from, load_model_arg, method_settings, positive
+from .invert import add_method_options, add_waveform_options, smoothing_from, waveform_from
+
+__all__ = ["add_dac_options", "add_parser", "dac_from", "format_for", "run"]
+
+_EXTENSIONS = {".csv": "csv", ".npy": "npy", ".wav": "wav", ".bin": "bin"}
+
+
+def dac_range(text: str) -> tuple[float, float]:
+    """``LOW:HIGH`` in volts, LOW < HIGH; the type of ``--dac-range``."""
+    try:
+        lo, hi = (float(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"DAC range must be LOW:HIGH in volts (e.g. -10:10), got {text!r}"
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        raise argparse.ArgumentTypeError(f"DAC range needs LOW < HIGH, got {text!r}")
+    return lo, hi
+
+
+def dac_bits(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"DAC bits must be a whole number, got {text!r}") from None
+    if not 2 <= v <= 32:
+        raise argparse.ArgumentTypeError(f"DAC bits must be 2 to 32, got {text!r}")
+    return v
+
+
+def add_dac_options(p: argparse.ArgumentParser, *, required_output: bool = True) -> None:
+    """The DAC, the amplifier and the file format (shared with ``iterate``)."""
+    g = p.add_argument_group("DAC and file")
+    g.add_argument(
+        "--dac-range",
+        type=dac_range,
+        default=(-10.0, 10.0),
+        metavar="LOW:HIGH",
+        help="the DAC's output range in volts (default -10:10)",
+    )
+    g.add_argument(
+        "--dac-bits", type=dac_bits, default=16, help="the DAC's resolution (default 16)"
+    )
+    g.add_argument(
+        "--amplifier-gain",
+        type=positive("amplifier gain"),
+        default=15.0,
+        help="amplifier volts per DAC volt (default 15)",
+    )
+    g.add_argument(
+        "--format",
+        choices=["csv", "npy", "wav", "bin"],
+        help="csv (time_s,code,input,desired), npy (codes), wav, bin (little-endian codes); "
+        "default: from the output's extension",
+    )
+    g.add_argument(
+        "--wav-sample",
+        choices=["int16", "int32", "float32"],
+        help="WAV sample type (default: int16 up to 16 bits, else int32)",
+    )
+
+
+def dac_from(args: argparse.Namespace) -> Any:
+    from .._output.dac import DAC
+
+    lo, hi = args.dac_range
+    return DAC(lo, hi, args.dac_bits, args.amplifier_gain)
+
+
+def format_for(path: Path, fmt: str | None) -> str:
+    """The format asked, or the one of the file's extension; a mismatch is refused."""
+    ext = _EXTENSIONS.get(path.suffix.lower())
+    if fmt is None:
+        if ext is None:
+            raise StickslipError(
+                f"cannot tell the format of {path.name}; end it in .csv, .npy, .wav or .bin, "
+                "or give --format"
+            )
+        return ext
+    if ext is not None and ext != fmt:
+        raise StickslipError(
+            f"output {path.name} ends in {path.suffix} but --format is {fmt}; make them agree"
+        )
+    return fmt
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    ex = sub.add_parser(
+        "export",
+        help="a drive as DAC codes: ramp-in, a loop that closes seamlessly, ramp-out",
+        description="Compute the feedforward input of a periodic drive for the DAC's hold "
+        "(zero-order by default), as integer DAC codes in three segments a generator plays "
+        "in turn: a ramp-in from rest, a loop of whole samples holding whole periods (played "
+        "as often as wanted), a ramp-out back to rest; with a JSON sidecar FILE.json.",
+    )
+    add_waveform_options(ex)
+    add_method_options(ex)
+    limit_options(ex)
+    ex.add_argument(
+        "--frequency-tolerance",
+        type=float,
+        default=1e-3,
+        help="largest relative error of the frequency the loop plays (default 1e-3)",
+    )
+    ex.add_argument(
+        "--ramp-periods",
+        type=positive("ramp periods"),
+        default=20.0,
+        help="periods the ramp-in (ramp-out) takes to rise (fall) (default 20)",
+    )
+    add_dac_options(ex)
+    ex.add_argument("-o", "--output", required=True, type=Path, help="FILE (+ FILE.json)")
+    ex.add_argument("--force", action="store_true", help="overwrite existing outputs")
+    return ex
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from .._actuator.simulate import periodic_initial_state, simulate
+    from .._feedforward.registry import method_for
+    from .._io import write_files_atomically
+    from .._model.modelfile import model_to_toml
+    from .._output.dac import quantize
+    from .._output.formats import encode, sidecar_dict, sidecar_path
+    from .._output.segments import looped_drive
+
+    out = args.output
+    fmt = format_for(out, args.format)
+    side = sidecar_path(out)
+    check_new([out, side], force=args.force)
+    if not (math.isfinite(args.frequency_tolerance) and args.frequency_tolerance >= 0):
+        raise StickslipError(
+            f"--frequency-tolerance must be >= 0, got {args.frequency_tolerance!r}"
+        )
+    if fmt == "wav" and args.wav_sample == "int16" and args.dac_bits > 16:
+        raise StickslipError(
+            f"a {args.dac_bits}-bit DAC's codes do not fit int16 WAV samples; use --wav-sample "
+            "int32 or float32"
+        )
+    dac = dac_from(args)
+    model = load_model_arg(args.model)
+    settings = method_settings(args)
+    settings.setdefault("hold", "zoh")  # what a DAC plays
+    method = method_for(args.method, model, settings)
+    fs = args.sample_rate_hz
+    drive = looped_drive(
+        model,
+        waveform_from(args),
+        method,
+        frequency_hz=args.frequency_hz,
+        amplitude=args.amplitude,
+        sample_rate_hz=fs,
+        direction=args.direction,
+        smoothing=smoothing_from(args),
+        frequency_tolerance=args.frequency_tolerance,
+        ramp_periods=args.ramp_periods,
+        limits=limits_from(args),
+    )
+    q = quantize(drive.input, dac)
+    hold = drive.hold
+    loop = drive.segment("loop")
+    y_loop = drive.desired[loop]
+    # what the quantization costs on the loop's periodic steady state
+    u_loop = np.asarray(drive.input[loop])
+    exact = simulate(model, u_loop, fs, x0=drive.loop.initial_state, hold=hold).y  # type: ignore[arg-type]
+    played = q.played[loop]
+    x0q = periodic_initial_state(model, played, fs, hold=hold)  # type: ignore[arg-type]
+    quant = simulate(model, played, fs, x0=x0q, hold=hold).y  # type: ignore[arg-type]
+    whole = simulate(model, q.played, fs, hold=hold).y  # type: ignore[arg-type]
+    err_exact = float(np.max(np.abs(exact - y_loop)))
+    err_quant = float(np.max(np.abs(quant - y_loop)))
+    err_whole = float(np.max(np.abs(whole - drive.desired)))
+    grid = drive.grid
+    extra: dict[str, Any] = {
+        "command": "export",
+        "method": method.name,
+        "loop_periods": grid.periods,
+        "loop_samples": grid.samples,
+        "frequency_relative_error": grid.relative_error,
+        "ramp_periods": drive.ramp_periods,
+        "settings": {
+            "waveform": args.waveform,
+            "duty": args.duty,
+            "amplitude": args.amplitude,
+            "direction": args.direction,
+            "smoothing": {
+                "kind": args.filter,
+                "cutoff_hz": args.cutoff_hz,
+                "order": args.filter_order,
+            },
+            "method_settings": {k: v for k, v in settings.items() if k != "hold"},
+        },
+        "input_limits": None
+        if args.input_range is None and args.slew_rate is None
+        else {"range": args.input_range, "slew_per_s": args.slew_rate},
+        "model": {
+            "file": None if args.model is None else str(args.model),
+            "toml": model_to_toml(model),
+        },
+        "results": {
+            "units": {"input": model.input_unit, "output": model.output_unit},
+            "max_abs_input": float(np.max(np.abs(drive.input))),
+            "max_abs_code": int(np.max(np.abs(q.codes.astype(np.int64)))),
+            "quantization_max_input_error": q.max_error,
+            "loop_tracking_error": err_exact,
+            "loop_tracking_error_quantized": err_quant,
+            "file_tracking_error_quantized": err_whole,
+            "join_mismatch": drive.join_mismatch,
+        },
+    }
+    meta = sidecar_dict(
+        fmt=fmt,
+        dac=dac,
+        sample_rate_hz=fs,
+        frequency_hz_asked=args.frequency_hz,
+        frequency_hz_played=grid.frequency_hz,
+        segments=drive.segments,
+        hold=hold,
+        extra=extra,
+        wav_sample=args.wav_sample,
+    )
+    data = encode(
+        fmt,
+        codes=q.codes,
+        dac=dac,
+        sample_rate_hz=fs,
+        played=q.played,
+        desired=np.asarray(drive.desired),
+        wav_sample=args.wav_sample,
+    )
+    write_files_atomically(
+        {out: data, side: (json.dumps(meta, indent=2) + "\n").encode()}, force=args.force
+    )
+    s = drive.segments
+    rel = grid.relative_error
+    played_txt = (
+        f"{grid.frequency_hz:.8g} Hz"
+        if rel == 0
+        else f"{grid.frequency_hz:.8g} Hz (asked {args.frequency_hz:g}, {rel:+.2e})"
+    )
+    print(
+        f"wrote {out} ({q.codes.size} samples: ramp-in {s['ramp_in'][1]}, loop "
+        f"{grid.samples} = {grid.periods} period{'s' if grid.periods > 1 else ''} at "
+        f"{played_txt}, ramp-out {s['ramp_out'][1] - s['ramp_out'][0]}) and {side}; hold "
+        f"{hold}; loop tracking error {err_exact:.3g} {model.output_unit}, "
+        f"{err_quant:.3g} {model.output_unit} with {dac.bits}-bit codes"
+    )
+    return 0
