@@ -339,3 +339,86 @@ def test_init_refuses_an_input_beyond_the_amplifier_range(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "outside the amplifier range [-150, 150]" in err and err.count("\n") == 1
     assert not d.exists() or list(d.iterdir()) == []
+
+
+# ---------------------------------------------------------------------------- on hardware terms
+def _dlsim_steady(model, u_period, fs):
+    """Steady-state output of the repeated period through scipy's zero-order hold (from rest,
+    repeated until settled): independent of stickslip's simulator and held model."""
+    import math
+
+    import scipy.signal
+
+    s = model.state_space()
+    a, b, c, d, _ = scipy.signal.cont2discrete(
+        (s.a, s.b, s.c, np.array([[s.d]])), 1 / fs, method="zoh"
+    )
+    reps = 1 + math.ceil(model.settling_time_s(1e-12) * fs / u_period.size)
+    _, y, _ = scipy.signal.dlsim((a, b, c, d, 1 / fs), np.tile(u_period, reps)[:, None])
+    return y[-u_period.size :, 0]
+
+
+def test_zoh_hold_starts_from_the_exact_inverse_of_what_the_dac_plays(paper):
+    traj = _traj()
+    zoh, _ = start_iteration(paper, traj, IterationSettings(hold="zoh"))
+    cubic, _ = start_iteration(paper, traj)
+    y_zoh = _dlsim_steady(paper, zoh.input_samples(0), FS)
+    y_cubic = _dlsim_steady(paper, cubic.input_samples(0), FS)
+    assert np.max(np.abs(y_zoh - traj.y)) < 1e-6 * traj.range()
+    assert np.max(np.abs(y_cubic - traj.y)) > 0.1  # the smooth input through a DAC: ~0.24 um
+
+
+def test_zoh_update_uses_the_held_response(paper):
+    """On a linear actuator played through a zero-order hold, each harmonic's error shrinks by
+    exactly the predicted |1 - H_true / H_model| (held responses)."""
+    traj = _traj()
+    true = paper.perturbed(frequency_scale=1.02, damping_scale=1.1)
+    state, rep = start_iteration(paper, traj, IterationSettings(hold="zoh"), estimate=true)
+    assert rep.condition_failed == () and state.settings.hold == "zoh"
+    reps = run_iterations(state, lambda u: _dlsim_steady(true, u, FS), 6)
+    errs = [r.max_error for r in reps]
+    assert all(b < a for a, b in itertools.pairwise(errs))
+    # what is left is outside the iterated band (above 2.5 x the 500 Hz smoothing cutoff)
+    assert state.errors[-1]["band_error"] < 1e-4 * state.errors[0]["band_error"]
+    h = state.harmonic_errors()
+    k = np.arange(1, 5)
+    np.testing.assert_allclose(h[1, k] / h[0, k], state.condition[k], rtol=1e-6)
+    # the state keeps the hold; a state of before (no hold recorded) reads as cubic
+    again = IterationState.from_json(state.to_json())
+    assert again.settings.hold == "zoh"
+    old = json.loads(state.to_json())
+    del old["settings"]["hold"]
+    assert IterationState.from_json(json.dumps(old)).settings.hold == "cubic"
+
+
+def test_inputs_written_as_dac_codes(tmp_path, paper, capsys):
+    from stickslip._cli.main import main
+
+    d = tmp_path / "run"
+    argv = ["iterate", "--state", str(d), "--init", "--hold", "zoh", "--format", "npy"]
+    assert main(argv) == 0
+    meta = json.loads((d / "input_0_codes.npy.json").read_text())
+    codes = np.load(d / "input_0_codes.npy")
+    _, u = _read_input(d / "input_0.csv")
+    assert codes.dtype == np.int16 and codes.size == u.size == meta["segments"]["loop"][1]
+    step = meta["volts_per_count"] * meta["amplifier_gain"]
+    assert np.max(np.abs(codes * step - u)) <= 0.5 * step * (1 + 1e-9)
+    assert meta["hold"] == "zoh" and meta["sample_rate_hz"] == FS and meta["iteration"] == 0
+    state = json.loads((d / "state.json").read_text())
+    assert state["settings"]["hold"] == "zoh"
+    assert state["code_file"]["format"] == "npy"
+    assert state["settings"]["limits"]["high"] == pytest.approx(15 * (10 - 20 / 65536))
+    # the next input gets its code file too
+    true = paper_true_actuator(seed=5)
+    meas = tmp_path / "y0.csv"
+    _write_measured(meas, true.respond(u, FS, periods=2), FS)
+    assert main(["iterate", "--state", str(d), "--measured", str(meas)]) == 0
+    assert np.load(d / "input_1_codes.npy").size == u.size
+    # the DAC and the hold are set once
+    capsys.readouterr()
+    code = main(["iterate", "--state", str(d), "--measured", str(meas), "--format", "wav"])
+    err = capsys.readouterr().err
+    assert code == 2 and "set once, with --init" in err and err.count("\n") == 1
+    assert main(["iterate", "--state", str(tmp_path / "r2"), "--init", "--dac-bits", "12"]) == 2
+    assert "give --format too" in capsys.readouterr().err
+    assert not (tmp_path / "r2").exists()

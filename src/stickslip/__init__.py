@@ -21,6 +21,8 @@ Feedforward (``_feedforward``: one module per method, a base and a registry of n
     DCGain (Eq. 1), ExactInverse (Eqs. 6-9), PeriodicInverse (frequency domain)
     FeedforwardMethod, SampledMethod -> MethodOutput   the base of every method (own methods)
     exact_inverse_blocks     streaming exact inverse with carried state
+    hold=... on every method "cubic" (smooth, default), "zoh"/"foh" (a DAC's: the held model)
+    HeldModel, held_preview_needed_s   the model sampled with a DAC's hold, its response
     InputLimits              amplifier range and slew rate
     NormalForm, InversePlan
 
@@ -56,6 +58,13 @@ Beyond exact inversion (``_feedforward``: ``stable``, ``optimal``, ``zpetc``, ``
     start_iteration, IterationSettings, iterate_step   inversion-based iterative control
     PrandtlIshlinskii, TrueActuator, paper_true_actuator
     monte_carlo, compare
+
+Hardware output (``_output``: ``dac``, ``segments``, ``formats``, ``stream``)
+    DAC, quantize -> Quantized   DAC codes through the amplifier's gain, refused out of range
+    loop_grid -> LoopGrid    whole samples holding whole periods: the frequency played
+    looped_drive -> LoopedDrive   ramp-in, a seamless loop, ramp-out (``stickslip export``)
+    DriveStream, Transition  input blocks at the DAC rate, changed smoothly between blocks
+    CodeFile                 inputs as code files (``iterate``)
 
 Positioning (``_control.positioning``, ``_control.plant``)
     plan_positioning -> PositioningPlan   the drive's pieces, steps and fine stroke for a device
@@ -133,7 +142,9 @@ _EXPORTS: dict[str, str] = {
     "ei": "._feedforward.shaping",
     "zv": "._feedforward.shaping",
     "zvd": "._feedforward.shaping",
+    "HeldModel": "._feedforward.held",
     "NoncausalInverse": "._feedforward.stable",
+    "held_preview_needed_s": "._feedforward.stable",
     "PreviewInverse": "._feedforward.stable",
     "preview_needed_s": "._feedforward.stable",
     "ZPETC": "._feedforward.zpetc",
@@ -184,6 +195,16 @@ _EXPORTS: dict[str, str] = {
     "PeriodicOrbit": "._motor.steady",
     "block_cycles": "._motor.steady",
     "periodic_orbit": "._motor.steady",
+    "DAC": "._output.dac",
+    "Quantized": "._output.dac",
+    "quantize": "._output.dac",
+    "CodeFile": "._output.formats",
+    "LoopGrid": "._output.segments",
+    "LoopedDrive": "._output.segments",
+    "loop_grid": "._output.segments",
+    "looped_drive": "._output.segments",
+    "DriveStream": "._output.stream",
+    "Transition": "._output.stream",
     "ReproduceSettings": "._report.reproduce",
     "reproduce": "._report.reproduce",
     "CalibrationResult": "._studies.calibrate",
@@ -243,12 +264,18 @@ if TYPE_CHECKING:
     from ._feedforward.core import Feedforward, feedforward
     from ._feedforward.dcgain import DCGain
     from ._feedforward.exact import ExactInverse, exact_inverse_blocks
+    from ._feedforward.held import HeldModel
     from ._feedforward.limits import InputLimits, StickslipWarning
     from ._feedforward.normalform import InversePlan, NormalForm
     from ._feedforward.optimal import BandLimitedInverse, OptimalInverse
     from ._feedforward.periodic import PeriodicInverse
     from ._feedforward.shaping import InputShaping, ei, zv, zvd
-    from ._feedforward.stable import NoncausalInverse, PreviewInverse, preview_needed_s
+    from ._feedforward.stable import (
+        NoncausalInverse,
+        PreviewInverse,
+        held_preview_needed_s,
+        preview_needed_s,
+    )
     from ._feedforward.zpetc import ZPETC
     from ._identify.excite import (
         Excitation,
@@ -284,6 +311,10 @@ if TYPE_CHECKING:
         simulate_motor,
     )
     from ._motor.steady import PeriodicOrbit, block_cycles, periodic_orbit
+    from ._output.dac import DAC, Quantized, quantize
+    from ._output.formats import CodeFile
+    from ._output.segments import LoopedDrive, LoopGrid, loop_grid, looped_drive
+    from ._output.stream import DriveStream, Transition
     from ._report.reproduce import ReproduceSettings, reproduce
     from ._studies.calibrate import CalibrationResult, SpeedData, calibrate, read_speeds
     from ._studies.compare import compare
@@ -320,6 +351,7 @@ def __dir__() -> list[str]:
 
 
 __all__ = [
+    "DAC",
     "S_UNITS",
     "ZPETC",
     "ActuatorModel",
@@ -327,6 +359,7 @@ __all__ = [
     "ActuatorStream",
     "BandLimitedInverse",
     "CalibrationResult",
+    "CodeFile",
     "Coulomb",
     "Cycloidal",
     "DCGain",
@@ -337,6 +370,7 @@ __all__ = [
     "DiscreteModel",
     "Drive",
     "DriveEvent",
+    "DriveStream",
     "ExactInverse",
     "Excitation",
     "ExcitationInfo",
@@ -344,6 +378,7 @@ __all__ = [
     "FeedforwardMethod",
     "FitResult",
     "FrequencyResponseData",
+    "HeldModel",
     "Hybrid",
     "Identification",
     "InputBlock",
@@ -353,6 +388,8 @@ __all__ = [
     "InversePlan",
     "IterationSettings",
     "LinearSlider",
+    "LoopGrid",
+    "LoopedDrive",
     "LuGre",
     "MethodOutput",
     "ModelError",
@@ -374,6 +411,7 @@ __all__ = [
     "PositioningSettings",
     "PrandtlIshlinskii",
     "PreviewInverse",
+    "Quantized",
     "ReproduceSettings",
     "RotaryDisk",
     "SampledMethod",
@@ -391,6 +429,7 @@ __all__ = [
     "SweepInterrupted",
     "SweepResult",
     "Trajectory",
+    "Transition",
     "TrueActuator",
     "WaveformError",
     "band_limited_noise",
@@ -410,11 +449,14 @@ __all__ = [
     "fit_errors",
     "fit_model",
     "grid",
+    "held_preview_needed_s",
     "hysteresis_inverse",
     "identify",
     "iterate_step",
     "load_device",
     "load_model",
+    "loop_grid",
+    "looped_drive",
     "model_uncertainty",
     "monte_carlo",
     "motor_speed",
@@ -432,6 +474,7 @@ __all__ = [
     "periodic_trajectory",
     "plan_positioning",
     "preview_needed_s",
+    "quantize",
     "read_excitation_sidecar",
     "read_frequency_response",
     "read_speeds",

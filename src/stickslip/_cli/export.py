@@ -13,7 +13,7 @@ from .._io import check_new
 from .common import limit_options, limits_from, load_model_arg, method_settings, positive
 from .invert import add_method_options, add_waveform_options, smoothing_from, waveform_from
 
-__all__ = ["add_dac_options", "add_parser", "dac_from", "format_for", "run"]
+__all__ = ["DAC_DEFAULTS", "add_dac_options", "add_parser", "dac_from", "format_for", "run"]
 
 _EXTENSIONS = {".csv": "csv", ".npy": "npy", ".wav": "wav", ".bin": "bin"}
 
@@ -41,23 +41,35 @@ def dac_bits(text: str) -> int:
     return v
 
 
-def add_dac_options(p: argparse.ArgumentParser, *, required_output: bool = True) -> None:
-    """The DAC, the amplifier and the file format (shared with ``iterate``)."""
+#: The DAC options' defaults (``iterate`` leaves them None to tell what was given).
+DAC_DEFAULTS: dict[str, Any] = {
+    "dac_range": (-10.0, 10.0),
+    "dac_bits": 16,
+    "amplifier_gain": 15.0,
+}
+
+
+def add_dac_options(p: argparse.ArgumentParser, *, defaults: bool = True) -> None:
+    """The DAC, the amplifier and the file format (shared with ``iterate``, which passes
+    ``defaults=False`` and fills them in with :func:`dac_from`)."""
     g = p.add_argument_group("DAC and file")
     g.add_argument(
         "--dac-range",
         type=dac_range,
-        default=(-10.0, 10.0),
+        default=DAC_DEFAULTS["dac_range"] if defaults else None,
         metavar="LOW:HIGH",
         help="the DAC's output range in volts (default -10:10)",
     )
     g.add_argument(
-        "--dac-bits", type=dac_bits, default=16, help="the DAC's resolution (default 16)"
+        "--dac-bits",
+        type=dac_bits,
+        default=DAC_DEFAULTS["dac_bits"] if defaults else None,
+        help="the DAC's resolution (default 16)",
     )
     g.add_argument(
         "--amplifier-gain",
         type=positive("amplifier gain"),
-        default=15.0,
+        default=DAC_DEFAULTS["amplifier_gain"] if defaults else None,
         help="amplifier volts per DAC volt (default 15)",
     )
     g.add_argument(
@@ -74,10 +86,13 @@ def add_dac_options(p: argparse.ArgumentParser, *, required_output: bool = True)
 
 
 def dac_from(args: argparse.Namespace) -> Any:
+    """The DAC of the options (their defaults where not given)."""
     from .._output.dac import DAC
 
-    lo, hi = args.dac_range
-    return DAC(lo, hi, args.dac_bits, args.amplifier_gain)
+    given = {k: getattr(args, k) for k in DAC_DEFAULTS}
+    v = {k: DAC_DEFAULTS[k] if x is None else x for k, x in given.items()}
+    lo, hi = v["dac_range"]
+    return DAC(lo, hi, v["dac_bits"], v["amplifier_gain"])
 
 
 def format_for(path: Path, fmt: str | None) -> str:

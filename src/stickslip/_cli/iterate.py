@@ -8,6 +8,7 @@ from typing import Any
 
 from .._errors import StickslipError
 from .common import duty, limit_options, limits_from, load_model_arg, positive
+from .export import DAC_DEFAULTS, add_dac_options, dac_from
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -30,7 +31,15 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     it.add_argument("--sample-rate-hz", type=positive("sample rate"), default=100_000.0)
     it.add_argument("--law", choices=["model", "model-free"], default="model")
     it.add_argument("--gain", type=positive("gain"), default=1.0, help="learning gain rho")
+    it.add_argument(
+        "--hold",
+        choices=["zoh", "foh", "cubic"],
+        help="the reconstruction the input is played with, recorded in the state: zoh (a DAC's "
+        "staircase: the held model's response is inverted and updated with), foh, or cubic "
+        "(smooth; the default, as before)",
+    )
     limit_options(it)
+    add_dac_options(it, defaults=False)
     it.add_argument(
         "--force", action="store_true", help="with --init: overwrite an input_0.csv in --state"
     )
@@ -43,6 +52,17 @@ def run(args: argparse.Namespace) -> int:
 
     if args.init == (args.measured is not None):
         raise StickslipError("give either --init (first call) or --measured FILE (each next call)")
+    dac_given = [k for k in (*DAC_DEFAULTS, "wav_sample") if getattr(args, k) is not None]
+    if not args.init:
+        fixed = [*dac_given, *(["format"] if args.format else []), *(["hold"] if args.hold else [])]
+        if fixed:
+            flags = ", ".join("--" + k.replace("_", "-") for k in fixed)
+            raise StickslipError(
+                f"{flags}: set once, with --init (kept in state.json); leave out with --measured"
+            )
+    elif dac_given and args.format is None:
+        flags = ", ".join("--" + k.replace("_", "-") for k in dac_given)
+        raise StickslipError(f"{flags} describe the code files: give --format too")
     setup = None
     if args.init:
         model = load_model_arg(args.model)
@@ -57,8 +77,15 @@ def run(args: argparse.Namespace) -> int:
             unit=model.output_unit,
         )
         text = None if args.model is None else args.model.read_text(encoding="utf-8")
-        settings = IterationSettings(law=args.law, gain=args.gain, limits=limits_from(args))
-        setup = IterationSetup(model, traj, settings, model_text=text)
+        settings = IterationSettings(
+            law=args.law, gain=args.gain, limits=limits_from(args), hold=args.hold or "cubic"
+        )
+        code_file = None
+        if args.format is not None:
+            from .._output.formats import CodeFile
+
+            code_file = CodeFile(args.format, dac_from(args), args.wav_sample)
+        setup = IterationSetup(model, traj, settings, model_text=text, code_file=code_file)
     report = iterate_step(args.state, args.measured, init=setup, force=args.force)
     print(report.summary())
     return 0

@@ -29,9 +29,17 @@ input) and is not updated again; it is reported with the reason. Input limits ar
 scaling the update step down until the next input fits (never by clipping, which would put
 content outside the iterated harmonics).
 
+The hold (``IterationSettings.hold``): with a DAC's ``"zoh"`` or ``"foh"`` the model's response
+in the first input, the convergence check and the model-based update is that of the held model,
+H(e^{jwT}) (:mod:`~stickslip._feedforward.held`), so the iteration starts from the exact
+inverse of what the DAC plays; ``"cubic"`` (default) keeps the continuous G.
+
 Files (:func:`iterate_step`): a state folder holds ``state.json`` (settings, desired spectrum,
 the model file text, every input's and measurement's spectrum, per-iteration errors, frozen
-harmonics) and ``input_K.csv`` (``time_s,input``, one period). Every call does one iteration.
+harmonics, the hold, the DAC and format of the code files) and ``input_K.csv``
+(``time_s,input``, one period), with a :class:`~stickslip._output.formats.CodeFile` also
+``input_K_codes.EXT`` and its sidecar (the period as DAC codes). Every call does one
+iteration.
 """
 
 from __future__ import annotations
@@ -44,18 +52,22 @@ import math
 import os
 import tomllib
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._actuator.simulate import Hold
 from .._errors import InputLimitError, StickslipError
 from .._feedforward.core import InputLimits
-from .._io import atomic_write_text
+from .._feedforward.held import check_hold, inversion_response
+from .._io import atomic_write_text, write_files_atomically
 from .._model.model import ActuatorModel
 from .._model.modelfile import model_from_dict, model_to_toml
+from .._output.dac import quantize
+from .._output.formats import CodeFile
 from .._waveform.spectral import Spectrum, sample_series
 from .._waveform.waveform import Trajectory
 
@@ -102,6 +114,10 @@ class IterationSettings:
         since its first measurement (same margins) is frozen too (slow divergence).
     limits:
         Amplifier limits the inputs must respect (the update step is scaled down to fit).
+    hold:
+        The reconstruction between the input's samples: ``"cubic"`` (default; the continuous
+        model's G is inverted) or a DAC's ``"zoh"`` / ``"foh"`` (the held model's response
+        H(e^{jwT}) is, in the first input, the convergence check and the model-based update).
     """
 
     law: UpdateLaw = "model"
@@ -114,8 +130,10 @@ class IterationSettings:
     noise_margin: float = 3.0
     error_floor: float = 1e-4
     limits: InputLimits | None = None
+    hold: Hold = "cubic"
 
     def __post_init__(self) -> None:
+        check_hold(self.hold)
         if self.law not in ("model", "model-free"):
             raise StickslipError(f"unknown update law {self.law!r}; use 'model' or 'model-free'")
         if not (math.isfinite(self.gain) and 0 < self.gain < 2):
@@ -259,6 +277,7 @@ class IterationState:
     frozen: dict[int, dict[str, Any]] = field(default_factory=dict)
     step_scales: list[float] = field(default_factory=list)
     measured_files: list[dict[str, Any]] = field(default_factory=list)
+    code_file: CodeFile | None = None
     _model: ActuatorModel | None = field(default=None, repr=False)
 
     # ------------------------------------------------------------------ facts
@@ -321,6 +340,7 @@ class IterationState:
             "measured": [_c2j(y) for y in self.measured],
             "noise": [[float(x) for x in s] for s in self.noise],
             "measured_files": self.measured_files,
+            "code_file": None if self.code_file is None else self.code_file.to_dict(),
             "errors": self.errors,
             "frozen": {str(k): v for k, v in sorted(self.frozen.items())},
         }
@@ -419,6 +439,11 @@ class IterationState:
             model = model_from_dict(tomllib.loads(model_text), source=f"{source} model_text")
         except tomllib.TOMLDecodeError as exc:
             raise _bad_state(source, f"model_text is not a TOML model file ({exc})") from None
+        cf = d.get("code_file")
+        try:
+            code_file = None if cf is None else CodeFile.from_dict(cf)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise _bad_state(source, f"code_file is not a DAC and format ({exc})") from None
         files = d.get("measured_files", [])
         if not isinstance(files, list) or not all(isinstance(f, dict) for f in files):
             raise _bad_state(source, "measured_files is not a list of records")
@@ -440,6 +465,7 @@ class IterationState:
             frozen=frozen,
             step_scales=scales,
             measured_files=files,
+            code_file=code_file,
             _model=model,
         )
 
@@ -533,7 +559,9 @@ class IterationState:
         ym = self.measured[-1]
         sig = self.noise[-1]
         e = self.desired[:b] - ym[:b]
-        ghat = self.model.frequency_response(self.frequencies_hz[:b])
+        ghat = inversion_response(
+            self.model, self.frequencies_hz[:b], self.sample_rate_hz, self.settings.hold
+        )
         step = s.gain * e / ghat
         fallback: list[int] = []
         if s.law == "model-free":
@@ -627,14 +655,16 @@ def _condition(
     law: UpdateLaw,
     estimate: ActuatorModel | Callable[[NDArray[np.float64]], ArrayLike] | None,
     uncertainty: Any,
+    sample_rate_hz: float,
+    hold: Hold,
 ) -> tuple[NDArray[np.float64], str]:
     if law == "model-free":
         # exact on a linear actuator: the error is multiplied by |1 - rho| per iteration
         return np.full(f.size, abs(1 - rho)), "model-free law on a linear actuator"
-    ghat = model.frequency_response(f)
+    ghat = inversion_response(model, f, sample_rate_hz, hold)
     if estimate is not None:
         g = (
-            estimate.frequency_response(f)
+            inversion_response(estimate, f, sample_rate_hz, hold)
             if isinstance(estimate, ActuatorModel)
             else np.asarray(estimate(f), dtype=complex)
         )
@@ -692,7 +722,7 @@ def start_iteration(
     f = np.arange(desired.size) / period
     band_hz = s.band_hz if s.band_hz is not None else _default_band(trajectory, desired.size - 1)
     band = int(min(desired.size - 1, math.floor(band_hz * period + 1e-9)))
-    g = model.frequency_response(f)
+    g = inversion_response(model, f, fs, s.hold)
     u0 = desired / model.dc_gain if s.start == "dc-gain" else desired / g
     if model_text is None:
         model_text = model_to_toml(model)
@@ -709,7 +739,9 @@ def start_iteration(
                 "the model file text does not describe the model given; pass the text of the "
                 "file the model was loaded from"
             )
-    cond, source = _condition(model, f[: band + 1], s.gain, s.law, estimate, uncertainty)
+    cond, source = _condition(
+        model, f[: band + 1], s.gain, s.law, estimate, uncertainty, fs, s.hold
+    )
     state = IterationState(
         settings=s,
         model_text=model_text,
@@ -791,6 +823,49 @@ class IterationSetup:
     estimate: ActuatorModel | None = None
     uncertainty: Any = None
     model_text: str | None = None
+    code_file: CodeFile | None = None
+
+
+def _within_dac(limits: InputLimits | None, code_file: CodeFile | None) -> InputLimits | None:
+    """The amplifier limits narrowed to the inputs the DAC can play (through the gain)."""
+    if code_file is None:
+        return limits
+    lo, hi = code_file.dac.input_range()
+    if limits is None:
+        return InputLimits(lo, hi)
+    return replace(limits, low=max(limits.low, lo), high=min(limits.high, hi))
+
+
+def _code_path(d: Path, i: int, code_file: CodeFile) -> Path:
+    return d / f"input_{i}_codes{code_file.extension}"
+
+
+def _input_files(state: IterationState, i: int, d: Path) -> dict[Path, bytes]:
+    """``input_i.csv`` and, with the state's code file, ``input_i_codes.EXT`` and its sidecar."""
+    files = {d / f"input_{i}.csv": _input_csv(state, i).encode()}
+    cf = state.code_file
+    if cf is not None:
+        u = state.input_samples(i)
+        q = quantize(u, cf.dac)
+        files.update(
+            cf.files(
+                _code_path(d, i, cf),
+                codes=q.codes,
+                played=q.played,
+                desired=state.desired_samples(),
+                sample_rate_hz=state.sample_rate_hz,
+                frequency_hz=1.0 / state.period_s,
+                hold=state.settings.hold,
+                extra={
+                    "command": "iterate",
+                    "iteration": i,
+                    "state": STATE_FILE,
+                    "input_csv": f"input_{i}.csv",
+                    "results": {"quantization_max_input_error": q.max_error},
+                },
+            )
+        )
+    return files
 
 
 def _input_csv(state: IterationState, i: int) -> str:
@@ -876,6 +951,9 @@ def iterate_step(
     not hold a run; an ``input_0.csv`` there is replaced only with ``force``), write
     ``input_0.csv`` and ``state.json``. With ``measured_csv``: read the
     response measured to the latest input, write ``input_{K+1}.csv`` and update the state.
+    With the setup's ``code_file`` (kept in the state), each input is also written as DAC
+    codes, ``input_K_codes.EXT`` with its sidecar ``input_K_codes.EXT.json`` (one period: a
+    loop that closes seamlessly), and the amplifier limits are narrowed to what the DAC plays.
     Files are written atomically; the state is written last, so an interrupted call can simply
     be repeated.
     """
@@ -895,24 +973,30 @@ def iterate_step(
             raise StickslipError(f"{d} is not a folder; choose a folder for --state")
         if not d.absolute().parent.exists():
             raise StickslipError(f"folder {d.absolute().parent} does not exist; create it first")
-        if (d / "input_0.csv").exists() and not force:
-            raise StickslipError(
-                f"{d / 'input_0.csv'} already exists; pass --force to overwrite it, or choose an "
-                "empty --state folder"
-            )
+        firsts = [d / "input_0.csv"]
+        if init.code_file is not None:
+            firsts.append(_code_path(d, 0, init.code_file))
+        for first in firsts:
+            if first.exists() and not force:
+                raise StickslipError(
+                    f"{first} already exists; pass --force to overwrite it, or choose an "
+                    "empty --state folder"
+                )
+        settings = replace(init.settings, limits=_within_dac(init.settings.limits, init.code_file))
         state, rep = start_iteration(
             init.model,
             init.trajectory,
-            init.settings,
+            settings,
             estimate=init.estimate,
             uncertainty=init.uncertainty,
             model_text=init.model_text,
         )
+        state.code_file = init.code_file
+        files = _input_files(state, 0, d)  # quantized (and checked) before anything is written
         d.mkdir(exist_ok=True)
-        out = d / "input_0.csv"
-        atomic_write_text(out, _input_csv(state, 0), force=True)
+        write_files_atomically(files, force=True)
         atomic_write_text(sp, state.to_json(), force=True)
-        return _with_file(rep, out)
+        return _with_file(rep, d / "input_0.csv")
     if not sp.is_file():
         raise StickslipError(
             f"{d} holds no iteration run ({STATE_FILE} missing); start one first (without "
@@ -950,10 +1034,9 @@ def iterate_step(
             "periods": m,
         }
     )
-    out = d / f"input_{state.iteration}.csv"
-    atomic_write_text(out, _input_csv(state, state.iteration), force=True)
+    write_files_atomically(_input_files(state, state.iteration, d), force=True)
     atomic_write_text(sp, state.to_json(), force=True)
-    return _with_file(rep, out)
+    return _with_file(rep, d / f"input_{state.iteration}.csv")
 
 
 def _peek_iteration(sp: Path) -> int:

@@ -18,7 +18,9 @@ sample ranges, the hold, the model and the drive settings.
 from __future__ import annotations
 
 import io
+import json
 from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -32,6 +34,7 @@ from .dac import DAC
 __all__ = [
     "FORMATS",
     "WAV_SAMPLES",
+    "CodeFile",
     "default_wav_sample",
     "encode",
     "sidecar_dict",
@@ -180,3 +183,89 @@ def sidecar_dict(
         )
     out.update(extra)
     return out
+
+
+@dataclass(frozen=True)
+class CodeFile:
+    """How an input is written as DAC codes beside its CSV (``iterate``): the data format,
+    the DAC (with the amplifier's gain) and, for WAV, the sample type.
+
+    Parameters
+    ----------
+    format
+        ``"csv"``, ``"npy"``, ``"wav"`` or ``"bin"``.
+    dac
+        The DAC.
+    wav_sample
+        WAV sample type (None: int16 up to 16 bits, else int32).
+    """
+
+    format: str
+    dac: DAC
+    wav_sample: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.format not in FORMATS:
+            raise StickslipError(f"unknown format {self.format!r}; use one of {', '.join(FORMATS)}")
+        if self.wav_sample is not None and self.wav_sample not in WAV_SAMPLES:
+            raise StickslipError(f"unknown WAV sample type {self.wav_sample!r}")
+        if self.format == "wav" and self.wav_sample == "int16" and self.dac.bits > 16:
+            raise StickslipError(
+                f"a {self.dac.bits}-bit DAC's codes do not fit int16 WAV samples; use "
+                "--wav-sample int32 or float32"
+            )
+
+    @property
+    def extension(self) -> str:
+        return "." + self.format
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "format": self.format,
+            "dac_range_v": [self.dac.low_v, self.dac.high_v],
+            "dac_bits": self.dac.bits,
+            "amplifier_gain": self.dac.amplifier_gain,
+            "wav_sample": self.wav_sample,
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> CodeFile:
+        lo, hi = d["dac_range_v"]
+        dac = DAC(float(lo), float(hi), int(d["dac_bits"]), float(d["amplifier_gain"]))
+        return cls(str(d["format"]), dac, d.get("wav_sample"))
+
+    def files(
+        self,
+        path: Path,
+        *,
+        codes: NDArray[np.signedinteger],
+        played: NDArray[np.float64],
+        desired: NDArray[np.float64],
+        sample_rate_hz: float,
+        frequency_hz: float,
+        hold: str,
+        extra: Mapping[str, Any],
+    ) -> dict[Path, bytes]:
+        """The data file ``path`` and its sidecar for one loop of codes (the whole file is the
+        loop segment)."""
+        data = encode(
+            self.format,
+            codes=codes,
+            dac=self.dac,
+            sample_rate_hz=sample_rate_hz,
+            played=played,
+            desired=desired,
+            wav_sample=self.wav_sample,
+        )
+        meta = sidecar_dict(
+            fmt=self.format,
+            dac=self.dac,
+            sample_rate_hz=sample_rate_hz,
+            frequency_hz_asked=frequency_hz,
+            frequency_hz_played=frequency_hz,
+            segments={"loop": (0, int(codes.size))},
+            hold=hold,
+            extra=extra,
+            wav_sample=self.wav_sample,
+        )
+        return {path: data, sidecar_path(path): (json.dumps(meta, indent=2) + "\n").encode()}
