@@ -427,3 +427,48 @@ def test_stream_limits_and_refusals(paper):
                     sample_rate_hz=2e4, hold="cubic")  # fmt: skip
     with pytest.raises(StickslipError, match="Nyquist"):
         stream.change(frequency_hz=20_000.0)
+
+
+def test_loop_player_plays_ramp_in_loops_and_ramp_out(drive):
+    """In blocks of any size: ramp-in, whole loops until stop, the ramp-out from a loop's end,
+    then rest; the same samples as the file's segments concatenated."""
+    from stickslip._output.stream import LoopPlayer
+
+    s = drive.segments
+    player = LoopPlayer(drive.input, s)
+    got = [player.read(777) for _ in range(int(s["loop"][1] / 777) + 6)]
+    player.stop()
+    while not player.done:
+        got.append(player.read(777))
+    got.append(player.read(50))  # rest: the last sample held
+    out = np.concatenate(got)
+    loops = player.loops_played + 1
+    seg = {k: drive.input[a:b] for k, (a, b) in s.items()}
+    want = np.concatenate([seg["ramp_in"], *[seg["loop"]] * loops, seg["ramp_out"]])
+    np.testing.assert_array_equal(out[: want.size], want)
+    assert np.all(out[want.size :] == drive.input[-1])
+    with pytest.raises(StickslipError, match="tile"):
+        LoopPlayer(drive.input[:-1], s)
+
+
+def test_readme_hardware_commands_work_as_printed(tmp_path, capsys, monkeypatch):
+    """The ``sh`` block of the README's section "Driving hardware", run as printed."""
+    import re
+    import shlex
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text(encoding="utf-8")
+    section = text.split("\n## Driving hardware", 1)[1].split("\n## ", 1)[0]
+    block = re.search(r"```sh\n(.*?)```", section, re.S)
+    assert block is not None
+    monkeypatch.chdir(tmp_path)
+    commands = [shlex.split(line) for line in block.group(1).replace("\\\n", " ").splitlines()]
+    assert [c[:2] for c in commands if c] == [["stickslip", "export"], ["stickslip", "iterate"]]
+    for words in filter(None, commands):
+        code, _, err = run(words[1:], capsys)
+        assert code == 0, err
+    rate, data = scipy.io.wavfile.read(tmp_path / "drive.wav")
+    meta = json.loads((tmp_path / "drive.wav.json").read_text())
+    assert rate == 100_000 and data.size == meta["samples"]
+    assert meta["frequency_hz_played"] == pytest.approx(179.856115, rel=1e-8)
+    assert np.load(tmp_path / "run" / "input_0_codes.npy").size == 500

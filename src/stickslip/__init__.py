@@ -64,6 +64,7 @@ Hardware output (``_output``: ``dac``, ``segments``, ``formats``, ``stream``)
     loop_grid -> LoopGrid    whole samples holding whole periods: the frequency played
     looped_drive -> LoopedDrive   ramp-in, a seamless loop, ramp-out (``stickslip export``)
     DriveStream, Transition  input blocks at the DAC rate, changed smoothly between blocks
+    LoopPlayer               an exported file's ramp-in, loop (repeated), ramp-out, by blocks
     CodeFile                 inputs as code files (``iterate``)
 
 Positioning (``_control.positioning``, ``_control.plant``)
@@ -204,6 +205,7 @@ _EXPORTS: dict[str, str] = {
     "loop_grid": "._output.segments",
     "looped_drive": "._output.segments",
     "DriveStream": "._output.stream",
+    "LoopPlayer": "._output.stream",
     "Transition": "._output.stream",
     "ReproduceSettings": "._report.reproduce",
     "reproduce": "._report.reproduce",
@@ -314,7 +316,7 @@ if TYPE_CHECKING:
     from ._output.dac import DAC, Quantized, quantize
     from ._output.formats import CodeFile
     from ._output.segments import LoopedDrive, LoopGrid, loop_grid, looped_drive
-    from ._output.stream import DriveStream, Transition
+    from ._output.stream import DriveStream, LoopPlayer, Transition
     from ._report.reproduce import ReproduceSettings, reproduce
     from ._studies.calibrate import CalibrationResult, SpeedData, calibrate, read_speeds
     from ._studies.compare import compare
@@ -389,6 +391,7 @@ __all__ = [
     "IterationSettings",
     "LinearSlider",
     "LoopGrid",
+    "LoopPlayer",
     "LoopedDrive",
     "LuGre",
     "MethodOutput",

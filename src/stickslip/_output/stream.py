@@ -44,7 +44,7 @@ from .._waveform.spectral import Spectrum, harmonic_count, sample_series
 from .._waveform.waveform import Smoothing, Waveform, cycle_transform
 from .dac import DAC, quantize
 
-__all__ = ["DriveStream", "Transition", "smoothstep", "smoothstep_integral"]
+__all__ = ["DriveStream", "LoopPlayer", "Transition", "smoothstep", "smoothstep_integral"]
 
 _ORDER = 7  # derivatives of the step that vanish at both ends
 _REBASE = 1 << 20  # samples after which a steady piece restarts its phase count
@@ -78,36 +78,47 @@ def smoothstep_integral(x: NDArray[np.float64]) -> NDArray[np.float64]:
 
 @numba.njit(cache=True, nogil=True, fastmath=True)
 def _cycle_kernel(cr, ci, theta, out):  # pragma: no cover - compiled
-    # out[j] = c0 + 2 Re sum_{k>=1} c_k exp(2 pi i k theta_j); harmonics outer, samples inner
+    # out[s, j] = c[s, 0] + 2 Re sum_{k>=1} c[s, k] exp(2 pi i k theta_j) for each series s;
+    # harmonics outer, samples inner (vectorized), the powers of exp(2 pi i theta) shared
     n = theta.shape[0]
+    ns = cr.shape[0]
     zr = np.empty(n)
     zi = np.empty(n)
     pr = np.ones(n)
     pi = np.zeros(n)
-    acc = np.zeros(n)
+    acc = np.zeros((ns, n))
     for j in range(n):
         ph = 2.0 * np.pi * (theta[j] - np.floor(theta[j]))
         zr[j] = np.cos(ph)
         zi[j] = np.sin(ph)
-    for k in range(1, cr.shape[0]):
-        a = cr[k]
-        b = ci[k]
+    for k in range(1, cr.shape[1]):
         for j in range(n):
             t = pr[j] * zr[j] - pi[j] * zi[j]
             pi[j] = pr[j] * zi[j] + pi[j] * zr[j]
             pr[j] = t
-            acc[j] += a * t - b * pi[j]
-    for j in range(n):
-        out[j] = cr[0] + 2.0 * acc[j]
+        for s in range(ns):
+            a = cr[s, k]
+            b = ci[s, k]
+            for j in range(n):
+                acc[s, j] += a * pr[j] - b * pi[j]
+    for s in range(ns):
+        for j in range(n):
+            out[s, j] = cr[s, 0] + 2.0 * acc[s, j]
 
 
 def _cycle_values(
-    c: NDArray[np.complex128], theta: NDArray[np.float64], out: NDArray[np.float64]
-) -> None:
-    """The cycle's series at arbitrary phases (cycles), into ``out``."""
+    series: tuple[NDArray[np.complex128], ...], theta: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Each cycle's series at arbitrary phases (cycles), one row per series."""
+    m = max(c.size for c in series)
+    c = np.zeros((len(series), m), dtype=complex)
+    for i, ci in enumerate(series):
+        c[i, : ci.size] = ci
+    out = np.empty((len(series), theta.size))
     _cycle_kernel(
         np.ascontiguousarray(c.real), np.ascontiguousarray(c.imag), np.ascontiguousarray(theta), out
     )
+    return out
 
 
 @dataclass(frozen=True)
@@ -153,15 +164,12 @@ class _Piece:
             m = np.arange(self.c0.size)
             spec = Spectrum(1.0 / self.f0, self.a0 * self.c0 * np.exp(2j * np.pi * m * th0))
             return np.asarray(sample_series(spec, fs, k.size)[0])
-        th = np.ascontiguousarray(self.theta(k, fs))
-        w0 = np.empty(k.size)
-        _cycle_values(self.c0, th, w0)
+        th = self.theta(k, fs)
         s = smoothstep((k - self.k0) / float(self.k1 - self.k0))
         a = self.a0 + (self.a1 - self.a0) * s
         if self.c1 is self.c0:
-            return np.asarray(a * w0)
-        w1 = np.empty(k.size)
-        _cycle_values(self.c1, th, w1)
+            return np.asarray(a * _cycle_values((self.c0,), th)[0])
+        w0, w1 = _cycle_values((self.c0, self.c1), th)
         return np.asarray(a * ((1 - s) * w0 + s * w1))
 
 
@@ -518,3 +526,68 @@ class DriveStream:
             "direction": d,
             "preview_samples": self.preview_samples,
         }
+
+
+class LoopPlayer:
+    """Plays an exported file's segments block by block: the ramp-in once, the loop over and
+    over, and, after :meth:`stop`, the ramp-out from the end of the loop being played, then its
+    last sample held (rest). What a DAQ callback feeds a non-regenerating output buffer with.
+
+    Parameters
+    ----------
+    data
+        The file's samples (codes, DAC volts or model input: any 1-D array).
+    segments
+        ``{"ramp_in": (a, b), "loop": (b, c), "ramp_out": (c, d)}`` as in the sidecar.
+    """
+
+    def __init__(self, data: NDArray[Any], segments: dict[str, Any]) -> None:
+        self._data = np.asarray(data)
+        try:
+            (a, b), (b2, c), (c2, d) = (tuple(segments[k]) for k in ("ramp_in", "loop", "ramp_out"))
+        except (KeyError, TypeError, ValueError):
+            raise StickslipError(
+                "segments must give ramp_in, loop and ramp_out as [start, stop) pairs (the "
+                "sidecar's 'segments')"
+            ) from None
+        if not (a == 0 and b == b2 and c == c2 and a <= b < c <= d == self._data.size):
+            raise StickslipError(
+                f"the segments {segments} do not tile the {self._data.size} samples in order"
+            )
+        self._bounds = (int(b), int(c), int(d))
+        self._pos = 0  # position in the file's index space
+        self._stop = False
+        self._lock = threading.Lock()
+        self.loops_played = 0
+
+    def stop(self) -> None:
+        """Leave the loop at its next end and play the ramp-out."""
+        with self._lock:
+            self._stop = True
+
+    @property
+    def done(self) -> bool:
+        """True once the ramp-out has been played to its last sample."""
+        return self._pos >= self._bounds[2]
+
+    def read(self, count: int) -> NDArray[Any]:
+        """The next ``count`` samples."""
+        if count < 1:
+            raise StickslipError(f"a block needs at least one sample, got {count!r}")
+        b, c, d = self._bounds
+        out = []
+        left = int(count)
+        with self._lock:
+            while left:
+                if self._pos >= d:  # rest: hold the last sample
+                    out.append(np.full(left, self._data[-1]))
+                    break
+                if self._pos == c and not self._stop:
+                    self._pos = b  # around the loop once more
+                    self.loops_played += 1
+                end = c if self._pos < c else d
+                take = min(left, end - self._pos)
+                out.append(self._data[self._pos : self._pos + take])
+                self._pos += take
+                left -= take
+        return np.concatenate(out)
