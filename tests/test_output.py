@@ -472,3 +472,64 @@ def test_readme_hardware_commands_work_as_printed(tmp_path, capsys, monkeypatch)
     assert rate == 100_000 and data.size == meta["samples"]
     assert meta["frequency_hz_played"] == pytest.approx(179.856115, rel=1e-8)
     assert np.load(tmp_path / "run" / "input_0_codes.npy").size == 500
+
+
+# ---------------------------------------------------------------------------- latency, low-pass
+def test_latency_is_compensated(paper):
+    """A DAC whose output lags by L samples, fed the compensated file: the actuator gets sample
+    k at k + L, and its output then is the file's desired[k]; the loop's content is unchanged."""
+    kw = dict(frequency_hz=200.0, amplitude=20.0, sample_rate_hz=20_000.0, ramp_periods=5)
+    plain = looped_drive(paper, ss.Sawtooth(0.8), ss.ExactInverse(hold="zoh"), **kw)
+    late = looped_drive(
+        paper, ss.Sawtooth(0.8), ss.ExactInverse(hold="zoh"), latency_samples=7, **kw
+    )
+    a, b = late.segments["loop"]
+    np.testing.assert_array_equal(late.input[a:b], plain.input[slice(*plain.segments["loop"])])
+    lagging = np.concatenate([np.zeros(7), late.input])  # what the actuator gets
+    y = _dlsim(paper, lagging, 20_000.0)
+    np.testing.assert_allclose(y[7:], late.desired, atol=1e-9 * np.ptp(late.desired))
+    with pytest.raises(StickslipError, match="latency"):
+        looped_drive(paper, ss.Sawtooth(0.8), ss.ExactInverse(hold="zoh"), latency_samples=-1, **kw)
+
+    # the stream: started that many samples into its drive
+    def stream(lat):
+        return DriveStream(
+            paper, ss.Sawtooth(0.8), frequency_hz=200.0, amplitude=20.0,
+            sample_rate_hz=20_000.0, start="periodic", latency_samples=lat,
+        )  # fmt: skip
+
+    np.testing.assert_allclose(
+        stream(7).read(3000), stream(0).read(3007)[7:], rtol=0, atol=1e-12 * 20
+    )
+
+
+def test_reconstruction_filter_is_inverted_with_the_actuator(paper):
+    from stickslip._output.dac import with_reconstruction_filter
+
+    chain = with_reconstruction_filter(paper, 20e3, 2)
+    assert chain.dc_gain == pytest.approx(paper.dc_gain, rel=1e-12)
+    f = np.array([100.0, 1e3, 20e3])
+    lp = chain.frequency_response(f) / paper.frequency_response(f)
+    assert abs(lp[2]) == pytest.approx(2**-0.5, rel=1e-9)  # -3 dB at the cutoff
+    fs = 100e3
+    tr = ss.periodic_trajectory(
+        ss.Sawtooth(0.8), frequency_hz=200.0, amplitude=50.0, sample_rate_hz=fs, cycles=1
+    )
+    u = np.asarray(ss.feedforward(chain, tr, ss.ExactInverse(hold="zoh")).input)
+    reps = 1 + math.ceil(chain.settling_time_s(1e-12) * fs / u.size)
+    y = _dlsim(chain, np.tile(u, reps), fs)[-u.size :]
+    assert np.max(np.abs(y - tr.y)) < 1e-6 * tr.range()
+    u0 = np.asarray(ss.feedforward(paper, tr, ss.ExactInverse(hold="zoh")).input)
+    y0 = _dlsim(chain, np.tile(u0, reps), fs)[-u.size :]
+    assert np.max(np.abs(y0 - tr.y)) > 0.1  # the filter ignored: ~0.5 um
+
+
+def test_export_with_lowpass_and_latency(tmp_path, capsys):
+    out = tmp_path / "d.npy"
+    args = ["export", *ARGS, "--dac-lowpass-hz", "15000", "--latency-samples", "3", "-o", str(out)]
+    code, _, err = run(args, capsys)
+    assert code == 0, err
+    meta = json.loads((tmp_path / "d.npy.json").read_text())
+    assert meta["latency_samples"] == 3
+    assert meta["reconstruction_lowpass"]["cutoff_hz"] == 15000.0
+    assert meta["results"]["loop_tracking_error"] < 1e-9

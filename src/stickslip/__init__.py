@@ -61,6 +61,7 @@ Beyond exact inversion (``_feedforward``: ``stable``, ``optimal``, ``zpetc``, ``
 
 Hardware output (``_output``: ``dac``, ``segments``, ``formats``, ``stream``)
     DAC, quantize -> Quantized   DAC codes through the amplifier's gain, refused out of range
+    with_reconstruction_filter   the actuator behind a DAC's known output low-pass
     loop_grid -> LoopGrid    whole samples holding whole periods: the frequency played
     looped_drive -> LoopedDrive   ramp-in, a seamless loop, ramp-out (``stickslip export``)
     DriveStream, Transition  input blocks at the DAC rate, changed smoothly between blocks
@@ -199,6 +200,7 @@ _EXPORTS: dict[str, str] = {
     "DAC": "._output.dac",
     "Quantized": "._output.dac",
     "quantize": "._output.dac",
+    "with_reconstruction_filter": "._output.dac",
     "CodeFile": "._output.formats",
     "LoopGrid": "._output.segments",
     "LoopedDrive": "._output.segments",
@@ -313,7 +315,7 @@ if TYPE_CHECKING:
         simulate_motor,
     )
     from ._motor.steady import PeriodicOrbit, block_cycles, periodic_orbit
-    from ._output.dac import DAC, Quantized, quantize
+    from ._output.dac import DAC, Quantized, quantize, with_reconstruction_filter
     from ._output.formats import CodeFile
     from ._output.segments import LoopedDrive, LoopGrid, loop_grid, looped_drive
     from ._output.stream import DriveStream, LoopPlayer, Transition
@@ -494,6 +496,7 @@ __all__ = [
     "simulate_move",
     "speed_sweep",
     "start_iteration",
+    "with_reconstruction_filter",
     "write_excitation",
     "write_frequency_response",
     "zv",

@@ -136,6 +136,19 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         default=20.0,
         help="periods the ramp-in (ramp-out) takes to rise (fall) (default 20)",
     )
+    ex.add_argument(
+        "--dac-lowpass-hz",
+        type=positive("low-pass cutoff"),
+        help="a known reconstruction low-pass after the DAC (Butterworth, -3 dB here): the "
+        "input is computed for it in series with the actuator",
+    )
+    ex.add_argument("--dac-lowpass-order", type=int, default=2, help="its order (default 2)")
+    ex.add_argument(
+        "--latency-samples",
+        type=int,
+        default=0,
+        help="the DAC's output latency in samples, compensated by advancing the data (default 0)",
+    )
     add_dac_options(ex)
     ex.add_argument("-o", "--output", required=True, type=Path, help="FILE (+ FILE.json)")
     ex.add_argument("--force", action="store_true", help="overwrite existing outputs")
@@ -167,7 +180,12 @@ def run(args: argparse.Namespace) -> int:
             "int32 or float32"
         )
     dac = dac_from(args)
-    model = load_model_arg(args.model)
+    actuator = load_model_arg(args.model)
+    model = actuator
+    if args.dac_lowpass_hz is not None:
+        from .._output.dac import with_reconstruction_filter
+
+        model = with_reconstruction_filter(actuator, args.dac_lowpass_hz, args.dac_lowpass_order)
     settings = method_settings(args)
     settings.setdefault("hold", "zoh")  # what a DAC plays
     method = method_for(args.method, model, settings)
@@ -184,6 +202,7 @@ def run(args: argparse.Namespace) -> int:
         frequency_tolerance=args.frequency_tolerance,
         ramp_periods=args.ramp_periods,
         limits=limits_from(args),
+        latency_samples=args.latency_samples,
     )
     q = quantize(drive.input, dac)
     hold = drive.hold
@@ -207,6 +226,7 @@ def run(args: argparse.Namespace) -> int:
         "loop_samples": grid.samples,
         "frequency_relative_error": grid.relative_error,
         "ramp_periods": drive.ramp_periods,
+        "latency_samples": drive.latency_samples,
         "settings": {
             "waveform": args.waveform,
             "duty": args.duty,
@@ -224,7 +244,14 @@ def run(args: argparse.Namespace) -> int:
         else {"range": args.input_range, "slew_per_s": args.slew_rate},
         "model": {
             "file": None if args.model is None else str(args.model),
-            "toml": model_to_toml(model),
+            "toml": model_to_toml(actuator),
+        },
+        "reconstruction_lowpass": None
+        if args.dac_lowpass_hz is None
+        else {
+            "kind": "butterworth",
+            "cutoff_hz": args.dac_lowpass_hz,
+            "order": args.dac_lowpass_order,
         },
         "results": {
             "units": {"input": model.input_unit, "output": model.output_unit},

@@ -22,8 +22,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._errors import InputLimitError, StickslipError
+from .._model.model import ActuatorModel
 
-__all__ = ["DAC", "Quantized", "quantize"]
+__all__ = ["DAC", "Quantized", "quantize", "with_reconstruction_filter"]
 
 
 @dataclass(frozen=True)
@@ -164,3 +165,54 @@ def quantize(u: ArrayLike, dac: DAC) -> Quantized:
     c = codes.astype(dac.dtype())
     played = dac.played(c)
     return Quantized(codes=c, played=played, max_error=float(np.max(np.abs(played - u))))
+
+
+def with_reconstruction_filter(
+    model: ActuatorModel, cutoff_hz: float, order: int = 2, kind: str = "butterworth"
+) -> ActuatorModel:
+    """The actuator behind a known reconstruction low-pass (unit DC gain): the chain a DAC's
+    output filter and the actuator make, to invert with the DAC's hold.
+
+    Parameters
+    ----------
+    model
+        The actuator model.
+    cutoff_hz
+        The low-pass's -3 dB frequency (Hz).
+    order
+        Its order, 1 to 8.
+    kind
+        ``"butterworth"`` or ``"bessel"`` (analog prototypes, as scipy.signal designs them).
+
+    Returns
+    -------
+    ActuatorModel
+        The filter's poles added to the model's, the gain scaled so that the DC gain is the
+        model's (units and the s unit of ``model``).
+    """
+    import scipy.signal
+
+    if not (math.isfinite(cutoff_hz) and cutoff_hz > 0):
+        raise StickslipError(
+            f"the filter cutoff must be a positive number of Hz, got {cutoff_hz!r}"
+        )
+    if isinstance(order, bool) or not isinstance(order, int) or not 1 <= order <= 8:
+        raise StickslipError(f"the filter order must be a whole number from 1 to 8, got {order!r}")
+    wc = 2 * math.pi * cutoff_hz
+    if kind == "butterworth":
+        _, p, k = scipy.signal.butter(order, wc, analog=True, output="zpk")
+    elif kind == "bessel":
+        _, p, k = scipy.signal.bessel(order, wc, analog=True, output="zpk", norm="mag")
+    else:
+        raise StickslipError(f"unknown filter kind {kind!r}; use butterworth or bessel")
+    scale = model.s_scale
+    name = f"{model.name} behind a {kind} {order} {cutoff_hz:g} Hz reconstruction filter"
+    return ActuatorModel(
+        zeros=model.zeros,
+        poles=np.concatenate([model.poles, np.asarray(p) / scale]),
+        gain=model.gain * float(np.real(k)) / scale**order,
+        s_unit=model.s_unit,
+        input_unit=model.input_unit,
+        output_unit=model.output_unit,
+        name=name.strip(),
+    )

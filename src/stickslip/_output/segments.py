@@ -152,6 +152,9 @@ class LoopedDrive:
         closely the ramp-in's end and the ramp-out's start continue the loop.
     ramp_periods
         Periods of the loop frequency each ramp rises or falls over.
+    latency_samples
+        The DAC's latency compensated: sample k of the data is what the actuator must get
+        ``latency_samples`` samples later, and ``desired[k]`` is the output then.
     """
 
     input: NDArray[np.float64]
@@ -161,6 +164,7 @@ class LoopedDrive:
     loop: Feedforward
     join_mismatch: float
     ramp_periods: float
+    latency_samples: int = 0
 
     @property
     def sample_rate_hz(self) -> float:
@@ -201,6 +205,7 @@ def looped_drive(
     ramp_periods: float = 20.0,
     settle_tolerance: float = 1e-9,
     limits: InputLimits | None = None,
+    latency_samples: int = 0,
 ) -> LoopedDrive:
     """The ramp-in, loop and ramp-out of a periodic drive (see the module docstring).
 
@@ -223,6 +228,10 @@ def looped_drive(
         before the loop begins (sets the plain periodic stretch after the ramp), in (0, 1).
     limits
         Amplifier limits, checked on the whole file.
+    latency_samples
+        A DAC latency of this many samples (the output lags the written sample) is compensated:
+        the data are advanced by it (the loop's content is unchanged, the ramp-in starts that
+        much later into its rest, the ramp-out ends with that much more rest).
 
     Returns
     -------
@@ -233,11 +242,18 @@ def looped_drive(
         raise StickslipError(f"--ramp-periods must be positive, got {ramp_periods!r}")
     if not (0 < settle_tolerance < 1):
         raise StickslipError(f"settle_tolerance must lie in (0, 1), got {settle_tolerance!r}")
+    if (
+        isinstance(latency_samples, bool)
+        or not isinstance(latency_samples, int)
+        or latency_samples < 0
+    ):
+        raise StickslipError(
+            f"--latency-samples must be a whole number >= 0, got {latency_samples!r}"
+        )
     fs = float(sample_rate_hz)
     grid = loop_grid(frequency_hz, fs, tolerance=frequency_tolerance)
     f = grid.frequency_hz
-    r = model.relative_degree
-    derivatives = r + 1
+    derivatives = method.derivatives_needed(model)
     loop_traj = periodic_trajectory(
         waveform,
         frequency_hz=f,
@@ -263,8 +279,8 @@ def looped_drive(
     settle = math.ceil(settle_s * fs) + guard
     ramp = max(2, round(ramp_periods * fs / f))
     n = grid.samples
-    lengths = {"rest_before": guard, "ramp_up": ramp, "settle_in": settle, "loop": n,
-               "guard": guard, "ramp_down": ramp, "rest_after": settle}  # fmt: skip
+    lengths = {"rest_before": guard + latency_samples, "ramp_up": ramp, "settle_in": settle,
+               "loop": n, "guard": guard, "ramp_down": ramp, "rest_after": settle}  # fmt: skip
     total = sum(lengths.values())
     check_size(
         total,
@@ -316,6 +332,11 @@ def looped_drive(
     u[loop0 : loop0 + n] = u_p
     y = np.array(samples[0])
     y[loop0 : loop0 + n] = loop_traj.y
+    lat = latency_samples
+    if lat:  # advance the data: written at k, what the actuator gets at k + lat
+        u = np.concatenate([u[lat:], np.full(lat, u[-1])])
+        y = np.concatenate([y[lat:], np.full(lat, y[-1])])
+        loop0 -= lat
     for a in (u, y):
         a.setflags(write=False)
     segments = {
@@ -331,4 +352,5 @@ def looped_drive(
         loop=loop,
         join_mismatch=mismatch,
         ramp_periods=float(ramp_periods),
+        latency_samples=lat,
     )

@@ -206,6 +206,11 @@ class DriveStream:
         The DAC (for :meth:`read_codes`; its range is checked like ``limits``).
     tolerance
         The preview's truncation, relative to the desired output's scale.
+    latency_samples
+        A DAC latency of this many samples is compensated: the stream starts that many samples
+        into its drive, so what is written at position k is what the actuator must get at
+        k + latency_samples (sample indices, :attr:`horizon` and transitions count the drive's
+        samples).
 
     Notes
     -----
@@ -230,6 +235,7 @@ class DriveStream:
         limits: InputLimits | None = None,
         dac: DAC | None = None,
         tolerance: float = 1e-12,
+        latency_samples: int = 0,
     ) -> None:
         if hold not in ("zoh", "foh"):
             raise StickslipError(
@@ -249,6 +255,14 @@ class DriveStream:
             raise StickslipError(f"transition_s must be a positive time, got {transition_s!r}")
         if not (math.isfinite(sample_rate_hz) and sample_rate_hz > 0):
             raise StickslipError(f"sample rate must be positive, got {sample_rate_hz!r}")
+        if (
+            isinstance(latency_samples, bool)
+            or not isinstance(latency_samples, int)
+            or latency_samples < 0
+        ):
+            raise StickslipError(
+                f"latency_samples must be a whole number >= 0, got {latency_samples!r}"
+            )
         self.model = model
         self.waveform = waveform
         self.sample_rate_hz = float(sample_rate_hz)
@@ -277,8 +291,10 @@ class DriveStream:
         else:
             self._pieces = [_Piece(0, None, f, f, 0.0, 0.0, c, c, 0.0)]
             self._x = np.zeros(model.state_space().order)
-            self._plan(self._preview + self._inv.shift, f, a)
+            self._plan(self._preview + self._inv.shift + latency_samples, f, a)
         self._target = (f, a, direction)
+        if latency_samples:
+            self.read(latency_samples)  # not written: the DAC's latency
 
     # ------------------------------------------------------------------ facts
     @property
