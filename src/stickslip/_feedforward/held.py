@@ -19,17 +19,16 @@ of the ``U_k`` and the sampled output equals the desired samples exactly on the 
 state. The sampling zero outside the unit circle (z = -1.65 at 100 kHz, -3.84 at 10 kHz for the
 paper's model) is harmless there: H has no zero on the unit circle below the Nyquist frequency.
 
-Finite moves and streams (:class:`HeldInverse`): the discrete system is put in a normal form
-(``u[k] = g y[k+d] - K x[k]`` makes ``y[k+d]`` the desired sample, d = 1 for a zero-order hold
-of a strictly proper model, 0 for a first-order hold, whose samples feed straight through) and
-its zero dynamics ``x[k+1] = A_z x[k] + B_z y[k+d]`` (eigenvalues: the zeros of H, and 0) is
-split by an ordered real Schur form into the part inside the unit circle (the images
-``e^{z T}`` of the model's left-half-plane zeros), integrated forward in time, and the part
-outside (the sampling zeros and the images of right-half-plane zeros), integrated backward:
-the discrete analogue of the stable inversion of :mod:`~stickslip._feedforward.stable`. The
-backward part is what the sampling zero costs: a preview of a few tens of samples
-(|z|^-P falls below 1e-12 in 55 samples at 100 kHz, 21 at 10 kHz). Truncating it to P samples
-gives the preview inverse; the full one is the noncausal (exact) inverse.
+Finite moves and streams (:class:`HeldInverse`): the held model's zeros outside the unit
+circle (the sampling zeros, and the images ``e^{z T}`` of right-half-plane zeros) are divided
+out of it exactly, ``H(z) = H_mp(z) B(z)`` with ``B(z) = prod (z - z_o) / (1 - z_o)``; the input
+is ``u = H_mp^-1 (B^-1 y)``, where ``B^-1`` runs backward in time (stable, unit DC gain) and
+``H_mp^-1`` forward (its zeros are the images of the model's left-half-plane zeros): the
+discrete analogue of the stable inversion of :mod:`~stickslip._feedforward.stable`, in the
+model's own states (no ill-conditioned split of the zero dynamics). The backward part is what
+the sampling zero costs: a preview of a few tens of samples (its taps fall below 1e-12 of the
+output's scale after 59 samples at 100 kHz, 21 at 10 kHz). Truncating it to P samples gives
+the preview inverse; the full one is the noncausal (exact) inverse.
 
 The ideal smooth reconstruction (``"cubic"``) is not handled here: the methods invert the
 continuous model for it (the samples of the exact continuous input).

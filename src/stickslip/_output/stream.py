@@ -16,7 +16,7 @@ starting and stopping are transitions from and to amplitude 0.
 
 The input is the inverse of the held model (:class:`~stickslip._feedforward.held.HeldInverse`)
 run block by block with its state carried over: the anticausal factor needs a preview of ``P``
-desired samples (the sampling zero: 56 samples at 100 kHz for 1e-12), so the desired output is
+desired samples (the sampling zero: 59 samples at 100 kHz for 1e-12), so the desired output is
 planned that far ahead and a change asked between blocks starts at the first sample not yet
 planned (:attr:`DriveStream.horizon`), after any transition in progress: an exact, smooth
 continuation of the current state, not a restart. The output samples follow the planned
