@@ -63,6 +63,17 @@ from stickslip._motor.motor import UM, Device, Drive, motor_speed, tip_motion
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import best_of, block_mean
 
+# Micro-optimisations of the "expmid" kernel (stickslip._device.lugre), each kept because it buys
+# at least 10 % of "ours" end to end in this benchmark (the 36 points through simulate_device and
+# mean_speed, default 100 kHz drive; CPU time of a variant source tree against the shipped one,
+# each in its own process, 3-4 alternated runs each, medians):
+#   * the inline exp(-x) (_exp_neg) instead of math.exp, whose call spills the kernel's registers:
+#     63.4 ms with it, 70.3 ms with math.exp (+11 %), same speeds to 2e-16 rad/s;
+#   * the lagged first guess of an unrefined sample, its bristle flows evaluated a step early:
+#     63.9 ms with it, 80.8 ms without (+26 %).
+# Dropped for buying less: skipping the Stribeck exponential where (w / v_s)² >= 40 (63.9 ms
+# without the skip, 67.5 ms with it: 5.6 %; dropping it changed friction forces by <= 1e-15
+# relative and the motion not at all).
 FREQS_HZ = tuple(range(30, 201, 10))
 METHOD_NAMES = ("dc-gain", "inverse")
 # our schemes: (scheme, substeps); None is simulate_device's default (1 for "expmid" here)
@@ -115,11 +126,11 @@ class Contact(NamedTuple):
     """The LuGre device lumped into one contact (totals over the identical actuators)."""
 
     m: float
-    fc: float
-    fs: float
-    s0: float
-    s1: float
-    s2: float
+    f_kinetic: float
+    f_static: float
+    sigma0: float
+    sigma1: float
+    sigma2: float
     vs: float
     lever: float
 
@@ -128,11 +139,11 @@ def _contact(disk: RotaryDisk, fr: LuGre) -> Contact:
     n_tot, n_act = disk.normal_force_n, disk.n_actuators
     return Contact(
         m=disk.effective_mass_kg,
-        fc=fr.mu_kinetic * n_tot,
-        fs=fr.mu_static * n_tot,
-        s0=fr.sigma0_n_per_m * n_act,
-        s1=fr.sigma1_n_s_per_m * n_act,
-        s2=fr.sigma2_n_s_per_m * n_act,
+        f_kinetic=fr.mu_kinetic * n_tot,
+        f_static=fr.mu_static * n_tot,
+        sigma0=fr.sigma0_n_per_m * n_act,
+        sigma1=fr.sigma1_n_s_per_m * n_act,
+        sigma2=fr.sigma2_n_s_per_m * n_act,
         vs=fr.stribeck_velocity_m_per_s,
         lever=disk.contact_radius_m,
     )
@@ -188,7 +199,8 @@ def python_rhs(case: Case, c: Contact, h: float) -> Callable[[float, NDArray[np.
     a_, b_, c_ = (q.tolist() for q in _tip_coefficients(case, h))
     kmax = len(a_) - 1
     inv_h = 1.0 / h
-    m, fc, dfs, s0, s1, s2, vs = c.m, c.fc, c.fs - c.fc, c.s0, c.s1, c.s2, c.vs
+    m, vs, f_kinetic, df_stribeck = c.m, c.vs, c.f_kinetic, c.f_static - c.f_kinetic
+    sigma0, sigma1, sigma2 = c.sigma0, c.sigma1, c.sigma2
     exp = math.exp
 
     def rhs(t: float, y: NDArray[np.float64]) -> tuple[float, float, float]:
@@ -198,15 +210,16 @@ def python_rhs(case: Case, c: Contact, h: float) -> Callable[[float, NDArray[np.
         _, vb, z = y.tolist()
         w = vb - v_tip
         r = w / vs
-        zd = w - s0 * abs(w) / (fc + dfs * exp(-r * r)) * z
-        return vb, -(s0 * z + s1 * zd + s2 * w) / m, zd
+        zd = w - sigma0 * abs(w) / (f_kinetic + df_stribeck * exp(-r * r)) * z
+        return vb, -(sigma0 * z + sigma1 * zd + sigma2 * w) / m, zd
 
     return rhs
 
 
 @numba.njit
 def _rhs_jit(t: float, y: NDArray[np.float64], tip: NDArray[np.float64], p: NDArray[np.float64]):
-    h, m, fc, dfs, s0, s1, s2, vs = p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]
+    h, m, f_kinetic, df_stribeck = p[0], p[1], p[2], p[3]
+    sigma0, sigma1, sigma2, vs = p[4], p[5], p[6], p[7]
     k = min(max(int(t / h), 0), tip.shape[1] - 1)
     tau = t - k * h
     v_tip = tip[0, k] + tau * (tip[1, k] + tip[2, k] * tau)
@@ -214,10 +227,10 @@ def _rhs_jit(t: float, y: NDArray[np.float64], tip: NDArray[np.float64], p: NDAr
     z = y[2]
     w = vb - v_tip
     r = w / vs
-    zd = w - s0 * abs(w) / (fc + dfs * math.exp(-r * r)) * z
+    zd = w - sigma0 * abs(w) / (f_kinetic + df_stribeck * math.exp(-r * r)) * z
     out = np.empty(3)
     out[0] = vb
-    out[1] = -(s0 * z + s1 * zd + s2 * w) / m
+    out[1] = -(sigma0 * z + sigma1 * zd + sigma2 * w) / m
     out[2] = zd
     return out
 
@@ -225,7 +238,9 @@ def _rhs_jit(t: float, y: NDArray[np.float64], tip: NDArray[np.float64], p: NDAr
 def jit_rhs(case: Case, c: Contact, h: float) -> Callable[[float, NDArray[np.float64]], object]:
     """The same RHS compiled with numba (a fairer baseline: no interpreter in the RHS)."""
     tip = np.ascontiguousarray(np.vstack(_tip_coefficients(case, h)))
-    p = np.array([h, c.m, c.fc, c.fs - c.fc, c.s0, c.s1, c.s2, c.vs])
+    p = np.array(
+        [h, c.m, c.f_kinetic, c.f_static - c.f_kinetic, c.sigma0, c.sigma1, c.sigma2, c.vs]
+    )
     return lambda t, y: _rhs_jit(t, y, tip, p)
 
 
@@ -234,13 +249,14 @@ def lugre_initial_state(case: Case, c: Contact) -> list[float]:
     w0 = -float(case.v[0])
     z0 = 0.0
     if w0 != 0.0:
-        z0 = math.copysign(c.fc + (c.fs - c.fc) * math.exp(-((w0 / c.vs) ** 2)), w0) / c.s0
+        g0 = c.f_kinetic + (c.f_static - c.f_kinetic) * math.exp(-((w0 / c.vs) ** 2))
+        z0 = math.copysign(g0, w0) / c.sigma0
     return [0.0, 0.0, z0]
 
 
 def _atol_scale(c: Contact) -> NDArray[np.float64]:
     """Absolute scales of (s, v, z): 1 mrad at the contact radius, v_s, F_C / sigma0."""
-    return np.array([1e-3 * c.lever, c.vs, c.fc / c.s0])
+    return np.array([1e-3 * c.lever, c.vs, c.f_kinetic / c.sigma0])
 
 
 def lsoda_speed(

@@ -24,6 +24,7 @@ from scipy.optimize import brentq
 
 from stickslip._device import lugre, numerics, result
 from stickslip._device import simulate as _simulate
+from stickslip._device.arguments import BodyConstants, Record, Start, Tips
 from stickslip._device.bodies import G_M_PER_S2, LinearSlider, RotaryDisk
 from stickslip._device.friction import Coulomb, LuGre
 from stickslip._device.simulate import simulate_device
@@ -154,8 +155,8 @@ def coulomb_reference(saw, m, f_s, f_k, duration):
 
 def lugre_reference(saw, m, fr: LuGre, n_tot, n_contacts, duration):
     """Exact-tip LuGre reference (Radau); identical contacts lumped; returns t -> position (m)."""
-    fc, fs = fr.mu_kinetic * n_tot, fr.mu_static * n_tot
-    s0, s1, s2 = (
+    f_kin, f_sta = fr.mu_kinetic * n_tot, fr.mu_static * n_tot
+    sigma0, sigma1, sigma2 = (
         n_contacts * x for x in (fr.sigma0_n_per_m, fr.sigma1_n_s_per_m, fr.sigma2_n_s_per_m)
     )
     vs = fr.stribeck_velocity_m_per_s
@@ -163,20 +164,28 @@ def lugre_reference(saw, m, fr: LuGre, n_tot, n_contacts, duration):
     def parts(t, y):
         w = y[1] - saw.vel(t)[0]
         e = math.exp(-((w / vs) ** 2))
-        g = fc + (fs - fc) * e
-        lam = s0 * abs(w) / g
-        dlam = s0 * (math.copysign(1.0, w) * g - abs(w) * (fs - fc) * e * (-2 * w / vs**2)) / g**2
+        g = f_kin + (f_sta - f_kin) * e
+        lam = sigma0 * abs(w) / g
+        dlam = (
+            sigma0
+            * (math.copysign(1.0, w) * g - abs(w) * (f_sta - f_kin) * e * (-2 * w / vs**2))
+            / g**2
+        )
         return w, lam, dlam
 
     def rhs(t, y):
         w, lam, _ = parts(t, y)
         zd = w - lam * y[2]
-        return [y[1], -(s0 * y[2] + s1 * zd + s2 * w) / m, zd]
+        return [y[1], -(sigma0 * y[2] + sigma1 * zd + sigma2 * w) / m, zd]
 
     def jac(t, y):
         _, lam, dlam = parts(t, y)
         dzv = 1 - dlam * y[2]
-        return [[0, 1, 0], [0, -(s1 * dzv + s2) / m, -(s0 - s1 * lam) / m], [0, dzv, -lam]]
+        return [
+            [0, 1, 0],
+            [0, -(sigma1 * dzv + sigma2) / m, -(sigma0 - sigma1 * lam) / m],
+            [0, dzv, -lam],
+        ]
 
     sol = solve_ivp(
         rhs,
@@ -538,41 +547,75 @@ def test_lugre_differing_actuators_schemes_agree():
     assert abs(ours.mean_speed()) < abs(same.mean_speed())
 
 
+def _expmid_direct(kernel, x, v, n_contacts):
+    """The "expmid" kernel called directly on ``n_contacts`` copies of the tips, each contact
+    carrying its share of the paper-like disk's normal force and contact parameters, as
+    simulate_device would call it for that many contacts (body at rest at 0)."""
+    fr = LuGre()
+    n = x.size
+    share = DISK.n_actuators / n_contacts
+    n_i = N_TOT / n_contacts
+    law = lugre.LuGreLaw(
+        fr.mu_kinetic * n_i,
+        fr.mu_static * n_i,
+        fr.sigma0_n_per_m * share,
+        fr.sigma1_n_s_per_m * share,
+        fr.sigma2_n_s_per_m * share,
+        fr.stribeck_velocity_m_per_s,
+    )
+    w0 = -v[0]
+    g0 = law.f_kinetic_n + (law.f_static_n - law.f_kinetic_n) * math.exp(
+        -((w0 / law.stribeck_velocity_m_per_s) ** 2)
+    )
+    z0 = math.copysign(g0, w0) / law.sigma0_n_per_m if w0 != 0.0 else 0.0
+    tips = Tips(np.tile(x, (n_contacts, 1)), np.tile(v, (n_contacts, 1)), 1.0 / FS_HZ)
+    record = Record.empty(n)
+    work = lugre.ExpmidWork.empty(np.full(n_contacts, z0), np.empty((n_contacts, n)))
+    nrec = kernel(tips, BodyConstants(M_EFF, R), Start(0.0, 0.0), law, 1, record, work)
+    return record, nrec
+
+
 @pytest.mark.parametrize("freq", [50, 200])
-def test_lugre_expmid_single_contact_kernel_matches_general_kernel(freq):
-    """Identical actuators (one lumped contact) run the scalar single-contact expmid kernel; the
-    general per-contact kernel on the same contact gives the same motion, friction force, stick
-    flags and transitions to rounding (the scalar kernel may fuse multiply-adds)."""
+def test_lugre_expmid_single_contact_specialisation_is_the_general_kernel(freq):
+    """Identical actuators (one lumped contact) run the "expmid" kernel compiled for one
+    contact; the kernel compiled for any number of contacts, on that one contact, gives the
+    same record bit for bit (one source: the specialisation only unrolls the contact loops)."""
     saw = Sawtooth(50e-6, freq)
     _, x, v = saw.samples(FS_HZ, 8 / freq)
-    fr = LuGre()
-    ours = simulate_device(DISK, x, v, FS_HZ, friction=fr, period_s=1 / freq)
-    # the general kernel, called as simulate_device calls it for nc > 1, on the one contact
-    h = 1.0 / FS_HZ
-    n = x.size
-    s0, s1, s2 = (3 * q for q in (fr.sigma0_n_per_m, fr.sigma1_n_s_per_m, fr.sigma2_n_s_per_m))
-    fc, fs = fr.mu_kinetic * N_TOT, fr.mu_static * N_TOT
-    w0 = -v[0]
-    g0 = fc + (fs - fc) * math.exp(-((w0 / fr.stribeck_velocity_m_per_s) ** 2))
-    z = np.array([math.copysign(g0, w0) / s0 if w0 != 0.0 else 0.0])
-    out = [np.empty(n) for _ in range(3)]
-    stick = np.empty(n, dtype=np.bool_)
-    cap = max(64, n // 2 + 64)
-    ev_t, ev_stick = np.empty(cap), np.empty(cap, dtype=np.bool_)
-    scratch = [np.empty(1) for _ in range(6)]
-    nrec = lugre.expmid_kernel(
-        x[None, :], v[None, :], h, 1, M_EFF, fc, fs, s0, s1, s2, fr.stribeck_velocity_m_per_s,
-        0.0, 0.0, z, *out, stick, ev_t, ev_stick, *scratch, np.zeros(2, dtype=np.int64),
-    )  # fmt: skip
-    pos, vel, force = out[0] / R, out[1] / R, out[2]
-    travel = np.abs(pos).max()
-    assert np.abs(ours.position - pos).max() <= 1e-10 * travel
-    assert np.abs(ours.velocity - vel).max() <= 1e-9 * np.abs(vel).max()
-    assert np.abs(ours.friction_force_n - force).max() <= 1e-9 * fs
-    assert np.array_equal(ours.stick, stick)
+    ours = simulate_device(DISK, x, v, FS_HZ, friction=LuGre(), period_s=1 / freq)
+    rec, nrec = _expmid_direct(lugre.expmid_kernel, x, v, 1)
     assert ours.transition_t_s.size == nrec > 0
-    np.testing.assert_allclose(ours.transition_t_s, ev_t[:nrec], rtol=0, atol=1e-12)
-    assert np.array_equal(ours.transition_to_stick, ev_stick[:nrec])
+    for got, want in (
+        (ours.t_s, rec.t_s),
+        (ours.position, rec.position),
+        (ours.velocity, rec.velocity),
+        (ours.friction_force_n, rec.friction_force_n),
+        (ours.stick, rec.stick),
+        (ours.transition_t_s, rec.transition_t_s[:nrec]),
+        (ours.transition_to_stick, rec.transition_to_stick[:nrec]),
+    ):
+        assert np.array_equal(got, want)
+
+
+@pytest.mark.parametrize("freq", [50, 200])
+def test_lugre_expmid_identical_contacts_agree_with_the_lumped_contact(freq):
+    """Three identical contacts, each with a third of the normal force and contact parameters,
+    through the general "expmid" kernel: the same motion, friction force, stick flags and
+    transitions as the one lumped contact of simulate_device, to rounding (their bristles
+    deflect alike, and the three impulses sum to the lumped one)."""
+    saw = Sawtooth(50e-6, freq)
+    _, x, v = saw.samples(FS_HZ, 8 / freq)
+    ours = simulate_device(DISK, x, v, FS_HZ, friction=LuGre(), period_s=1 / freq)
+    rec, nrec = _expmid_direct(lugre.expmid_kernel, x, v, 3)
+    travel = np.abs(ours.position).max()
+    assert np.abs(ours.position - rec.position).max() <= 1e-10 * travel
+    assert np.abs(ours.velocity - rec.velocity).max() <= 1e-9 * np.abs(rec.velocity).max()
+    f_static = LuGre().mu_static * N_TOT
+    assert np.abs(ours.friction_force_n - rec.friction_force_n).max() <= 1e-9 * f_static
+    assert np.array_equal(ours.stick, rec.stick)
+    assert ours.transition_t_s.size == nrec > 0
+    np.testing.assert_allclose(ours.transition_t_s, rec.transition_t_s[:nrec], rtol=0, atol=1e-12)
+    assert np.array_equal(ours.transition_to_stick, rec.transition_to_stick[:nrec])
 
 
 @numba.njit
@@ -762,9 +805,10 @@ def test_cycle_metrics_against_merging(steps, period_samples, on_grid):
 
 
 @numba.njit
-def _rate_fast_all(w, fc, dfs, s0, ivs, lam, dlam):
+def _rate_fast_all(w, law, lam, dlam):
+    bristle = lugre._bristle_constants(law)
     for i in range(w.size):
-        lam[i], dlam[i] = lugre._lugre_rate_fast(w[i], fc, dfs, s0, ivs)
+        lam[i], dlam[i] = lugre._lugre_rate_fast(w[i], bristle)
 
 
 def test_kernels_lugre_rate_against_the_friction_module():
@@ -775,8 +819,9 @@ def test_kernels_lugre_rate_against_the_friction_module():
 
     fr = LuGre()
     n = DISK.normal_force_n
-    fc, fs = fr.mu_kinetic * n, fr.mu_static * n
-    s0, vs = fr.sigma0_n_per_m * DISK.n_actuators, fr.stribeck_velocity_m_per_s
+    f_kin, f_sta = fr.mu_kinetic * n, fr.mu_static * n
+    sigma0, vs = fr.sigma0_n_per_m * DISK.n_actuators, fr.stribeck_velocity_m_per_s
+    law = lugre.LuGreLaw(f_kin, f_sta, sigma0, 0.0, 0.0, vs)
     w = np.concatenate(
         [
             np.linspace(-8 * vs, 8 * vs, 4001),
@@ -785,15 +830,15 @@ def test_kernels_lugre_rate_against_the_friction_module():
         ]
     )
     lam, dlam = np.empty_like(w), np.empty_like(w)
-    _rate_fast_all(w, fc, fs - fc, s0, 1.0 / vs, lam, dlam)
-    ref = np.array([lugre_rate(x, fc, fs, s0, vs) for x in w])
+    _rate_fast_all(w, law, lam, dlam)
+    ref = np.array([lugre_rate(x, f_kin, f_sta, sigma0, vs) for x in w])
     np.testing.assert_allclose(lam, ref[:, 0], rtol=1e-14, atol=0)
-    np.testing.assert_allclose(dlam, ref[:, 1], rtol=1e-13, atol=1e-16 * s0 / fc)
+    np.testing.assert_allclose(dlam, ref[:, 1], rtol=1e-13, atol=1e-16 * sigma0 / f_kin)
     away = np.abs(w) > 1e-3 * vs  # off the kink: the derivative of the computed lam
     dw = 1e-6 * vs
     lp, lm, tmp = np.empty_like(w), np.empty_like(w), np.empty_like(w)
-    _rate_fast_all(w + dw, fc, fs - fc, s0, 1.0 / vs, lp, tmp)
-    _rate_fast_all(w - dw, fc, fs - fc, s0, 1.0 / vs, lm, tmp)
+    _rate_fast_all(w + dw, law, lp, tmp)
+    _rate_fast_all(w - dw, law, lm, tmp)
     np.testing.assert_allclose(((lp - lm) / (2 * dw))[away], dlam[away], rtol=1e-6)
 
 

@@ -23,16 +23,40 @@
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .arguments import BodyConstants, Record, Start, Tips
 from .numerics import hermite
 
-__all__ = ["coulomb_event_kernel", "coulomb_step_kernel"]
+__all__ = ["CoulombLaw", "StepWork", "coulomb_event_kernel", "coulomb_step_kernel"]
 
 _MAX_EVENTS_PER_INTERVAL = 16
+
+
+class CoulombLaw(NamedTuple):
+    """Coulomb friction at one contact, in forces (what the kernels take; see
+    :class:`~stickslip.Coulomb`)."""
+
+    f_static_n: float  # mu_static N (N)
+    f_kinetic_n: float  # mu_kinetic N (N)
+    viscous_n_s_per_m: float
+
+
+class StepWork(NamedTuple):
+    """Per-contact scratch of :func:`coulomb_step_kernel` (each ``(n_contacts,)``)."""
+
+    tip_velocity: NDArray[np.float64]  # v_tip = c1 + t (2 c2 + 3 c3 t) on a sample interval
+    tip_c2: NDArray[np.float64]
+    tip_c3: NDArray[np.float64]
+    tip_velocity_end: NDArray[np.float64]  # at the end of the substep
+
+    @classmethod
+    def empty(cls, n_contacts: int) -> StepWork:
+        return cls(*(np.empty(n_contacts) for _ in range(4)))
 
 
 @numba.njit(cache=True)
@@ -140,32 +164,29 @@ def _first_crossing(ua: float, b: float, jk: float, lam: float, sig: float, rmax
 
 @numba.njit(cache=True)
 def coulomb_event_kernel(
-    p: NDArray[np.float64],
-    vt: NDArray[np.float64],
-    h: float,
-    m: float,
-    fs: float,
-    fk: float,
-    c: float,
-    s0: float,
-    v0: float,
-    out_s: NDArray[np.float64],
-    out_v: NDArray[np.float64],
-    out_f: NDArray[np.float64],
-    out_stick: NDArray[np.bool_],
-    ev_t: NDArray[np.float64],
-    ev_stick: NDArray[np.bool_],
+    tips: Tips, body: BodyConstants, start: Start, law: CoulombLaw, record: Record
 ) -> int:
-    """Exact stick/slip for identical tips; returns the number of transitions (may exceed cap)."""
+    """Exact stick/slip for identical tips (one contact, ``law`` in the totals over the
+    actuators); returns the number of transitions (may exceed the record's capacity)."""
+    p, vt, h = tips.position_m[0], tips.velocity_m_per_s[0], tips.sample_interval_s
+    m = body.effective_mass_kg
+    fk, c = law.f_kinetic_n, law.viscous_n_s_per_m
+    out_s, out_v, out_f, out_stick = (
+        record.position,
+        record.velocity,
+        record.friction_force_n,
+        record.stick,
+    )
+    ev_t, ev_stick = record.transition_t_s, record.transition_to_stick
     n = p.size
-    a_s = fs / m
+    a_s = law.f_static_n / m
     a_k = fk / m
     lam = c / m
     tol = 1e-12
     cap = ev_t.size
     nrec = 0
-    s = s0
-    v = v0
+    s = start.position_m
+    v = start.velocity_m_per_s
     if n >= 2:
         c2, c3 = hermite(p[0], vt[0], p[1], vt[1], h)
     else:
@@ -264,35 +285,34 @@ def coulomb_event_kernel(
 
 @numba.njit(cache=True)
 def coulomb_step_kernel(
-    p: NDArray[np.float64],
-    vt: NDArray[np.float64],
-    h_sample: float,
+    tips: Tips,
+    body: BodyConstants,
+    start: Start,
+    law: CoulombLaw,
     substeps: int,
-    m: float,
-    fs: float,
-    fk: float,
-    c: float,
-    s0: float,
-    v0: float,
-    out_s: NDArray[np.float64],
-    out_v: NDArray[np.float64],
-    out_f: NDArray[np.float64],
-    out_stick: NDArray[np.bool_],
-    ev_t: NDArray[np.float64],
-    ev_stick: NDArray[np.bool_],
-    cc1: NDArray[np.float64],
-    cc2: NDArray[np.float64],
-    cc3: NDArray[np.float64],
-    bt: NDArray[np.float64],
+    record: Record,
+    work: StepWork,
 ) -> int:
-    """Moreau-Jean time-stepping for Coulomb contacts with tips ``p[i, :]`` (per-contact fs, fk)."""
+    """Moreau-Jean time-stepping for Coulomb contacts with tips ``p[i, :]`` (``law`` per
+    contact); returns the number of transitions (may exceed the record's capacity)."""
+    p, vt, h_sample = tips.position_m, tips.velocity_m_per_s, tips.sample_interval_s
+    m = body.effective_mass_kg
+    f_static, fk, c = law.f_static_n, law.f_kinetic_n, law.viscous_n_s_per_m
+    out_s, out_v, out_f, out_stick = (
+        record.position,
+        record.velocity,
+        record.friction_force_n,
+        record.stick,
+    )
+    ev_t, ev_stick = record.transition_t_s, record.transition_to_stick
+    cc1, cc2, cc3, bt = work.tip_velocity, work.tip_c2, work.tip_c3, work.tip_velocity_end
     nc, n = p.shape
     h = h_sample / substeps
     mh = m / h
     cap = ev_t.size
     nrec = 0
-    s = s0
-    v = v0
+    s = start.position_m
+    v = start.velocity_m_per_s
     stuck = False
     for i in range(nc):
         if v == vt[i, 0]:
@@ -333,7 +353,7 @@ def coulomb_step_kernel(
                     elif dd < 0.0:
                         phi += -fk + c * dd
                     else:
-                        lsum += fs
+                        lsum += f_static
                 if -lsum <= phi <= lsum:
                     dist = abs(bj - v)
                     if dist < bestdist:

@@ -159,16 +159,21 @@ class LuGre:
 
 
 @numba.njit(cache=True, inline="always")
-def lugre_rate(v: float, fc: float, fs: float, sigma0: float, vs: float) -> tuple[float, float]:
+def lugre_rate(
+    v: float, f_kinetic_n: float, f_static_n: float, sigma0: float, stribeck_velocity: float
+) -> tuple[float, float]:
     """Return ``(lam, dlam_dv)``: ``lam = sigma0 |v| / g(v)`` (1/s) and its derivative (1/m).
 
-    The bristle equation is ``dz/dt = v - lam * z``. At ``v == 0`` the derivative for
-    ``v -> 0+`` is returned (``lam`` has a kink there).
+    ``g(v) = F_C + (F_S - F_C) exp(-(v / v_s)²)`` with ``F_C = f_kinetic_n``,
+    ``F_S = f_static_n`` (N), ``sigma0`` in N/m and ``v_s = stribeck_velocity`` in m/s. The
+    bristle equation is ``dz/dt = v - lam * z``. At ``v == 0`` the derivative for ``v -> 0+`` is
+    returned (``lam`` has a kink there).
     """
+    fc, vs = f_kinetic_n, stribeck_velocity
     r = v / vs
     e = math.exp(-r * r)
-    g = fc + (fs - fc) * e
-    dg = (fs - fc) * e * (-2.0 * r / vs)
+    g = fc + (f_static_n - fc) * e
+    dg = (f_static_n - fc) * e * (-2.0 * r / vs)
     av = abs(v)
     sg = 1.0 if v >= 0.0 else -1.0
     lam = sigma0 * av / g

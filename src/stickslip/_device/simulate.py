@@ -40,11 +40,20 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._errors import StickslipError
+from .arguments import BodyConstants, Record, Start, Tips
 from .bodies import LinearSlider, RotaryDisk
 from .checks import count, positive
-from .coulomb import coulomb_event_kernel, coulomb_step_kernel
+from .coulomb import CoulombLaw, StepWork, coulomb_event_kernel, coulomb_step_kernel
 from .friction import Coulomb, FrictionModel, LuGre
-from .lugre import expmid_kernel, expmid_kernel_1, expmid_substeps, sdirk2_kernel
+from .lugre import (
+    ExpmidWork,
+    LuGreLaw,
+    SdirkWork,
+    expmid_kernel,
+    expmid_kernel_single,
+    expmid_substeps,
+    sdirk2_kernel,
+)
 from .numerics import times_and_body_units
 from .result import DeviceResult, cycle_metrics, frozen
 
@@ -120,7 +129,7 @@ def simulate_device(
             otherwise in steady sliding (``z = sign(v_rel) g(v_rel) / sigma0``).
         scheme: ``"auto"`` (``"event"`` for Coulomb with identical tips, ``"timestep"`` for
             Coulomb with differing tips, ``"expmid"`` for LuGre), one of those names, or
-            ``"sdirk2"`` (LuGre, L-stable SDIRK; about 10x slower than ``"expmid"``).
+            ``"sdirk2"`` (LuGre, L-stable SDIRK; slower than ``"expmid"``).
 
     Returns:
         A :class:`DeviceResult`. The reaction of friction on the actuators is neglected: the
@@ -146,11 +155,11 @@ def simulate_device(
     # NaN/inf in the tips: refused here, before any other argument, except on the path of the
     # single-contact "expmid" kernel, which checks them in its second pass (one pass less over
     # the record; it stops integrating where the state turns NaN, and the error is the same)
-    finished_by_kernel = isinstance(friction, LuGre) and scheme in ("auto", "expmid") and identical
-    if not finished_by_kernel:
+    checked_by_kernel = isinstance(friction, LuGre) and scheme in ("auto", "expmid") and identical
+    if not checked_by_kernel:
         _check_finite(p, "tip_position_m")
         _check_finite(vt, "tip_velocity_m_per_s")
-    fs_hz = positive("sample_rate_hz", sample_rate_hz, "give the tip sample rate in Hz")
+    rate_hz = positive("sample_rate_hz", sample_rate_hz, "give the tip sample rate in Hz")
     if period_s is not None:
         period_s = positive("period_s", period_s, "give the drive period in seconds or None")
     for name, val in (
@@ -177,9 +186,8 @@ def simulate_device(
         raise StickslipError("scheme='event' needs identical tips; use 'timestep' or 'auto'")
 
     n = p.shape[1]
-    h = 1.0 / fs_hz
+    h = 1.0 / rate_hz
     lever = device.lever_m
-    m = device.effective_mass_kg
     n_tot = device.normal_force_n
     if scheme == "expmid":
         assert isinstance(friction, LuGre)
@@ -187,114 +195,59 @@ def simulate_device(
     elif substeps is None:
         substeps = {"event": 1, "timestep": 16, "sdirk2": 2}[scheme]
     substeps = count("substeps", substeps, "use e.g. 4")
-    s0 = float(initial_position) * lever
-    v0 = float(initial_velocity) * lever
+    s_start = float(initial_position) * lever
+    v_start = float(initial_velocity) * lever
     # an initial velocity equal to a tip velocity up to unit-conversion rounding means "stuck"
-    d_v = np.abs(v0 - vt[:, 0])
+    d_v = np.abs(v_start - vt[:, 0])
     j_near = int(np.argmin(d_v))
-    if d_v[j_near] <= 1e-12 * max(abs(v0), abs(float(vt[j_near, 0]))):
-        v0 = float(vt[j_near, 0])
-    out_s = np.empty(n)
-    out_v = np.empty(n)
-    out_f = np.empty(n)
-    out_stick = np.empty(n, dtype=np.bool_)
-    t: NDArray[np.float64] = np.empty(n)
-    cap = max(64, n // 2 + 64)
-    ev_t = np.empty(cap)
-    ev_stick = np.empty(cap, dtype=np.bool_)
+    if d_v[j_near] <= 1e-12 * max(abs(v_start), abs(float(vt[j_near, 0]))):
+        v_start = float(vt[j_near, 0])
+    # identical tips collapse into one contact carrying the totals
+    nc = 1 if identical else n_act
+    tips = Tips(p[:nc] if identical else p, vt[:nc] if identical else vt, h)
+    body = BodyConstants(device.effective_mass_kg, lever)
+    start = Start(s_start, v_start)
+    record = Record.empty(n)
+    n_i = n_tot / nc  # normal force per contact
+    scale = n_act / nc  # actuators per contact
 
-    if scheme == "event":
-        assert isinstance(friction, Coulomb)
-        nrec = coulomb_event_kernel(
-            p[0],
-            vt[0],
-            h,
-            m,
-            friction.mu_static * n_tot,
-            friction.mu_kinetic * n_tot,
-            friction.viscous_n_s_per_m * n_act,
-            s0,
-            v0,
-            out_s,
-            out_v,
-            out_f,
-            out_stick,
-            ev_t,
-            ev_stick,
+    if isinstance(friction, Coulomb):
+        law = CoulombLaw(
+            friction.mu_static * n_i,
+            friction.mu_kinetic * n_i,
+            friction.viscous_n_s_per_m * scale,
         )
-    else:
-        # identical tips collapse into one contact carrying the totals
-        nc = 1 if identical else n_act
-        pc = p[:1] if identical else p
-        vc = vt[:1] if identical else vt
-        n_i = n_tot / nc
-        scale = n_act / nc
-        cc1, cc2, cc3, bt = (np.empty(nc) for _ in range(4))
-        if scheme == "timestep":
-            assert isinstance(friction, Coulomb)
-            nrec = coulomb_step_kernel(
-                pc,
-                vc,
-                h,
-                substeps,
-                m,
-                friction.mu_static * n_i,
-                friction.mu_kinetic * n_i,
-                friction.viscous_n_s_per_m * scale,
-                s0,
-                v0,
-                out_s,
-                out_v,
-                out_f,
-                out_stick,
-                ev_t,
-                ev_stick,
-                cc1,
-                cc2,
-                cc3,
-                bt,
-            )
+        if scheme == "event":
+            nrec = coulomb_event_kernel(tips, body, start, law, record)
         else:
-            assert isinstance(friction, LuGre)
-            # bristles: undeflected at rest, else steady sliding z = sign(w) g(w) / sigma0
-            z = np.zeros(nc)
-            fc_i, fs_i = friction.mu_kinetic * n_i, friction.mu_static * n_i
-            for i in range(nc):
-                w0 = v0 - float(vc[i, 0])
-                if w0 != 0.0:
-                    r0 = w0 / friction.stribeck_velocity_m_per_s
-                    g0 = fc_i + (fs_i - fc_i) * math.exp(-(r0 * r0))  # not **: no OverflowError
-                    z[i] = math.copysign(g0, w0) / (friction.sigma0_n_per_m * scale)
-            law = (
-                friction.mu_kinetic * n_i,
-                friction.mu_static * n_i,
-                friction.sigma0_n_per_m * scale,
-                friction.sigma1_n_s_per_m * scale,
-                friction.sigma2_n_s_per_m * scale,
-                friction.stribeck_velocity_m_per_s,
-            )
-            stats = np.zeros(2, dtype=np.int64)
-            if finished_by_kernel:
-                nrec = expmid_kernel_1(
-                    pc[0], vc[0], h, substeps, m, *law, s0, v0, float(z[0]),
-                    out_s, out_v, out_f, out_stick, ev_t, ev_stick, stats, t, lever,
-                )  # fmt: skip
-                if nrec < 0:
-                    raise _not_finite("tip_position_m" if nrec == -1 else "tip_velocity_m_per_s")
-            else:
-                args = (
-                    pc, vc, h, substeps, m, *law, s0, v0, z,
-                    out_s, out_v, out_f, out_stick, ev_t, ev_stick,
-                    cc1, cc2, cc3, bt, np.empty(nc), np.empty(nc),
-                )  # fmt: skip
-                if scheme == "expmid":
-                    nrec = expmid_kernel(*args, stats)
-                else:
-                    nrec = sdirk2_kernel(*args)
+            work = StepWork.empty(nc)
+            nrec = coulomb_step_kernel(tips, body, start, law, substeps, record, work)
+    else:
+        lugre = LuGreLaw(
+            friction.mu_kinetic * n_i,
+            friction.mu_static * n_i,
+            friction.sigma0_n_per_m * scale,
+            friction.sigma1_n_s_per_m * scale,
+            friction.sigma2_n_s_per_m * scale,
+            friction.stribeck_velocity_m_per_s,
+        )
+        z = _initial_bristles(lugre, v_start, tips)
+        if scheme == "sdirk2":
+            nrec = sdirk2_kernel(tips, body, start, lugre, substeps, record, SdirkWork.empty(z))
+        else:
+            single = nc == 1
+            # one contact: its bristle states go where its friction forces will be
+            zrec = record.friction_force_n[None, :] if single else np.empty((nc, n))
+            work_e = ExpmidWork.empty(z, zrec)
+            kernel = expmid_kernel_single if single else expmid_kernel
+            nrec = kernel(tips, body, start, lugre, substeps, record, work_e)
+            if nrec < 0:
+                raise _not_finite("tip_position_m" if nrec == -1 else "tip_velocity_m_per_s")
 
-    if not finished_by_kernel:
-        times_and_body_units(h, lever, t, out_s, out_v)
-    pos, vel = out_s, out_v
+    if scheme != "expmid":  # the expmid kernel finishes its record itself
+        times_and_body_units(h, lever, record.t_s, record.position, record.velocity)
+    t, pos, vel = record.t_s, record.position, record.velocity
+    cap = record.transition_t_s.size
     kept = min(nrec, cap)
     if period_s is not None:
         c_start, c_step, c_back = cycle_metrics(t, pos, vel, period_s)
@@ -306,10 +259,10 @@ def simulate_device(
         velocity=frozen(vel),
         position_unit=device.position_unit,
         velocity_unit=device.velocity_unit,
-        friction_force_n=frozen(out_f),
-        stick=frozen(out_stick),
-        transition_t_s=frozen(ev_t[:kept].copy()),
-        transition_to_stick=frozen(ev_stick[:kept].copy()),
+        friction_force_n=frozen(record.friction_force_n),
+        stick=frozen(record.stick),
+        transition_t_s=frozen(record.transition_t_s[:kept].copy()),
+        transition_to_stick=frozen(record.transition_to_stick[:kept].copy()),
         transitions_truncated=bool(nrec > cap),
         scheme=scheme,
         period_s=period_s,
@@ -317,3 +270,18 @@ def simulate_device(
         cycle_step=frozen(c_step),
         cycle_back_slip=frozen(c_back),
     )
+
+
+def _initial_bristles(law: LuGreLaw, v_start: float, tips: Tips) -> NDArray[np.float64]:
+    """Bristles undeflected where the body moves with the tip, else in steady sliding,
+    ``z = sign(w) g(w) / sigma0``."""
+    vc = tips.velocity_m_per_s
+    z = np.zeros(vc.shape[0])
+    f_kin, f_sta = law.f_kinetic_n, law.f_static_n
+    for i in range(z.size):
+        w0 = v_start - float(vc[i, 0])
+        if w0 != 0.0:
+            r0 = w0 / law.stribeck_velocity_m_per_s
+            g0 = f_kin + (f_sta - f_kin) * math.exp(-(r0 * r0))  # not **: no OverflowError
+            z[i] = math.copysign(g0, w0) / law.sigma0_n_per_m
+    return z
