@@ -812,10 +812,11 @@ def _rate_fast_all(w, law, lam, dlam):
 
 
 def test_kernels_lugre_rate_against_the_friction_module():
-    """The kernels' lam(w) = sigma0 |w| / g(w) and its derivative equal lugre_rate's (the
-    friction module's plain form) to rounding, the derivative also a central difference of
-    lam, on both sides of 0 and across the cut of the Stribeck exponential (|w| = 6.32 v_s)."""
-    from stickslip._device.friction import lugre_rate
+    """The expmid kernels' lam(w) = sigma0 |w| / g(w) and its derivative equal lugre_rate's (the
+    plain form sdirk2 uses) to rounding, the derivative also a central difference of lam, on
+    both sides of 0 and where the Stribeck exponential falls under the rounding of F_C
+    (|w| = 6.32 v_s)."""
+    from stickslip._device.lugre import lugre_rate
 
     fr = LuGre()
     n = DISK.normal_force_n

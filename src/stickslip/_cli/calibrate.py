@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .._device.friction import FRICTION_LAWS
 from .._errors import StickslipError
 from .common import cycles, load_model_arg, positive
 
@@ -16,7 +17,7 @@ DEFAULT_FREE_CLI = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_
 
 def _start_device(path: Path | None, friction: str | None) -> tuple[Any, Any]:
     from .._device.bodies import RotaryDisk
-    from .._device.friction import Coulomb, LuGre
+    from .._device.friction import Coulomb, friction_law
     from .._motor.devicefile import load_device
     from .._motor.motor import Device, Drive
 
@@ -26,7 +27,7 @@ def _start_device(path: Path | None, friction: str | None) -> tuple[Any, Any]:
         device, drive = load_device(path)
     if friction is not None:
         fr = device.friction
-        law = Coulomb if friction == "coulomb" else LuGre
+        law = friction_law(friction, what="--friction")
         if not isinstance(fr, law):
             device = dataclasses.replace(
                 device, friction=law(mu_static=fr.mu_static, mu_kinetic=fr.mu_kinetic)
@@ -48,7 +49,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_argument("--model", type=Path, help="actuator model file; default: the paper's model")
     c.add_argument(
         "--friction",
-        choices=["coulomb", "lugre"],
+        choices=list(FRICTION_LAWS),
         help="friction law of the start device (overrides the start file's)",
     )
     c.add_argument(

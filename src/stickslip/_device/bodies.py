@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
-from .checks import count, nonnegative, positive
+from .._errors import StickslipError
+from .checks import count, nonnegative, one_of, positive
 from .friction import Coulomb, FrictionModel
 
-__all__ = ["G_M_PER_S2", "Body", "LinearSlider", "RotaryDisk"]
+__all__ = ["BODIES", "G_M_PER_S2", "Body", "LinearSlider", "RotaryDisk", "body_kind"]
 
 G_M_PER_S2 = 9.81
 """Gravitational acceleration used for the normal force (m/s²)."""
@@ -38,6 +40,7 @@ class RotaryDisk:
     (see :meth:`stick_acceleration_limit_m_per_s2`).
     """
 
+    kind: ClassVar[str] = "disk"  # its key in BODIES
     inertia_kg_m2: float
     contact_radius_m: float
     mass_kg: float
@@ -115,6 +118,7 @@ class LinearSlider:
     Stick limit for identical tips: ``mu_s g (1 + preload / (m g))``.
     """
 
+    kind: ClassVar[str] = "slider"  # its key in BODIES
     mass_kg: float
     n_actuators: int = 1
     preload_n: float = 0.0
@@ -154,3 +158,32 @@ class LinearSlider:
 
 Body = RotaryDisk | LinearSlider
 """A body the device simulator can drive."""
+
+BODIES: dict[str, type[RotaryDisk] | type[LinearSlider]] = {
+    RotaryDisk.kind: RotaryDisk,
+    LinearSlider.kind: LinearSlider,
+}
+"""The bodies by their ``kind``: what device files accept (``[device] kind``, its other keys
+the body's fields). A new body is its class (a frozen dataclass with ``kind``, ``n_actuators``,
+``lever_m``, ``effective_mass_kg``, ``normal_force_n`` and its units) and its entry here."""
+
+
+def body_kind(kind: str, *, what: str = "kind") -> type[RotaryDisk] | type[LinearSlider]:
+    """The body class called ``kind`` in :data:`BODIES`.
+
+    Parameters
+    ----------
+    kind
+        A key of :data:`BODIES` (``"disk"``, ``"slider"``).
+    what
+        What the caller calls the name, for the error message.
+
+    Returns
+    -------
+    type
+        The body's class.
+    """
+    cls = BODIES.get(kind) if isinstance(kind, str) else None
+    if cls is None:
+        raise StickslipError(f"{what} must be {one_of(BODIES)}, got {kind!r}")
+    return cls

@@ -1,7 +1,7 @@
 """Friction laws for the contacts of a stick-slip device (steel ball on glass).
 
 Two interchangeable models, both small frozen dataclasses in physical (SI) units that satisfy
-the :class:`FrictionModel` protocol:
+the :class:`FrictionModel` protocol, registered by name in :data:`FRICTION_LAWS`:
 
 * :class:`Coulomb` -- static/kinetic (set-valued) Coulomb friction with an optional viscous term.
   The device simulator integrates it with an exact, event-located stick/slip scheme.
@@ -24,13 +24,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
-
-import numba
+from typing import ClassVar, Protocol, runtime_checkable
 
 from .._errors import StickslipError
+from .checks import one_of
 
-__all__ = ["Coulomb", "FrictionModel", "LuGre"]
+__all__ = ["FRICTION_LAWS", "Coulomb", "FrictionModel", "LuGre", "friction_law"]
 
 
 @runtime_checkable
@@ -40,7 +39,7 @@ class FrictionModel(Protocol):
     Attributes:
         mu_static: static friction coefficient (dimensionless), ``F_S = mu_static * N``.
         mu_kinetic: kinetic (Coulomb) coefficient (dimensionless), ``F_C = mu_kinetic * N``.
-        name: short model name (``"coulomb"`` or ``"lugre"``).
+        name: short model name, its key in :data:`FRICTION_LAWS` (``"coulomb"``, ``"lugre"``).
     """
 
     @property
@@ -88,6 +87,7 @@ class Coulomb:
         viscous_n_s_per_m: viscous coefficient per contact (N·s/m); default 0 (dry contact).
     """
 
+    name: ClassVar[str] = "coulomb"  # its key in FRICTION_LAWS
     mu_static: float = 0.5
     mu_kinetic: float = 0.3
     viscous_n_s_per_m: float = 0.0
@@ -97,10 +97,6 @@ class Coulomb:
         _check_finite(
             "viscous_n_s_per_m", self.viscous_n_s_per_m, positive=False, fix="use 0 for dry"
         )
-
-    @property
-    def name(self) -> str:
-        return "coulomb"
 
 
 @dataclass(frozen=True, slots=True)
@@ -129,6 +125,7 @@ class LuGre:
     * ``stribeck_velocity_m_per_s = 1e-3`` m/s (the value used by Canudas de Wit et al.).
     """
 
+    name: ClassVar[str] = "lugre"  # its key in FRICTION_LAWS
     sigma0_n_per_m: float = 1.0e6
     sigma1_n_s_per_m: float = 100.0
     sigma2_n_s_per_m: float = 0.0
@@ -148,34 +145,30 @@ class LuGre:
             fix="use e.g. 1e-3",
         )
 
-    @property
-    def name(self) -> str:
-        return "lugre"
+
+FRICTION_LAWS: dict[str, type[Coulomb] | type[LuGre]] = {Coulomb.name: Coulomb, LuGre.name: LuGre}
+"""The friction laws by their ``name``: what device files (``[friction] model``),
+``stickslip calibrate --friction`` and the sweep tasks accept. A new law is its class (a frozen
+dataclass with ``mu_static``, ``mu_kinetic`` and a ``name``), its entry here, and its scheme in
+the device simulator."""
 
 
-# ---------------------------------------------------------------------------------------------
-# Compiled scalar laws (used by the device kernels in lugre.py)
-# ---------------------------------------------------------------------------------------------
+def friction_law(name: str, *, what: str = "friction") -> type[Coulomb] | type[LuGre]:
+    """The friction law called ``name`` in :data:`FRICTION_LAWS`.
 
+    Parameters
+    ----------
+    name
+        A key of :data:`FRICTION_LAWS` (``"coulomb"``, ``"lugre"``).
+    what
+        What the caller calls the name, for the error message.
 
-@numba.njit(cache=True, inline="always")
-def lugre_rate(
-    v: float, f_kinetic_n: float, f_static_n: float, sigma0: float, stribeck_velocity: float
-) -> tuple[float, float]:
-    """Return ``(lam, dlam_dv)``: ``lam = sigma0 |v| / g(v)`` (1/s) and its derivative (1/m).
-
-    ``g(v) = F_C + (F_S - F_C) exp(-(v / v_s)²)`` with ``F_C = f_kinetic_n``,
-    ``F_S = f_static_n`` (N), ``sigma0`` in N/m and ``v_s = stribeck_velocity`` in m/s. The
-    bristle equation is ``dz/dt = v - lam * z``. At ``v == 0`` the derivative for ``v -> 0+`` is
-    returned (``lam`` has a kink there).
+    Returns
+    -------
+    type
+        The law's class.
     """
-    fc, vs = f_kinetic_n, stribeck_velocity
-    r = v / vs
-    e = math.exp(-r * r)
-    g = fc + (f_static_n - fc) * e
-    dg = (f_static_n - fc) * e * (-2.0 * r / vs)
-    av = abs(v)
-    sg = 1.0 if v >= 0.0 else -1.0
-    lam = sigma0 * av / g
-    dlam = sigma0 * (sg * g - av * dg) / (g * g)
-    return lam, dlam
+    law = FRICTION_LAWS.get(name) if isinstance(name, str) else None
+    if law is None:
+        raise StickslipError(f"{what} must be {one_of(FRICTION_LAWS)}, got {name!r}")
+    return law

@@ -49,7 +49,7 @@ from .._errors import StickslipError
 from .arguments import BodyConstants, Record, Start, Tips
 from .bodies import Body
 from .checks import count
-from .friction import LuGre, lugre_rate
+from .friction import LuGre
 from .numerics import DBL_MAX, hermite, safeguard, time_and_body_units_at, tip_midpoint
 
 __all__ = [
@@ -60,6 +60,7 @@ __all__ = [
     "expmid_kernel",
     "expmid_kernel_single",
     "expmid_substeps",
+    "lugre_rate",
     "sdirk2_kernel",
 ]
 
@@ -158,6 +159,29 @@ class ExpmidWork(NamedTuple):
 # =============================================================================================
 # "sdirk2"
 # =============================================================================================
+
+
+@numba.njit(cache=True, inline="always")
+def lugre_rate(
+    v: float, f_kinetic_n: float, f_static_n: float, sigma0: float, stribeck_velocity: float
+) -> tuple[float, float]:
+    """Return ``(lam, dlam_dv)``: ``lam = sigma0 |v| / g(v)`` (1/s) and its derivative (1/m).
+
+    ``g(v) = F_C + (F_S - F_C) exp(-(v / v_s)²)`` with ``F_C = f_kinetic_n``,
+    ``F_S = f_static_n`` (N), ``sigma0`` in N/m and ``v_s = stribeck_velocity`` in m/s. The
+    bristle equation is ``dz/dt = v - lam * z``. At ``v == 0`` the derivative for ``v -> 0+`` is
+    returned (``lam`` has a kink there).
+    """
+    fc, vs = f_kinetic_n, stribeck_velocity
+    r = v / vs
+    e = math.exp(-r * r)
+    g = fc + (f_static_n - fc) * e
+    dg = (f_static_n - fc) * e * (-2.0 * r / vs)
+    av = abs(v)
+    sg = 1.0 if v >= 0.0 else -1.0
+    lam = sigma0 * av / g
+    dlam = sigma0 * (sg * g - av * dg) / (g * g)
+    return lam, dlam
 
 
 @numba.njit(cache=True)
@@ -384,7 +408,7 @@ def _bristle_constants(law: LuGreLaw) -> _Bristle:
 
 @numba.njit(cache=True, inline="always")
 def _lugre_rate_fast(w: float, br: _Bristle) -> tuple[float, float]:
-    """:func:`~stickslip._device.friction.lugre_rate` with ``1 / v_s`` precomputed.
+    """:func:`lugre_rate` with ``1 / v_s`` precomputed.
 
     Returns ``(lam, dlam_dw)``, the derivative for ``w -> 0+`` at 0.
     """

@@ -3,7 +3,7 @@
 Layout::
 
     [device]
-    kind = "disk"                  # "disk" (RotaryDisk) or "slider" (LinearSlider)
+    kind = "disk"                  # a key of BODIES: "disk" (RotaryDisk) or "slider" (LinearSlider)
     name = "paper device"
     inertia_kg_m2 = 2.456e-05      # disk only
     contact_radius_m = 0.02        # disk only
@@ -13,7 +13,7 @@ Layout::
     actuator_gains = [1.0, 1.0, 1.0]   # optional; identical actuators when left out
 
     [friction]
-    model = "coulomb"              # or "lugre"
+    model = "coulomb"              # a key of FRICTION_LAWS: "coulomb" or "lugre"
     mu_static = 0.5
     mu_kinetic = 0.3
     viscous_n_s_per_m = 0.0        # coulomb; lugre has sigma0_n_per_m, sigma1_n_s_per_m,
@@ -58,8 +58,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from .._device.bodies import LinearSlider, RotaryDisk
-from .._device.friction import Coulomb, LuGre
+from .._device.bodies import Body, RotaryDisk, body_kind
+from .._device.friction import Coulomb, friction_law
 from .._errors import StickslipError
 from .._io import atomic_write_text
 from .._model.model import ActuatorModel
@@ -67,11 +67,10 @@ from .._model.modelfile import load_model, model_from_dict, model_to_dict
 from .._motor.motor import Device, Drive
 from .._waveform.waveform import WAVEFORMS, Smoothing
 
-_BODY_KEYS = {
-    "disk": ("inertia_kg_m2", "contact_radius_m", "mass_kg", "preload_n", "n_actuators"),
-    "slider": ("mass_kg", "n_actuators", "preload_n"),
-}
-_FRICTION = {"coulomb": Coulomb, "lugre": LuGre}
+
+def _body_keys(cls: type) -> tuple[str, ...]:
+    """A body's keys in ``[device]``: its fields, in their order."""
+    return tuple(fl.name for fl in fields(cls))
 
 
 def _table(data: dict[str, Any], name: str, source: str, required: bool = True) -> dict[str, Any]:
@@ -138,28 +137,28 @@ def device_from_dict(
 ) -> Device:
     """The device of a parsed device file; ``base_dir`` resolves ``[[actuator]]`` file paths."""
     d = _table(data, "device", source)
-    kind = d.get("kind", "disk")
-    if kind not in _BODY_KEYS:
-        raise StickslipError(f"{source}: kind must be 'disk' or 'slider', got {kind!r}")
-    keys = _BODY_KEYS[kind]
+    kind = d.get("kind", RotaryDisk.kind)
+    try:
+        body_cls = body_kind(kind)
+    except StickslipError as exc:
+        raise StickslipError(f"{source}: {exc}") from None
+    keys = _body_keys(body_cls)
     _check_keys(d, {"kind", "name", "actuator_gains", *keys}, source, "device")
     kw: dict[str, Any] = {}
     for key in keys:
         if key in d:
             kw[key] = int(d[key]) if key == "n_actuators" else _number(d, key, source, "device")
     try:
-        body: RotaryDisk | LinearSlider = RotaryDisk(**kw) if kind == "disk" else LinearSlider(**kw)
+        body: Body = body_cls(**kw)
     except TypeError as exc:
         raise StickslipError(f"{source}: [device] is missing a key ({exc})") from None
     except ValueError as exc:
         raise StickslipError(f"{source}: {exc}") from None
     f = _table(data, "friction", source)
-    model = f.get("model", "coulomb")
-    if model not in _FRICTION:
-        raise StickslipError(
-            f"{source}: friction model must be 'coulomb' or 'lugre', got {model!r}"
-        )
-    cls = _FRICTION[model]
+    try:
+        cls = friction_law(f.get("model", Coulomb.name), what="friction model")
+    except StickslipError as exc:
+        raise StickslipError(f"{source}: {exc}") from None
     allowed = {fl.name for fl in fields(cls)} - {"name"}
     _check_keys(f, {"model", *allowed}, source, "friction")
     try:
@@ -291,15 +290,13 @@ def drive_to_dict(drive: Drive) -> dict[str, Any]:
 
 def device_to_dict(device: Device) -> dict[str, Any]:
     body = device.body
-    kind = "disk" if isinstance(body, RotaryDisk) else "slider"
-    d: dict[str, Any] = {"kind": kind, "name": device.name}
-    for key in _BODY_KEYS[kind]:
+    d: dict[str, Any] = {"kind": body.kind, "name": device.name}
+    for key in _body_keys(type(body)):
         d[key] = getattr(body, key)
     if device.actuator_gains is not None:
         d["actuator_gains"] = list(device.actuator_gains)
     fr = {k: v for k, v in asdict(device.friction).items() if k != "name"}  # type: ignore[call-overload]
-    model = "lugre" if isinstance(device.friction, LuGre) else "coulomb"
-    out: dict[str, Any] = {"device": d, "friction": {"model": model, **fr}}
+    out: dict[str, Any] = {"device": d, "friction": {"model": device.friction.name, **fr}}
     if device.actuators is not None:
         out["actuator"] = [model_to_dict(m) for m in device.actuators]
     return out

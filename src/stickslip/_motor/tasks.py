@@ -29,31 +29,29 @@ def speed_task(task: Mapping[str, Any]) -> dict[str, Any]:
     (a shortcut to :func:`motor_task` with that device and model as the context).
 
     Task keys: ``frequency_hz`` (Hz), ``method`` (``"inverse"``, ``"periodic"``, ``"dc-gain"``),
-    and optionally ``friction`` (``"coulomb"``, default, or ``"lugre"``), ``cycles``,
-    ``steady_cycles`` and ``amplitude`` (um) of the :class:`~stickslip._speed.Drive`.
+    and optionally ``friction`` (a key of ``FRICTION_LAWS``: ``"coulomb"``, default, or
+    ``"lugre"``), ``cycles``, ``steady_cycles`` and ``amplitude`` (um) of the
+    :class:`~stickslip._speed.Drive`.
     Returns the :class:`~stickslip._speed.SpeedPoint` numbers: ``speed`` (rad/s), ``unit``,
     ``step_per_cycle``, ``back_slip_per_cycle``, ``stick_fraction``, ``peak_input``,
     ``max_tracking_error``.
     """
     from .._device.bodies import RotaryDisk
-    from .._device.friction import Coulomb, LuGre
+    from .._device.friction import Coulomb, friction_law
     from .._model.paper import paper_model
     from .._motor.motor import Device, Drive
 
     unknown = sorted(set(task) - _SPEED_KEYS)
     if unknown:
         raise StickslipError(f"speed_task does not know {unknown}; use {sorted(_SPEED_KEYS)}")
-    frictions = {"coulomb": Coulomb, "lugre": LuGre}
-    name = task.get("friction", "coulomb")
-    if name not in frictions:
-        raise StickslipError(f"friction must be 'coulomb' or 'lugre', got {name!r}")
+    law = friction_law(task.get("friction", Coulomb.name))
     defaults = Drive()
     drive = Drive(
         amplitude=float(task.get("amplitude", defaults.amplitude)),
         cycles=task.get("cycles", defaults.cycles),
         steady_cycles=task.get("steady_cycles", defaults.steady_cycles),
     )
-    ctx = motor_context(Device(RotaryDisk.paper_like(), frictions[name]()), paper_model(), drive)
+    ctx = motor_context(Device(RotaryDisk.paper_like(), law()), paper_model(), drive)
     result = motor_task(
         {"frequency_hz": task["frequency_hz"], "method": task["method"], "context": ctx}
     )
