@@ -10,6 +10,7 @@ from typing import Any
 
 from .._device.friction import FRICTION_LAWS
 from .._errors import StickslipError
+from .._io import check_new
 from .common import cycles, load_model_arg, positive
 
 DEFAULT_FREE_CLI = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_m")
@@ -72,15 +73,13 @@ def run(args: argparse.Namespace) -> int:
     from .._motor.devicefile import save_device
     from .._studies.calibrate import calibrate, read_speeds
 
-    if args.output.exists() and not args.force:
-        raise StickslipError(f"{args.output} already exists; pass --force to overwrite it")
+    check_new([args.output], force=args.force)
     if not args.output.absolute().parent.exists():
         raise StickslipError(f"folder {args.output.parent} does not exist; create it first")
     data = read_speeds(args.speeds)
     model = load_model_arg(args.model)
     device, drive = _start_device(args.device, args.friction)
     free = tuple(x.strip() for x in args.free.split(",") if x.strip())
-    print(f"fitting {', '.join(free)} to {len(data)} points of {args.speeds}", file=sys.stderr)
     res = calibrate(
         data,
         model,

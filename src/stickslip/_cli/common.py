@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -23,6 +24,8 @@ __all__ = [
     "limit_options",
     "limits_from",
     "load_model_arg",
+    "method_options",
+    "method_settings",
     "parse_band",
     "positive",
     "prepare_out",
@@ -30,6 +33,16 @@ __all__ = [
 
 
 class Parser(argparse.ArgumentParser):
+    """An argument parser whose errors say where to look, and that takes values starting with
+    a minus and a digit as values: argparse treats ``-94.248,-94.248`` or ``-150:150`` (a
+    list or a range, not a plain number) as an unknown option, so ``--fixed-zeros
+    -94.248,-94.248`` failed with "expected one argument"."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        # no option of ours starts with a minus and a digit, so such a word is always a value
+        self._negative_number_matcher = re.compile(r"^-\.?\d")
+
     def error(self, message: str) -> NoReturn:
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
@@ -95,6 +108,29 @@ def limit_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def method_options(p: argparse.ArgumentParser, *, skip: tuple[str, ...] = ()) -> None:
+    """The feedforward methods' settings (from the method registry) as options, each once;
+    ``skip`` leaves out settings a command gives its own way."""
+    from .._feedforward.registry import METHOD_ENTRIES
+
+    seen = set(skip)
+    for entry in METHOD_ENTRIES:
+        for o in entry.options:
+            if o.name not in seen:
+                seen.add(o.name)
+                p.add_argument(
+                    o.flag, type=o.type, metavar=o.metavar, help=f"{entry.name}: {o.help}"
+                )
+
+
+def method_settings(args: argparse.Namespace) -> dict[str, Any]:
+    """The methods' settings given on the command line, by option name."""
+    from .._feedforward.registry import METHOD_ENTRIES
+
+    names = {o.name for e in METHOD_ENTRIES for o in e.options}
+    return {k: getattr(args, k) for k in sorted(names) if getattr(args, k, None) is not None}
+
+
 def axis_option(axis: str) -> str:
     """CLI name of a sweep axis (plural where the CLI lists values)."""
     return {"amplitude": "amplitudes", "cutoff_hz": "cutoffs_hz"}.get(axis, axis)
@@ -127,7 +163,7 @@ def load_model_arg(path: Path | None, lower: bool = False) -> Any:
 
 
 def limits_from(args: argparse.Namespace, *, clip: bool = False) -> Any:
-    from .._feedforward.core import InputLimits
+    from .._feedforward.limits import InputLimits
 
     if args.input_range is None and args.slew_rate is None:
         return None
