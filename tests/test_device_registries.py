@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import argparse
 import math
+import subprocess
+import sys
 
 import pytest
 
@@ -109,3 +111,14 @@ def test_friction_law_and_body_kind_refuse_non_strings():
         friction_law(LuGre)  # type: ignore[arg-type]
     with pytest.raises(StickslipError, match="kind must be"):
         body_kind(3)  # type: ignore[arg-type]
+
+
+def test_the_friction_registry_loads_without_numerics():
+    """The CLI reads FRICTION_LAWS when it builds its parser: the registry imports neither
+    numpy, scipy nor numba."""
+    probe = (
+        "import sys\nfrom stickslip._device.friction import FRICTION_LAWS\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in ('numpy', 'scipy', 'numba')))"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"
