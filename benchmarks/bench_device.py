@@ -35,14 +35,28 @@ def main() -> None:
     fs_hz, dur = 100e3, 0.3
     freqs = np.linspace(30, 200, 18)
     tips = [smoothed_sawtooth(f, fs_hz, dur) for f in freqs]
-    runs: tuple[tuple[Coulomb | LuGre, str], ...] = (
-        (Coulomb(), "auto"),
-        (LuGre(), "auto"),
-        (LuGre(), "sdirk2"),
+    # (law, scheme, actuator gains): None is identical actuators (one lumped contact), else the
+    # three actuators' tips scaled by these gains (three contacts: "timestep", general "expmid")
+    differing = (1.0, 1.0, 0.95)
+    runs: tuple[tuple[Coulomb | LuGre, str, tuple[float, ...] | None], ...] = (
+        (Coulomb(), "auto", None),
+        (Coulomb(), "auto", differing),
+        (LuGre(), "auto", None),
+        (LuGre(), "auto", differing),
+        (LuGre(), "sdirk2", None),
     )
-    for fr, scheme in runs:
-        x, v = tips[0]
-        simulate_device(disk, x[:100], v[:100], fs_hz, friction=fr, scheme=scheme)  # compile
+    n = sum(x.size for x, _ in tips)
+    for fr, scheme, gains in runs:
+
+        def drive(x: np.ndarray, v: np.ndarray, gains=gains) -> tuple[np.ndarray, np.ndarray]:
+            if gains is None:
+                return x, v
+            g = np.asarray(gains)[:, None]
+            return g * x, g * v
+
+        x, v = drive(*tips[0])
+        simulate_device(disk, x[..., :100], v[..., :100], fs_hz, friction=fr, scheme=scheme)
+        driven = [drive(x, v) for x, v in tips]
         t0 = time.perf_counter()
         results = [
             simulate_device(
@@ -52,17 +66,17 @@ def main() -> None:
                 fs_hz,
                 friction=fr,
                 period_s=1 / f,
-                initial_velocity=v[0] / disk.contact_radius_m,
+                initial_velocity=float(np.ravel(v)[0]) / disk.contact_radius_m,
                 scheme=scheme,
             )
-            for f, (x, v) in zip(freqs, tips, strict=True)
+            for f, (x, v) in zip(freqs, driven, strict=True)
         ]
         dt = time.perf_counter() - t0
         speeds = [r.mean_speed() for r in results]
-        n = sum(x.size for x, _ in tips)
+        tips_txt = "identical" if gains is None else f"gains {gains}"
         print(
-            f"{fr.name:8s} {results[0].scheme:8s} {dt * 1e3:8.1f} ms for 18 x {dur} s "
-            f"({dt / n * 1e9:.0f} ns/sample); speeds rad/s: {np.round(speeds, 3)}"
+            f"{fr.name:8s} {results[0].scheme:8s} {tips_txt:22s} {dt * 1e3:8.1f} ms for 18 x "
+            f"{dur} s ({dt / n * 1e9:.0f} ns/sample); speeds rad/s: {np.round(speeds, 3)}"
         )
 
 

@@ -41,10 +41,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._errors import StickslipError
 from .arguments import BodyConstants, Record, Start, Tips
-from .bodies import LinearSlider, RotaryDisk
+from .bodies import BODIES, Body
 from .checks import count, positive
 from .coulomb import CoulombLaw, StepWork, coulomb_event_kernel, coulomb_step_kernel
-from .friction import Coulomb, FrictionModel, LuGre
+from .friction import FRICTION_LAWS, Coulomb, FrictionModel, LuGre
 from .lugre import (
     ExpmidWork,
     LuGreLaw,
@@ -85,7 +85,7 @@ def _not_finite(name: str) -> StickslipError:
 
 
 def simulate_device(
-    device: RotaryDisk | LinearSlider,
+    device: Body,
     tip_position_m: ArrayLike,
     tip_velocity_m_per_s: ArrayLike,
     sample_rate_hz: float,
@@ -135,14 +135,12 @@ def simulate_device(
         A :class:`DeviceResult`. The reaction of friction on the actuators is neglected: the
         tip motion is an imposed input.
     """
-    if not isinstance(device, (RotaryDisk, LinearSlider)):
-        raise StickslipError(
-            f"device must be a RotaryDisk or LinearSlider, got {type(device).__name__}"
-        )
-    if not isinstance(friction, (Coulomb, LuGre)):
-        raise StickslipError(
-            f"friction must be Coulomb(...) or LuGre(...), got {type(friction).__name__}"
-        )
+    if not isinstance(device, tuple(BODIES.values())):
+        names = " or ".join(cls.__name__ for cls in BODIES.values())
+        raise StickslipError(f"device must be a {names}, got {type(device).__name__}")
+    if not isinstance(friction, tuple(FRICTION_LAWS.values())):
+        names = " or ".join(f"{cls.__name__}(...)" for cls in FRICTION_LAWS.values())
+        raise StickslipError(f"friction must be {names}, got {type(friction).__name__}")
     n_act = device.n_actuators
     p = _as_tips(tip_position_m, "tip_position_m", n_act)
     vt = _as_tips(tip_velocity_m_per_s, "tip_velocity_m_per_s", n_act)
@@ -153,7 +151,7 @@ def simulate_device(
         )
     identical = p.shape[0] == 1 or (bool(np.all(p == p[:1])) and bool(np.all(vt == vt[:1])))
     # NaN/inf in the tips: refused here, before any other argument, except on the path of the
-    # single-contact "expmid" kernel, which checks them in its second pass (one pass less over
+    # single-contact "expmid" kernel, which checks them in its last pass (one pass less over
     # the record; it stops integrating where the state turns NaN, and the error is the same)
     checked_by_kernel = isinstance(friction, LuGre) and scheme in ("auto", "expmid") and identical
     if not checked_by_kernel:
@@ -223,6 +221,7 @@ def simulate_device(
             work = StepWork.empty(nc)
             nrec = coulomb_step_kernel(tips, body, start, law, substeps, record, work)
     else:
+        assert isinstance(friction, LuGre)
         lugre = LuGreLaw(
             friction.mu_kinetic * n_i,
             friction.mu_static * n_i,
