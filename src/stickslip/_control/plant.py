@@ -5,13 +5,13 @@ simulated device must be continued from block to block with its state carried:
 
 * :class:`ActuatorStream` runs an actuator model on input samples that arrive in blocks. It uses
   the exact discretization of :func:`~stickslip._actuator.simulate.simulate` (computed once) and
-  the same compiled recursion, and it holds back the last input samples until the hold needs them
-  (the cubic hold on an interval reads the sample after it), so the outputs of any split into
-  blocks are those of one ``simulate`` call on the whole input, sample for sample. Outputs lag
-  the input by one sample for the cubic hold; :meth:`ActuatorStream.finish` produces the rest
-  with the end extrapolation ``simulate`` uses. Calling ``simulate`` block by block instead would
-  recompute a matrix exponential per block (2-6 ms each here) and extrapolate the input at every
-  block's ends.
+  the same compiled recursion (section by section, or on the whole state), and it holds back
+  the last input samples until the hold needs them (the cubic hold on an interval reads the
+  sample after it), so the outputs of any split into blocks are those of one ``simulate`` call
+  on the whole input, sample for sample. Outputs lag the input by one sample for the cubic
+  hold; :meth:`ActuatorStream.finish` produces the rest with the end extrapolation
+  ``simulate`` uses. Calling ``simulate`` block by block instead would extrapolate the input
+  at every block's ends.
 * :class:`DevicePlant` feeds the tip motion of the device's actuators to
   :func:`~stickslip._device.simulate.simulate_device` block by block, each block starting from
   the body's position and velocity at the previous block's last sample (``initial_position``,
@@ -29,8 +29,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._actuator.kernels import simulate_recursion
-from .._actuator.simulate import Hold, _hold_weights, polynomial_hold
+from .._actuator.kernels import _TAPS, sections_recursion, simulate_recursion
+from .._actuator.simulate import Hold, _hold_weights, _sections, polynomial_hold
 from .._device.device import Device
 from .._device.friction import Coulomb
 from .._device.simulate import simulate_device
@@ -85,6 +85,9 @@ class ActuatorStream:
         self._lag = lag
         self._ahead = len(weights) - lag - 1  # input samples after k needed to leave sample k
         self._x = np.zeros(ss.order)  # state at sample self._next - 1 (modal coordinates)
+        # simulate's section-by-section path when the model has one (then its states instead)
+        self._sec = _sections(model, sample_rate_hz, hold)
+        self._w: NDArray[np.float64] | None = None
         self._buf = np.empty(0)  # the input samples from global index self._base on
         self._base = 0
         self._first4: NDArray[np.float64] | None = None  # the first four samples
@@ -111,19 +114,38 @@ class ActuatorStream:
         body = self._buf[max(lo, 0) - self._base : min(hi, n_u - 1) + 1 - self._base]
         extra = tail[: max(0, hi - (n_u - 1))]
         up = np.concatenate([head, body, extra])
-        y, dy, x_end = simulate_recursion(
-            self._phi,
-            self._weights,
-            self._c,
-            self._ca,
-            self._d,
-            self._cb,
-            up,
-            self._lag,
-            self._x,
-            stop - first,
-        )
-        self._x = x_end
+        sec = self._sec
+        if sec is not None:  # as simulate runs it: sections, the hold's taps, the same states
+            lag, count = self._lag, stop - first
+            if self._w is None:  # rest at the first sample, as simulate starts from x0 = 0
+                x_init = np.zeros(self.model.state_space().order)
+                self._w = (sec.to_w @ x_init - up[: sec.width - 1] @ sec.e).reshape(-1, 2)
+            post = np.zeros(_TAPS - 1 - lag)  # the kernel's taps read up[k + 2] at most
+            tail_in = up[lag + count : lag + count + post.size]
+            post[: tail_in.size] = tail_in
+            y, dy, self._w = sections_recursion(
+                sec.coefs,
+                sec.groups,
+                sec.taps_y,
+                sec.taps_dy,
+                np.ascontiguousarray(up[lag : lag + count]),
+                np.ascontiguousarray(up[:lag]),
+                post,
+                self._w,
+            )
+        else:
+            y, dy, self._x = simulate_recursion(
+                self._phi,
+                self._weights,
+                self._c,
+                self._ca,
+                self._d,
+                self._cb,
+                up,
+                self._lag,
+                self._x,
+                stop - first,
+            )
         self._next = stop
         keep = min(stop - 1 - self._lag, n_u - 4)  # the next call reads from here on
         if keep > self._base:
