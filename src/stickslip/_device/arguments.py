@@ -60,7 +60,7 @@ class Record(NamedTuple):
     """What a kernel writes: one entry per sample, and the transitions (up to their capacity).
 
     ``position`` and ``velocity`` hold contact coordinates (m, m/s) during the run; ``t_s`` and
-    the body units are filled afterwards (:func:`~stickslip._device.numerics.finish_record`,
+    the body units are filled afterwards (:func:`~stickslip._device.numerics.times_and_body_units`,
     or by the kernel itself where it says so).
     """
 
