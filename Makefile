@@ -27,8 +27,8 @@ demo: $(DEMO_STAMP)
 	$(BIN)/stickslip reproduce --out reproduce --force
 
 lint: venv
-	$(BIN)/ruff check src tests benchmarks examples docs
-	$(BIN)/ruff format --check src tests benchmarks examples docs
+	$(BIN)/ruff check src tests benchmarks examples docs/conf.py docs/build.py docs/_ext docs/tutorials
+	$(BIN)/ruff format --check src tests benchmarks examples docs/conf.py docs/build.py docs/_ext docs/tutorials
 	$(BIN)/mypy
 
 # The site, tutorials executed, warnings as errors: docs/_build/html/index.html.

@@ -45,6 +45,7 @@ TOPICS: dict[str, tuple[str, tuple[str, ...]]] = {
     "actuator": ("Actuator simulation", ("._actuator.",)),
     "device": ("Friction and the device", ("._device.",)),
     "motor": ("The motor: drives, tips, speed, device files", ("._motor.",)),
+    "output": ("Output to a DAC or generator", ("._output.",)),
     "identification": ("Identification", ("._identify.",)),
     "studies": ("Sweeps, calibration, design, comparisons", ("._sweep.", "._studies.")),
     "control": ("Iterative control and closed-loop positioning", ("._control.",)),
