@@ -2,10 +2,10 @@
 Your own actuator, end to end
 =============================
 
-The paper's Fig. 3 workflow on an actuator of your own: excite it, measure its response,
-estimate the frequency response, fit a model, invert the model for the driving waveform, and
-iterate on what the model still misses. Here the "measurements" are simulated: the paper's
-model with sensor noise stands in for the hardware in the identification, and a "true"
+The paper's Fig. 3 workflow on an actuator of your own: excite it, measure its response, estimate
+the frequency response, fit a model, invert the model for the driving waveform, export the input
+for a DAC, and iterate on what the model still misses. Here the "measurements" are simulated: the
+paper's model with sensor noise stands in for the hardware in the identification, and a "true"
 actuator (hysteresis, creep, a shifted resonance, noise) in the iterations. Each step names the
 command that does the same from files.
 """
@@ -156,7 +156,40 @@ ax2.legend()
 fig.tight_layout()
 
 # %%
-# 6. Iterate
+# 6. Export
+# ---------
+# A DAC holds each sample until the next (a zero-order hold), and a waveform generator plays a
+# stored loop over and over. ``looped_drive`` computes the input for the DAC's hold, in three
+# segments: a ramp-in from rest, a loop of whole samples holding whole periods (played as often
+# as wanted), and a ramp-out back to rest; ``quantize`` turns it into the DAC's integer codes
+# (here 16 bits over -10 to 10 V into an amplifier of gain 15). ``stickslip export`` writes the
+# codes as CSV, NPY, WAV or raw binary with a JSON sidecar.
+#
+# .. code-block:: sh
+#
+#    stickslip export --model model.toml --waveform sawtooth --frequency-hz 200 --amplitude 50 \
+#        --duty 0.8 --dac-range -10:10 --dac-bits 16 --amplifier-gain 15 -o drive.wav
+
+drive = ss.looped_drive(
+    model,
+    ss.Sawtooth(duty=0.8),
+    ss.ExactInverse(hold="zoh"),
+    frequency_hz=200.0,
+    amplitude=50.0,
+    sample_rate_hz=100_000.0,
+    limits=limits,
+)
+codes = ss.quantize(drive.input, ss.DAC(-10.0, 10.0, bits=16, amplifier_gain=15.0))
+print({name: (stop - start) for name, (start, stop) in drive.segments.items()}, "samples")
+played = ss.simulate(actuator, codes.played, 100_000.0, hold="zoh").y  # what the DAC plays
+start, stop = drive.segments["loop"]
+print(
+    f"codes {codes.codes.dtype}, largest quantization error {codes.max_error:.2g} V; in the loop "
+    f"the tip follows the sawtooth to {np.max(np.abs(played - drive.desired)[start:stop]):.2g} um"
+)
+
+# %%
+# 7. Iterate
 # ----------
 # A real actuator is not its model: creep, hysteresis and a resonance a little off leave an
 # error the model cannot see. Inversion-based iterative control corrects the input harmonic by
