@@ -4,13 +4,17 @@ sweep engine settings and the output folder."""
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
 import math
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
 from .._errors import StickslipError
 
 __all__ = [
+    "NOT_GIVEN",
     "Parser",
     "axis_option",
     "cycles",
@@ -135,15 +139,18 @@ def limits_from(args: argparse.Namespace, *, clip: bool = False) -> Any:
     return InputLimits(lo, hi, args.slew_rate, clip)
 
 
-def engine_from(args: argparse.Namespace) -> dict[str, Any]:
+def engine_from(args: argparse.Namespace) -> Any:
+    """The :class:`~stickslip._sweep.engine.EngineSettings` of the engine options."""
+    from .._sweep.engine import EngineSettings
+
     if args.serial and args.scheduler:
         raise StickslipError("--serial and --scheduler exclude each other; choose one")
-    return {
-        "executor": "serial" if args.serial else ("dask" if args.scheduler else "processes"),
-        "scheduler": args.scheduler,
-        "workers": args.workers,
-        "progress": not args.no_progress,
-    }
+    return EngineSettings(
+        executor="serial" if args.serial else ("dask" if args.scheduler else "processes"),
+        scheduler=args.scheduler,
+        workers=args.workers,
+        progress=not args.no_progress,
+    )
 
 
 def device_and_drive(args: argparse.Namespace) -> tuple[Any, Any, Any]:
@@ -154,24 +161,42 @@ def device_and_drive(args: argparse.Namespace) -> tuple[Any, Any, Any]:
     return device, (Drive() if drive is None else drive), load_model_arg(args.model)
 
 
-def prepare_out(out: Path, *, force: bool, resume: bool) -> None:
-    from .._sweep.engine import JOURNAL_NAME
+#: Marks an option left out on the command line (its value then comes from a resumed folder's
+#: request record, or is the documented default).
+NOT_GIVEN: Any = type("NotGiven", (), {"__repr__": lambda self: "NOT_GIVEN"})()
 
-    if resume:
-        if not (out / JOURNAL_NAME).is_file():
-            raise StickslipError(f"{out} holds no sweep to resume ({JOURNAL_NAME} is missing)")
-        return
-    if out.exists() and not out.is_dir():
-        raise StickslipError(f"{out} exists and is not a folder; choose another --out")
-    if out.exists() and any(out.iterdir()):
-        if not force:
+
+@contextlib.contextmanager
+def prepare_out(out: Path, *, force: bool, resume: bool, outputs: Sequence[str]) -> Iterator[Path]:
+    """Hold the sweep folder ``out`` for this command: call it once every option is checked.
+
+    The folder is created if missing and locked (a folder another run holds is refused naming
+    its pid). A new run refuses a folder holding results (a journal with results, one of
+    ``outputs``, or files stickslip did not write) unless ``force``, which removes stickslip's
+    files there (journal, request record, ``outputs``) and leaves the others. ``resume`` needs
+    the folder's journal. A refused or failed run leaves no folder it created behind. The
+    folder's manifest lists what stickslip writes there.
+    """
+    from .._io import MANIFEST, TMP_PREFIX, atomic_write_text
+    from .._sweep.engine import JOURNAL_NAME, LOCK_NAME, REQUEST_NAME, sweep_folder
+
+    own = {JOURNAL_NAME, REQUEST_NAME, LOCK_NAME, MANIFEST, *outputs}
+    if not resume and not force and out.is_dir():  # read only: a refusal creates nothing
+        foreign = sorted(
+            p.name for p in out.iterdir() if p.name not in own and not p.name.startswith(TMP_PREFIX)
+        )
+        if foreign:
             raise StickslipError(
-                f"{out} already holds results; pass --force to start afresh or --resume {out}"
+                f"{out} already holds files stickslip did not write ({', '.join(foreign[:3])}"
+                f"{', ...' if len(foreign) > 3 else ''}); choose another --out, or pass --force to "
+                "write there anyway (those files stay)"
             )
-        (out / JOURNAL_NAME).unlink(missing_ok=True)
-    if not out.absolute().parent.exists():
-        raise StickslipError(f"folder {out.absolute().parent} does not exist; create it first")
-    out.mkdir(exist_ok=True)
+    with sweep_folder(out, resume=resume, force=force, outputs=outputs) as folder:
+        files = [JOURNAL_NAME, REQUEST_NAME, *outputs]
+        atomic_write_text(
+            folder / MANIFEST, json.dumps({"files": files}, indent=1) + "\n", force=True
+        )
+        yield folder
 
 
 def parse_band(text: str | None) -> tuple[float, float] | None:

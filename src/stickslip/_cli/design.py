@@ -42,7 +42,7 @@ def run(args: argparse.Namespace) -> int:
         amplitudes=parse_range(args.amplitudes, "--amplitudes") if args.amplitudes else None,
         cutoffs_hz=parse_range(args.cutoffs_hz, "--cutoffs-hz") if args.cutoffs_hz else None,
         limits=limits_from(args),
-        **engine_from(args),
+        engine=engine_from(args),
     )
     unit = res.unit
     for m, b in res.best.items():

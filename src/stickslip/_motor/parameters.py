@@ -1,33 +1,128 @@
-"""Device and drive parameters by name: what sweep axes, ``calibrate --free`` and device files
-call them.
+"""Device, drive and actuator parameters by name: what sweep axes, ``calibrate --free`` and device
+files call them.
 
-Each name reads and writes one number of a :class:`~stickslip._motor.motor.Device` or a
-:class:`~stickslip._motor.motor.Drive`; :data:`FREE_PARAMETERS` gives the bounds a calibration
-keeps each one in.
+:data:`PARAMETERS` is the one registry: each :class:`Parameter` names one number, the group it
+belongs to (:data:`GROUPS`) and where it lives. Sweep axes (:data:`MOTOR_AXES`), the CLI's axis
+options, the fit's free parameters (:data:`FREE_PARAMETERS`) and the motor tasks all read it, so
+a new parameter is one entry here.
+
+Groups:
+
+* ``"drive"``: a number of the :class:`~stickslip._motor.motor.Drive` (amplitude, duty, cutoff);
+  it changes the tip motion.
+* ``"friction"``: a number of the device's friction law.
+* ``"body"``: a number of the device's body (disk or slider).
+* ``"actuator"``: a relative perturbation of the driven actuator (model error): a keyword of
+  :meth:`~stickslip._model.model.ActuatorModel.perturbed`, 1.0 = none; it changes the tip motion.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
+import math
+from dataclasses import dataclass, replace
+from typing import Any, Literal
 
-from .._device.friction import Coulomb, LuGre
-from .._device.simulate import RotaryDisk
 from .._errors import StickslipError
-from .._waveform.waveform import Smoothing
 from .motor import Device, Drive
 
-__all__ = ["FREE_PARAMETERS", "apply_threshold", "get_parameter", "set_parameters"]
+__all__ = [
+    "FREE_PARAMETERS",
+    "GROUPS",
+    "MOTOR_AXES",
+    "PARAMETERS",
+    "TIP_GROUPS",
+    "Parameter",
+    "apply_threshold",
+    "axes_in",
+    "get_parameter",
+    "parameter",
+    "set_parameters",
+]
+
+Group = Literal["drive", "friction", "body", "actuator"]
+
+#: The groups, in the order sweep axes list them.
+GROUPS: tuple[Group, ...] = ("drive", "friction", "body", "actuator")
+#: Groups whose values change the actuator-tip motion (the others change only the body's
+#: response to it, so points that differ only in those share one tip motion).
+TIP_GROUPS: frozenset[Group] = frozenset({"drive", "actuator"})
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One number a sweep may vary (and a calibration may fit).
+
+    Attributes:
+        name: its name on the command line, in sweep tasks and in device files' calibration.
+        group: one of :data:`GROUPS`.
+        attr: where it lives in its group's object: an attribute of the drive, the friction
+            law or the body, dotted for a nested one (``"waveform.duty"``); for the
+            ``"actuator"`` group, the keyword of ``ActuatorModel.perturbed``.
+        unit: its unit, for help texts (``""`` for a pure number).
+        bounds: (lower, upper) a calibration keeps it in; None = 1/100 to 100 times its start.
+        fittable: whether ``calibrate --free`` may fit it.
+        missing: its value where the object has no such attribute (a waveform without a duty
+            counts as duty 1); None = such an object is refused.
+    """
+
+    name: str
+    group: Group
+    attr: str
+    unit: str = ""
+    bounds: tuple[float, float] | None = None
+    fittable: bool = True
+    missing: float | None = None
+
+
+#: Every parameter by group, in :data:`GROUPS` order.
+PARAMETERS: tuple[Parameter, ...] = (
+    Parameter("amplitude", "drive", "amplitude", "um", (1.0, 500.0)),
+    Parameter("duty", "drive", "waveform.duty", "", (0.5, 1.0), missing=1.0),
+    Parameter("cutoff_hz", "drive", "smoothing.cutoff_hz", "Hz", (50.0, 5000.0)),
+    Parameter("mu_static", "friction", "mu_static", "", (0.1, 1.0)),
+    Parameter("mu_kinetic", "friction", "mu_kinetic", "", (0.05, 1.0)),
+    Parameter("inertia_kg_m2", "body", "inertia_kg_m2", "kg m^2"),
+    Parameter("contact_radius_m", "body", "contact_radius_m", "m", (3e-3, 0.06)),
+    Parameter("frequency_scale", "actuator", "frequency_scale", fittable=False),
+    Parameter("damping_scale", "actuator", "damping_scale", fittable=False),
+    Parameter("gain_scale", "actuator", "gain_scale", fittable=False),
+)
+
+_BY_NAME = {p.name: p for p in PARAMETERS}
+assert len(_BY_NAME) == len(PARAMETERS), "parameter names repeat"
+assert [p.group for p in PARAMETERS] == sorted((p.group for p in PARAMETERS), key=GROUPS.index), (
+    "PARAMETERS must be listed by group"
+)
+
+#: Axes a motor sweep may vary besides frequency_hz and method, by group.
+MOTOR_AXES: tuple[str, ...] = tuple(p.name for p in PARAMETERS)
 
 #: Parameters the fit may free, with (lower, upper) bounds; None = relative to the start value.
+#: Friction first, then the body, then the drive.
 FREE_PARAMETERS: dict[str, tuple[float, float] | None] = {
-    "mu_static": (0.1, 1.0),
-    "mu_kinetic": (0.05, 1.0),
-    "inertia_kg_m2": None,
-    "contact_radius_m": (3e-3, 0.06),
-    "amplitude": (1.0, 500.0),
-    "duty": (0.5, 1.0),
-    "cutoff_hz": (50.0, 5000.0),
+    p.name: p.bounds
+    for g in ("friction", "body", "drive")
+    for p in PARAMETERS
+    if p.group == g and p.fittable
 }
+
+
+def parameter(name: str) -> Parameter:
+    """The parameter called ``name`` (refused with the known names)."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise StickslipError(
+            f"unknown parameter {name!r}; use any of {', '.join(MOTOR_AXES)}"
+        ) from None
+
+
+def axes_in(*groups: Group) -> tuple[str, ...]:
+    """The names of the parameters in these groups, in registry order."""
+    for g in groups:
+        if g not in GROUPS:
+            raise StickslipError(f"unknown parameter group {g!r}; use any of {', '.join(GROUPS)}")
+    return tuple(p.name for p in PARAMETERS if p.group in groups)
 
 
 def apply_threshold(speed: float, threshold: float | None) -> float:
@@ -35,38 +130,59 @@ def apply_threshold(speed: float, threshold: float | None) -> float:
     return 0.0 if threshold is not None and abs(speed) < threshold else speed
 
 
+def _root(device: Device, drive: Drive, group: Group) -> Any:
+    return {"drive": drive, "friction": device.friction, "body": device.body}[group]
+
+
 def get_parameter(device: Device, drive: Drive, name: str) -> float:
-    if name in ("mu_static", "mu_kinetic"):
-        return float(getattr(device.friction, name))
-    if name in ("inertia_kg_m2", "contact_radius_m"):
-        if not isinstance(device.body, RotaryDisk):
-            raise StickslipError(f"{name} is a disk parameter; a slider has mass_kg only")
-        return float(getattr(device.body, name))
-    if name == "amplitude":
-        return float(drive.amplitude)
-    if name == "duty":
-        return float(getattr(drive.waveform, "duty", 1.0))
-    if name == "cutoff_hz":
-        return float(drive.smoothing.cutoff_hz)
-    raise StickslipError(f"unknown parameter {name!r}; free any of {', '.join(FREE_PARAMETERS)}")
+    """The value of parameter ``name`` in this device and drive."""
+    p = _BY_NAME.get(name)
+    if p is None or not p.fittable:
+        raise StickslipError(
+            f"unknown parameter {name!r}; free any of {', '.join(FREE_PARAMETERS)}"
+        )
+    obj = _root(device, drive, p.group)
+    for part in p.attr.split("."):
+        if not hasattr(obj, part):
+            if p.missing is not None:
+                return p.missing
+            raise StickslipError(_lacks(p, device))
+        obj = getattr(obj, part)
+    return float(obj)
+
+
+def _lacks(p: Parameter, device: Device) -> str:
+    if p.group == "body":
+        kind = type(device.body).__name__
+        return f"{p.name} is not a parameter of a {kind} body; vary another body parameter"
+    return f"{p.name} does not apply to this {p.group}"
+
+
+def _replaced(obj: Any, path: list[str], value: float, p: Parameter, device: Device) -> Any:
+    head = path[0]
+    if not hasattr(obj, head):
+        raise StickslipError(_lacks(p, device))
+    if len(path) > 1:
+        value = _replaced(getattr(obj, head), path[1:], value, p, device)
+    return replace(obj, **{head: value})
 
 
 def set_parameters(device: Device, drive: Drive, values: dict[str, float]) -> tuple[Device, Drive]:
-    fr: Coulomb | LuGre = device.friction  # type: ignore[assignment]
-    fkw = {k: values[k] for k in ("mu_static", "mu_kinetic") if k in values}
-    if fkw:
-        fr = replace(fr, **fkw)  # type: ignore[arg-type]
-    body = device.body
-    bkw = {k: values[k] for k in ("inertia_kg_m2", "contact_radius_m") if k in values}
-    if bkw:
-        body = replace(body, **bkw)  # type: ignore[arg-type]
-    if "amplitude" in values:
-        drive = replace(drive, amplitude=values["amplitude"])
-    if "duty" in values:
-        drive = replace(drive, waveform=replace(drive.waveform, duty=values["duty"]))  # type: ignore[type-var]
-    if "cutoff_hz" in values:
-        drive = replace(
-            drive,
-            smoothing=Smoothing(values["cutoff_hz"], drive.smoothing.kind, drive.smoothing.order),
+    """The device and drive with the named drive, friction and body parameters set (actuator
+    perturbations are not set here: see :func:`stickslip._motor.tasks.motor_task`)."""
+    roots: dict[Group, Any] = {}
+    for name, value in values.items():
+        p = parameter(name)
+        if p.group == "actuator":
+            raise StickslipError(f"{name} perturbs the actuator; it is not a device parameter")
+        if not math.isfinite(value):
+            raise StickslipError(f"{name} must be a finite number, got {value!r}")
+        obj = roots.get(p.group, _root(device, drive, p.group))
+        roots[p.group] = _replaced(obj, p.attr.split("."), value, p, device)
+    if "friction" in roots or "body" in roots:
+        device = replace(
+            device,
+            friction=roots.get("friction", device.friction),
+            body=roots.get("body", device.body),
         )
-    return replace(device, body=body, friction=fr), drive
+    return device, roots.get("drive", drive)

@@ -17,6 +17,9 @@ from .._feedforward.core import InputLimits
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive
 from .._studies.speedsweep import speed_sweep
+from .._sweep.engine import EngineSettings, engine_settings
+
+__all__ = ["DesignResult", "design"]
 
 
 @dataclass(frozen=True)
@@ -48,16 +51,38 @@ def design(
     amplitudes: Sequence[float] | None = None,
     cutoffs_hz: Sequence[float] | None = None,
     limits: InputLimits | None = None,
-    executor: Literal["serial", "processes", "dask"] = "processes",
+    engine: EngineSettings | None = None,
+    executor: Literal["serial", "processes", "dask"] | None = None,
     scheduler: Any = None,
     workers: int | None = None,
-    progress: bool = True,
+    progress: bool | None = None,
 ) -> DesignResult:
     """Search frequency (x amplitude x cutoff) for the fastest feasible drive per method.
 
-    ``executor``, ``scheduler``, ``workers`` and ``progress`` are those of
-    :func:`~stickslip._speedsweep.speed_sweep`.
+    Parameters
+    ----------
+    device, model, drive
+        The motor and its base drive.
+    frequencies_hz
+        Driving frequencies to search (Hz).
+    methods
+        Feedforward methods.
+    amplitudes, cutoffs_hz
+        Also search these amplitudes (um) and smoothing cutoffs (Hz).
+    limits
+        Amplifier limits: a setting whose input leaves them is infeasible.
+    engine
+        How to run (:class:`~stickslip._sweep.engine.EngineSettings`; default: local processes).
+    executor, scheduler, workers, progress
+        Shortcuts for the fields of ``engine`` (give one or the other).
+
+    Returns
+    -------
+    DesignResult
     """
+    settings = engine_settings(
+        engine, executor=executor, scheduler=scheduler, workers=workers, progress=progress
+    )
     if not frequencies_hz:
         raise StickslipError("give at least one driving frequency")
     axes: dict[str, list[float]] = {}
@@ -73,10 +98,7 @@ def design(
         methods=methods,
         axes=axes,
         limits=limits,
-        executor=executor,
-        scheduler=scheduler,
-        workers=workers,
-        progress=progress,
+        engine=settings,
     )
     rows = []
     for t, r in zip(res.tasks, res.results, strict=True):

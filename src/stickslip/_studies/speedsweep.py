@@ -21,8 +21,27 @@ from .._errors import StickslipError
 from .._feedforward.core import METHODS, InputLimits
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive
-from .._motor.tasks import MOTOR_AXES, motor_context, motor_task
-from .._sweep.engine import SweepResult, grid, run_tasks
+from .._motor.parameters import MOTOR_AXES
+from .._motor.tasks import check_motor_result, motor_context, motor_group, motor_task
+from .._sweep.engine import EngineSettings, SweepResult, engine_settings, grid, run_tasks
+
+__all__ = [
+    "PAPER_FREQUENCIES_HZ",
+    "PAPER_THRESHOLD",
+    "SpeedCurve",
+    "SweepPlan",
+    "check_frequencies",
+    "context_arguments",
+    "curve_of",
+    "fig8_findings",
+    "parse_range",
+    "plan_speed_sweep",
+    "plot_speed",
+    "run_plan",
+    "speed_rows",
+    "speed_sweep",
+    "sweep_arguments",
+]
 
 PAPER_FREQUENCIES_HZ = tuple(float(f) for f in range(30, 210, 10))
 PAPER_THRESHOLD = 0.035  # rad/s: the paper reported slower speeds as zero
@@ -76,6 +95,102 @@ class SpeedCurve:
         return out
 
 
+@dataclass(frozen=True)
+class SweepPlan:
+    """A checked study, not yet run: its tasks and the request they answer (what an output
+    folder records, so that a resume asks the same)."""
+
+    tasks: tuple[dict[str, Any], ...]
+    request: dict[str, Any]
+
+
+def _check_methods(methods: Sequence[str]) -> None:
+    if not methods:
+        raise StickslipError(f"give at least one method; use any of {', '.join(METHODS)}")
+    for m in methods:
+        if m not in METHODS:
+            raise StickslipError(f"unknown method {m!r}; use one of {', '.join(METHODS)}")
+
+
+def plan_speed_sweep(
+    device: Device,
+    model: ActuatorModel,
+    drive: Drive,
+    *,
+    frequencies_hz: Sequence[float] = PAPER_FREQUENCIES_HZ,
+    methods: Sequence[str] = ("dc-gain", "inverse"),
+    axes: Mapping[str, Sequence[float]] | None = None,
+    threshold: float | None = None,
+    limits: InputLimits | None = None,
+) -> SweepPlan:
+    """The tasks of :func:`speed_sweep`, every argument checked (nothing is run or written).
+
+    Parameters
+    ----------
+    device, model, drive, frequencies_hz, methods, axes, threshold, limits
+        As for :func:`speed_sweep`.
+
+    Returns
+    -------
+    SweepPlan
+        The tasks (method x axes x frequency, the frequency fastest) and the request.
+    """
+    check_frequencies(frequencies_hz, drive)
+    _check_methods(methods)
+    extra = {k: list(vals) for k, vals in (axes or {}).items()}
+    for k in extra:
+        if k not in MOTOR_AXES:
+            raise StickslipError(f"unknown sweep axis {k!r}; use any of {', '.join(MOTOR_AXES)}")
+    freqs = [float(f) for f in frequencies_hz]
+    ctx = motor_context(device, model, drive, threshold=threshold, limits=limits)
+    tasks = tuple(
+        {**t, "context": ctx} for t in grid(method=list(methods), **extra, frequency_hz=freqs)
+    )
+    request = {
+        "study": "sweep",
+        "frequencies_hz": freqs,
+        "methods": list(methods),
+        "axes": extra,
+        **{k: v for k, v in ctx.items()},
+    }
+    return SweepPlan(tasks, request)
+
+
+def run_plan(
+    plan: SweepPlan,
+    *,
+    engine: EngineSettings | None = None,
+    out_dir: str | os.PathLike[str] | None = None,
+    resume: bool = False,
+) -> SweepResult:
+    """Run the motor tasks of a plan through the sweep engine (the request is recorded in
+    ``out_dir``; points that share a tip motion run together).
+
+    Parameters
+    ----------
+    plan
+        From :func:`plan_speed_sweep` (or the Monte Carlo study's plan).
+    engine
+        How to run (:class:`~stickslip._sweep.engine.EngineSettings`).
+    out_dir, resume
+        The journal folder and whether to carry on from it.
+
+    Returns
+    -------
+    SweepResult
+    """
+    return run_tasks(
+        motor_task,
+        plan.tasks,
+        engine=engine,
+        out_dir=out_dir,
+        resume=resume,
+        request=plan.request,
+        group_by=motor_group,
+        check_result=check_motor_result,
+    )
+
+
 def speed_sweep(
     device: Device,
     model: ActuatorModel,
@@ -86,39 +201,134 @@ def speed_sweep(
     axes: Mapping[str, Sequence[float]] | None = None,
     threshold: float | None = None,
     limits: InputLimits | None = None,
-    executor: Literal["serial", "processes", "dask"] = "processes",
-    scheduler: Any = None,
-    workers: int | None = None,
+    engine: EngineSettings | None = None,
     out_dir: str | os.PathLike[str] | None = None,
     resume: bool = False,
-    progress: bool = True,
+    executor: Literal["serial", "processes", "dask"] | None = None,
+    scheduler: Any = None,
+    workers: int | None = None,
+    progress: bool | None = None,
 ) -> SweepResult:
-    """Mean speed at every point of frequency x method x ``axes`` (see :data:`MOTOR_AXES`)."""
-    check_frequencies(frequencies_hz, drive)
-    for m in methods:
-        if m not in METHODS:
-            raise StickslipError(f"unknown method {m!r}; use one of {', '.join(METHODS)}")
-    extra = dict(axes or {})
-    for k in extra:
-        if k not in MOTOR_AXES:
-            raise StickslipError(f"unknown sweep axis {k!r}; use any of {', '.join(MOTOR_AXES)}")
-    ctx = motor_context(device, model, drive, threshold=threshold, limits=limits)
-    tasks = [
-        {**t, "context": ctx}
-        for t in grid(
-            method=list(methods), **extra, frequency_hz=[float(f) for f in frequencies_hz]
-        )
-    ]
-    return run_tasks(
-        motor_task,
-        tasks,
-        executor=executor,
-        scheduler=scheduler,
-        workers=workers,
-        out_dir=out_dir,
-        resume=resume,
-        progress=progress,
+    """Mean speed at every point of frequency x method x ``axes``.
+
+    Parameters
+    ----------
+    device, model, drive
+        The motor: the device, the model the feedforward inverts, the driving waveform.
+    frequencies_hz
+        Driving frequencies (Hz).
+    methods
+        Feedforward methods (``"dc-gain"``, ``"inverse"``, ...).
+    axes
+        Further axes: any of :data:`~stickslip._motor.parameters.MOTOR_AXES` (drive, friction,
+        body and actuator-perturbation parameters) -> its values.
+    threshold
+        Report |speed| below it as 0 (the paper's practice: 0.035 rad/s).
+    limits
+        Amplifier limits; a point whose input leaves them is infeasible (speed None).
+    engine
+        How to run (:class:`~stickslip._sweep.engine.EngineSettings`; default: local processes).
+    out_dir, resume
+        Journal folder (the request is recorded there; see
+        :func:`~stickslip._sweep.engine.run_tasks`) and whether to carry on from it.
+    executor, scheduler, workers, progress
+        Shortcuts for the fields of ``engine`` (give one or the other).
+
+    Returns
+    -------
+    SweepResult
+        Per task (in grid order) the motor task's result: ``speed``, ``raw_speed``,
+        ``feasible``, ``unit``, the cycle metrics.
+    """
+    settings = engine_settings(
+        engine, executor=executor, scheduler=scheduler, workers=workers, progress=progress
     )
+    plan = plan_speed_sweep(
+        device,
+        model,
+        drive,
+        frequencies_hz=frequencies_hz,
+        methods=methods,
+        axes=axes,
+        threshold=threshold,
+        limits=limits,
+    )
+    return run_plan(plan, engine=settings, out_dir=out_dir, resume=resume)
+
+
+def sweep_arguments(request: Mapping[str, Any], *, source: str) -> dict[str, Any]:
+    """The arguments of :func:`plan_speed_sweep` (and the device, model and drive) that a
+    recorded request was made with; ``source`` names the record in error messages.
+
+    Parameters
+    ----------
+    request
+        A sweep's request (from :func:`~stickslip._sweep.engine.read_request`).
+    source
+        Where it came from (a file name), for messages.
+
+    Returns
+    -------
+    dict
+        ``device``, ``model``, ``drive``, ``frequencies_hz``, ``methods``, ``axes``,
+        ``threshold``, ``limits``.
+    """
+    args = context_arguments(request, source=source, study="sweep")
+    try:
+        args.update(
+            frequencies_hz=[float(f) for f in request["frequencies_hz"]],
+            methods=[str(m) for m in request["methods"]],
+            axes={str(k): [float(v) for v in vals] for k, vals in request["axes"].items()},
+        )
+    except (KeyError, TypeError, ValueError, AttributeError):
+        raise StickslipError(
+            f"{source} is not a complete sweep request; resume with the options the sweep was "
+            "started with (all of them), or choose another folder"
+        ) from None
+    return args
+
+
+def context_arguments(request: Mapping[str, Any], *, source: str, study: str) -> dict[str, Any]:
+    """The device, model, drive, threshold and limits of a recorded request (a sweep's or a
+    Monte Carlo study's): the inverse of :func:`~stickslip._motor.tasks.motor_context`."""
+    import math
+    import tomllib
+
+    from .._model.modelfile import model_from_dict
+    from .._motor.devicefile import device_from_dict, drive_from_dict
+
+    fix = "resume with the options it was started with (all of them), or choose another folder"
+    if request.get("study") != study:
+        raise StickslipError(
+            f"{source} records a {request.get('study')!r} study, not a {study}; use the "
+            f"command that started it, or choose another folder"
+        )
+    try:
+        device = device_from_dict(dict(request["device"]), source=source)
+        drive = drive_from_dict({"drive": dict(request["drive"])}, source=source)
+        model = model_from_dict(tomllib.loads(request["model"]))
+        lim = request["limits"]
+        limits = None
+        if lim is not None:
+            low = -math.inf if lim["low"] is None else float(lim["low"])
+            high = math.inf if lim["high"] is None else float(lim["high"])
+            slew = None if lim["slew_per_s"] is None else float(lim["slew_per_s"])
+            limits = InputLimits(low, high, slew)
+        threshold = request["threshold"]
+        threshold = None if threshold is None else float(threshold)
+    except StickslipError as exc:
+        raise StickslipError(f"{source}: {exc}; {fix}") from None
+    except (KeyError, TypeError, ValueError, AttributeError, tomllib.TOMLDecodeError):
+        raise StickslipError(f"{source} is not a complete request; {fix}") from None
+    if drive is None:
+        raise StickslipError(f"{source} records no drive; {fix}")
+    return {
+        "device": device,
+        "model": model,
+        "drive": drive,
+        "threshold": threshold,
+        "limits": limits,
+    }
 
 
 def curve_of(result: SweepResult, unit: str) -> SpeedCurve:
