@@ -63,7 +63,7 @@ def bench_inverse() -> None:
 def main() -> int:
     bench_simulate()
     bench_inverse()
-    for name in ("bench_device", "bench_sweep", "bench_fit"):
+    for name in ("bench_device", "bench_sweep", "bench_fit", "bench_grid"):
         path = Path(__file__).with_name(f"{name}.py")
         spec = importlib.util.spec_from_file_location(name, path)
         assert spec and spec.loader

@@ -38,3 +38,8 @@ def fail_at_task(task: dict[str, Any]) -> dict[str, Any]:
     if task.get("fail"):
         raise ValueError(f"bad x = {task['x']}\nsecond line")
     return {"x2": task["x"] * 2}
+
+
+def nan_task(task: dict[str, Any]) -> dict[str, Any]:
+    """Returns a NaN: not a result the journal may hold."""
+    return {"value": float("nan"), "x": task["x"]}

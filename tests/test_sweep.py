@@ -548,3 +548,111 @@ def test_progress_redraws_one_line_on_a_tty(capsys):
 def test_no_progress(capsys):
     run_tasks(fail_at_task, grid(x=[1, 2]), executor="serial", progress=False)
     assert capsys.readouterr().err == ""
+
+
+# --- engine settings, grouping, canonical JSON, BLAS threads ---------------------------------
+
+
+def test_engine_settings_are_checked_and_given_once():
+    from stickslip._sweep.engine import EngineSettings, engine_settings
+
+    assert EngineSettings().kind == "processes"
+    assert EngineSettings(scheduler="tcp://h:1").kind == "dask"
+    for bad in (
+        {"executor": "threads"},
+        {"executor": "serial", "scheduler": "tcp://h:1"},
+        {"executor": "dask"},
+        {"workers": 0},
+        {"workers": True},
+        {"chunksize": 1.5},
+        {"blas_threads": 0},
+        {"progress": 1},
+    ):
+        with pytest.raises(StickslipError):
+            EngineSettings(**bad)
+    assert engine_settings(None, executor="serial", progress=False) == EngineSettings(
+        executor="serial", progress=False
+    )
+    with pytest.raises(StickslipError, match=r"engine=EngineSettings\(...\) or workers=, not both"):
+        run_tasks(fail_at_task, grid(x=[1]), engine=EngineSettings(), workers=2)
+
+
+def test_canonical_json_of_shared_parts_is_the_plain_one():
+    from hypothesis import given
+    from hypothesis import strategies as st
+
+    from stickslip._sweep.engine import _Canon, _canonical
+
+    leaves = (
+        st.none()
+        | st.booleans()
+        | st.integers()
+        | st.floats(allow_nan=False, allow_infinity=False)
+        | st.text(max_size=5)
+    )
+    values = st.recursive(
+        leaves,
+        lambda c: st.lists(c, max_size=3) | st.dictionaries(st.text(max_size=4), c, max_size=3),
+        max_leaves=12,
+    )
+
+    @given(st.dictionaries(st.text(max_size=6), values, max_size=5), values)
+    def check(task, shared):
+        canon = _Canon()
+        for _ in range(2):  # the second time from the memo
+            t = {**task, "ctx": shared}
+            assert canon.body(t) == _canonical({k: v for k, v in t.items() if k != "task_id"})
+
+    check()
+
+
+def test_groups_run_together_and_results_stay_in_task_order():
+    from stickslip._sweep.engine import _chunks
+
+    tasks = grid(a=[1, 2, 3], g=["x", "y"], b=[0, 1])  # g varies slower than b
+    by_g = lambda t: t["g"]  # noqa: E731
+    chunks = _chunks(tasks, 4, by_g)  # groups of 6 do not fit: split, never mixed
+    assert [(len(c), {t["g"] for t in c}) for c in chunks] == [
+        (4, {"x"}),
+        (2, {"x"}),
+        (4, {"y"}),
+        (2, {"y"}),
+    ]
+    assert sorted(t["task_id"] for c in chunks for t in c) == sorted(t["task_id"] for t in tasks)
+    small = _chunks(tasks, 12, by_g)  # whole groups fit: one chunk of both groups, x first
+    assert [t["g"] for t in small[0]] == ["x"] * 6 + ["y"] * 6
+    fn = Counting(fail_at_task)
+    plain = run_tasks(fail_at_task, grid(x=[1, 2, 3, 4]), executor="serial", progress=False)
+    res = run_tasks(
+        fn, grid(x=[1, 2, 3, 4]), executor="serial", progress=False, group_by=lambda t: t["x"] % 2
+    )
+    assert res.results == plain.results and res.tasks == plain.tasks
+    order = {t["task_id"]: t["x"] for t in plain.tasks}
+    assert [order[tid] for tid in fn.calls] == [1, 3, 2, 4]
+
+
+def test_blas_threads_are_held_while_tasks_run_and_restored():
+    import numpy  # noqa: F401  (loads its BLAS)
+    from threadpoolctl import threadpool_info
+
+    from stickslip._sweep.engine import EngineSettings, blas_limited
+
+    before = [i["num_threads"] for i in threadpool_info()]
+    with blas_limited(1):
+        assert all(i["num_threads"] == 1 for i in threadpool_info())
+    assert [i["num_threads"] for i in threadpool_info()] == before
+    seen = []
+
+    def record(task):
+        seen.append(max(i["num_threads"] for i in threadpool_info()))
+        return {}
+
+    run_tasks(record, grid(x=[1, 2]), engine=EngineSettings(executor="serial", progress=False))
+    assert seen == [1, 1]
+    seen.clear()
+    run_tasks(
+        record,
+        grid(x=[1]),
+        engine=EngineSettings(executor="serial", progress=False, blas_threads=None),
+    )
+    assert seen == [max(before)]

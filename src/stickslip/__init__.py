@@ -36,7 +36,7 @@ Motor, sweeps, calibration, design (``_speed``, ``_steady``, ``_sweep``, ``_spee
 ``_calibrate``, ``_design``)
     Drive, motor_speed, simulate_motor -> SpeedPoint; motor_tips -> MotorTips (reusable)
     periodic_orbit -> PeriodicOrbit, block_cycles   the body's periodic steady state
-    speed_sweep, fig8_findings; run_tasks, grid, SweepResult, SweepInterrupted
+    speed_sweep, fig8_findings; run_tasks, grid, EngineSettings, SweepResult, SweepInterrupted
     read_speeds, calibrate -> CalibrationResult; design -> DesignResult
 
 Identification (``_measure``, ``_excite``, ``_fit``, ``_uncertainty``, ``_identify``)
@@ -169,6 +169,7 @@ _EXPORTS: dict[str, str] = {
     "SpeedCurve": "._studies.speedsweep",
     "fig8_findings": "._studies.speedsweep",
     "speed_sweep": "._studies.speedsweep",
+    "EngineSettings": "._sweep.engine",
     "SweepInterrupted": "._sweep.engine",
     "SweepResult": "._sweep.engine",
     "grid": "._sweep.engine",
@@ -246,7 +247,7 @@ if TYPE_CHECKING:
     from ._studies.design import DesignResult, design
     from ._studies.montecarlo import MonteCarloResult, monte_carlo
     from ._studies.speedsweep import SpeedCurve, fig8_findings, speed_sweep
-    from ._sweep.engine import SweepInterrupted, SweepResult, grid, run_tasks
+    from ._sweep.engine import EngineSettings, SweepInterrupted, SweepResult, grid, run_tasks
     from ._waveform.spectral import Spectrum
     from ._waveform.waveform import (
         Cycloidal,
@@ -290,6 +291,7 @@ __all__ = [
     "DeviceResult",
     "DiscreteModel",
     "Drive",
+    "EngineSettings",
     "ExactInverse",
     "Excitation",
     "Feedforward",

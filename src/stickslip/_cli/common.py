@@ -177,7 +177,7 @@ def prepare_out(out: Path, *, force: bool, resume: bool, outputs: Sequence[str])
     the folder's journal. A refused or failed run leaves no folder it created behind. The
     folder's manifest lists what stickslip writes there.
     """
-    from .._io import MANIFEST, TMP_PREFIX, atomic_write_text
+    from .._io import MANIFEST, TMP_PREFIX
     from .._sweep.engine import JOURNAL_NAME, LOCK_NAME, REQUEST_NAME, sweep_folder
 
     own = {JOURNAL_NAME, REQUEST_NAME, LOCK_NAME, MANIFEST, *outputs}
@@ -191,12 +191,23 @@ def prepare_out(out: Path, *, force: bool, resume: bool, outputs: Sequence[str])
                 f"{', ...' if len(foreign) > 3 else ''}); choose another --out, or pass --force to "
                 "write there anyway (those files stay)"
             )
+    from .._sweep.engine import SweepInterrupted
+
     with sweep_folder(out, resume=resume, force=force, outputs=outputs) as folder:
-        files = [JOURNAL_NAME, REQUEST_NAME, *outputs]
-        atomic_write_text(
-            folder / MANIFEST, json.dumps({"files": files}, indent=1) + "\n", force=True
-        )
-        yield folder
+        try:
+            yield folder
+        except (KeyboardInterrupt, SweepInterrupted):
+            _write_manifest(folder, [JOURNAL_NAME, REQUEST_NAME, *outputs])
+            raise
+        _write_manifest(folder, [JOURNAL_NAME, REQUEST_NAME, *outputs])
+
+
+def _write_manifest(folder: Path, files: list[str]) -> None:
+    """List the files stickslip writes in ``folder`` (see :data:`stickslip._io.MANIFEST`), so
+    that a later ``--force`` of any command replaces them and only them."""
+    from .._io import MANIFEST, atomic_write_text
+
+    atomic_write_text(folder / MANIFEST, json.dumps({"files": files}, indent=1) + "\n", force=True)
 
 
 def parse_band(text: str | None) -> tuple[float, float] | None:

@@ -189,8 +189,13 @@ def _fig_scan(scan: dict[str, Any], path: Path, unit_out: str) -> None:
 
 
 def compute_metrics(
-    model: ActuatorModel, s: ReproduceSettings, progress: Callable[[str], None]
+    model: ActuatorModel,
+    s: ReproduceSettings,
+    progress: Callable[[str], None],
+    speed: Callable[[], tuple[dict[str, Any], dict[str, Any], dict[str, Any]]] | None = None,
 ) -> tuple[dict[str, Any], list[TrackingCase], dict[str, Any], Any]:
+    """The report's numbers; ``speed`` gives the speed section's result when it is computed
+    elsewhere (default: :func:`speed_section` here)."""
     cases = []
     for f in s.frequencies_hz:
         progress(f"tracking at {f:g} Hz (DC-gain and exact inverse)")
@@ -229,7 +234,7 @@ def compute_metrics(
     progress("Fig. 3 workflow: fitting the paper's model to a synthetic measurement")
     ident = identification_section(model)
     progress("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
-    metrics_speed, device_info, findings = speed_section(model, s)
+    metrics_speed, device_info, findings = speed() if speed is not None else speed_section(model, s)
     metrics: dict[str, Any] = {
         "amplitude": s.amplitude_um,
         "output_unit": model.output_unit,
@@ -307,10 +312,13 @@ def speed_section(
 
     from .._motor.devicefile import device_to_dict, drive_to_dict, load_device, paper_device_path
     from .._studies.speedsweep import curve_of, fig8_findings, speed_sweep
+    from .._sweep.engine import EngineSettings
 
     device, drive = load_device(paper_device_path())
     assert drive is not None
-    res = speed_sweep(device, model, drive, executor="serial", progress=False)
+    res = speed_sweep(
+        device, model, drive, engine=EngineSettings(executor="serial", progress=False)
+    )
     curve = curve_of(res, device.speed_unit)
     info = device_to_dict(device)
     calib = tomllib.loads(paper_device_path().read_text()).get("calibration", {})
@@ -499,6 +507,112 @@ friction reaction on the actuators is neglected, as in the paper.</p>
 <th>residual</th></tr>{cal_rows}</table>"""
 
 
+def _matplotlib() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+
+
+def _fig_fit(ident: Any, path: Path) -> None:
+    from .._identify.fit import bode_figure
+
+    bode_figure(
+        path,
+        ident.data.frequency_hz,
+        ident.data.response,
+        {
+            "lower-order fit": ident.lower_order.model,
+            "phase-compensated fit (z3,4, p5,6 fixed)": ident.model,
+        },
+        band_hz=ident.band_hz,
+        force=True,
+        title="Fig. 3 workflow: synthetic measurement of the paper model and fits",
+    )
+
+
+def _speed_and_figure(
+    model: ActuatorModel, s: ReproduceSettings, path: Path
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The speed section and its figure (Fig. 8)."""
+    from .._studies.speedsweep import SpeedCurve, plot_speed
+
+    section = speed_section(model, s)
+    sp = section[0]
+    plot_speed(
+        SpeedCurve(
+            tuple(sp["frequency_hz"]),
+            {"dc-gain": tuple(sp["dc_gain"]), "inverse": tuple(sp["inverse"])},
+            sp["unit"],
+        ),
+        path,
+        paper=True,
+        title="Fig. 8: simulated speed of the calibrated paper device",
+    )
+    return section
+
+
+class _Done:
+    """The result of a call made at once (a :class:`concurrent.futures.Future` look-alike)."""
+
+    def __init__(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+        self._value = fn(*args)
+
+    def result(self) -> Any:
+        return self._value
+
+
+def _helper_init() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+class _Helper:
+    """A second process for the independent parts of the report, on Linux with two or more
+    cores: forked, so it starts at once with everything imported (and BLAS at one thread).
+    Elsewhere each part runs here when it is submitted. Either way the results are the same.
+    """
+
+    def __init__(self) -> None:
+        import multiprocessing
+        import os
+
+        self._pool: Any = None
+        if (
+            sys.platform == "linux"
+            and (os.cpu_count() or 1) >= 2
+            and "fork" in multiprocessing.get_all_start_methods()
+        ):
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(
+                1, mp_context=multiprocessing.get_context("fork"), initializer=_helper_init
+            )
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        if self._pool is None:
+            return _Done(fn, args)
+        return self._pool.submit(fn, *args)
+
+    def __enter__(self) -> _Helper:
+        return self
+
+    def __exit__(self, kind: Any, exc: Any, tb: Any) -> None:
+        if self._pool is None:
+            return
+        if kind is None:
+            self._pool.shutdown(wait=True)
+            return
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            proc.terminate()
+        for proc in processes:
+            proc.join(timeout=5)
+
+
 def reproduce(
     out: str | Path,
     *,
@@ -514,57 +628,44 @@ def reproduce(
         if progress is not None:
             progress(f"[{time.perf_counter() - start:5.1f} s] {msg}")
 
-    with staged_directory(out, force=force) as tmp:
+    from .._sweep.engine import blas_limited
+
+    # BLAS held to one thread (every solve here is small: a second thread only costs); the
+    # independent parts (the speed sweep, most figures) go to a second process if there is one.
+    with (
+        staged_directory(out, force=force) as tmp,
+        blas_limited(1),
+        _Helper() as helper,
+    ):
         say("building the paper model (Table I) and its lower-order version")
         model = paper_model()
         low = paper_lower_order_model()
-        metrics, cases, scan, ident = compute_metrics(model, s, say)
-        say("drawing figures")
-        from .._studies.speedsweep import SpeedCurve, plot_speed
-
-        sp = metrics["speed"]
-        plot_speed(
-            SpeedCurve(
-                tuple(sp["frequency_hz"]),
-                {"dc-gain": tuple(sp["dc_gain"]), "inverse": tuple(sp["inverse"])},
-                sp["unit"],
-            ),
-            tmp / "fig8_speed.png",
-            paper=True,
-            title="Fig. 8: simulated speed of the calibrated paper device",
-        )
-        import matplotlib
-
-        matplotlib.use("Agg")
         figures = {
-            "fig3_bode.png": tmp / "fig3_bode.png",
-            "fig5_50hz.png": tmp / "fig5_50hz.png",
-            "fig5_200hz.png": tmp / "fig5_200hz.png",
-            "fig7_errors.png": tmp / "fig7_errors.png",
-            "error_scan.png": tmp / "error_scan.png",
-            "fig8_speed.png": tmp / "fig8_speed.png",
-            "fig3_fit.png": tmp / "fig3_fit.png",
+            name: tmp / name
+            for name in (
+                "fig3_bode.png",
+                "fig5_50hz.png",
+                "fig5_200hz.png",
+                "fig7_errors.png",
+                "error_scan.png",
+                "fig8_speed.png",
+                "fig3_fit.png",
+            )
         }
-        _fig_bode(model, low, figures["fig3_bode.png"])
-        from .._identify.fit import bode_figure
-
-        bode_figure(
-            figures["fig3_fit.png"],
-            ident.data.frequency_hz,
-            ident.data.response,
-            {
-                "lower-order fit": ident.lower_order.model,
-                "phase-compensated fit (z3,4, p5,6 fixed)": ident.model,
-            },
-            band_hz=ident.band_hz,
-            force=True,
-            title="Fig. 3 workflow: synthetic measurement of the paper model and fits",
-        )
+        _matplotlib()  # imported before the helper starts, so that it has it too
+        jobs = [helper.submit(_fig_bode, model, low, figures["fig3_bode.png"])]
+        speed = helper.submit(_speed_and_figure, model, s, figures["fig8_speed.png"])
+        metrics, cases, scan, ident = compute_metrics(model, s, say, speed=speed.result)
+        say("drawing figures")
         by_f = {c.frequency_hz: c for c in cases}
-        _fig_drives(by_f[50.0], figures["fig5_50hz.png"], model.input_unit, model.output_unit)
-        _fig_drives(by_f[200.0], figures["fig5_200hz.png"], model.input_unit, model.output_unit)
+        for f, name in ((50.0, "fig5_50hz.png"), (200.0, "fig5_200hz.png")):
+            args = (by_f[f], figures[name], model.input_unit, model.output_unit)
+            jobs.append(helper.submit(_fig_drives, *args))
         _fig_errors(cases, figures["fig7_errors.png"], model.output_unit)
         _fig_scan(scan, figures["error_scan.png"], model.output_unit)
+        _fig_fit(ident, figures["fig3_fit.png"])
+        for job in jobs:
+            job.result()
         elapsed = time.perf_counter() - start
         metrics["elapsed_s"] = elapsed
         say("writing metrics.json and report.html")

@@ -72,6 +72,7 @@ __all__ = [
     "RequestMismatch",
     "SweepInterrupted",
     "SweepResult",
+    "blas_limited",
     "check_request",
     "engine_settings",
     "grid",
@@ -648,14 +649,14 @@ def _brief(value: Any) -> str:
 def _mismatch(folder: Path, old: Mapping[str, Any], new: Mapping[str, Any]) -> RequestMismatch:
     keys = _differences(dict(old), dict(new), depth=3) or ["its content"]
 
-    def at(obj: Any, key: str) -> Any:
+    def at(obj: Any, key: str) -> str:
         for part in key.split("."):
             if not isinstance(obj, dict) or part not in obj:
-                return None
+                return "none"
             obj = obj[part]
-        return obj
+        return _brief(obj)
 
-    diffs = tuple(f"{k} ({_brief(at(old, k))} recorded, {_brief(at(new, k))} now)" for k in keys)
+    diffs = tuple(f"{k} ({at(old, k)} recorded, {at(new, k)} now)" for k in keys)
     shown = "; ".join(diffs[:3]) + (f"; and {len(diffs) - 3} more" if len(diffs) > 3 else "")
     return RequestMismatch(
         f"{folder} holds a sweep of another request: it differs in {shown}; resume with the "
@@ -944,9 +945,19 @@ _Outcome: TypeAlias = tuple[Literal["ok", "error"], str]
 _BLAS_VARS = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS", "BLIS_NUM_THREADS")
 
 
-def _blas_limited(threads: int | None) -> contextlib.AbstractContextManager[Any]:
+def blas_limited(threads: int | None) -> contextlib.AbstractContextManager[Any]:
     """Hold the BLAS/OpenMP thread pools loaded in this process at ``threads`` while the block
-    runs (None: leave them)."""
+    runs (None: leave them), with ``threadpoolctl``.
+
+    Parameters
+    ----------
+    threads
+        Threads per library, or None.
+
+    Returns
+    -------
+    context manager
+    """
     if threads is None:
         return contextlib.nullcontext()
     try:
@@ -959,7 +970,7 @@ def _blas_limited(threads: int | None) -> contextlib.AbstractContextManager[Any]
 def _run_chunk(fn: TaskFn, chunk: list[Task], blas_threads: int | None = None) -> list[_Outcome]:
     """Run tasks in a worker; errors come back as one-line messages (picklable, no traceback)."""
     out: list[_Outcome] = []
-    with _blas_limited(blas_threads):
+    with blas_limited(blas_threads):
         for task in chunk:
             try:
                 out.append(("ok", _result_json(fn, task)))
@@ -1306,7 +1317,7 @@ def _run_serial(
     blas_threads: int | None,
 ) -> None:
     for chunk in chunks:
-        with _blas_limited(blas_threads):  # again per chunk: libraries a task loaded count too
+        with blas_limited(blas_threads):  # again per chunk: libraries a task loaded count too
             for task in chunk:
                 try:
                     result_json = _result_json(fn, task)
