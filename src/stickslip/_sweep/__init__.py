@@ -1,3 +1,4 @@
 """The sweep engine: tasks over grids on processes or Dask, journaled and resumable; knows nothing
-of motors.
+of motors. ``tasks`` (ids, grids, results), ``folder`` (journal, request record, lock),
+``engine`` (settings and running; the names of both others too).
 """

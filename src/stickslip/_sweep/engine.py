@@ -3,29 +3,17 @@ cluster, journaled and resumable. It knows tasks, processes, Dask, journals and 
 and nothing of what the tasks compute.
 
 * :func:`grid` builds tasks: the Cartesian product of named axes, each task a dict with a stable
-  ``task_id`` (a short hash of its content).
+  ``task_id`` (a short hash of its content; :mod:`stickslip._sweep.tasks`).
 * :class:`EngineSettings` says how to run them: executor, workers, Dask scheduler, progress,
   chunk size, BLAS threads.
 * :func:`run_tasks` runs ``fn(task) -> dict`` over them and returns a :class:`SweepResult` whose
-  results are in task order, so any executor gives exactly what a serial run gives.
-
-An output folder (``out_dir``) holds, besides what the caller writes there:
-
-* the journal ``results.jsonl``: one JSON line ``{"task_id", "task", "result"}`` per finished
-  task, written (and flushed to the operating system) as it arrives, synced to disk at least
-  once a second and at the end. A crash or Ctrl-C loses nothing finished; ``resume=True`` carries
-  on from it. Every line is checked when read (a JSON object with exactly those keys, finite
-  numbers, and whatever the caller's ``check_result`` asks), and a bad one is refused naming
-  the file and line.
-* the request record ``request.json``: the whole question the folder's tasks answer (the
-  caller's ``request``: grid, settings, inputs). A resume must ask the same, or it is refused
-  naming the difference; :func:`read_request` gives it back, so that a caller can restore it.
-* the lock ``.stickslip-lock``: one run at a time per folder (an advisory ``flock``, released
-  when the run ends or its process dies); a second run is refused naming the process holding
-  it.
-
-:func:`sweep_folder` prepares and holds such a folder (after every argument has been checked:
-a refused run creates nothing and deletes nothing).
+  results are in task order, so any executor gives exactly what a serial run gives. Tasks that
+  share work (``group_by``) run together; chunks of tasks go to the workers, at most two per
+  worker in flight.
+* With an output folder (:mod:`stickslip._sweep.folder`): the journal ``results.jsonl`` (every
+  finished result at once; a crash or Ctrl-C loses nothing finished, ``resume=True`` carries
+  on; every line checked when read), the request record ``request.json`` (a resume must ask
+  the same question) and a lock (one run at a time). A refused run creates and deletes nothing.
 
 Results are normalized through JSON (tuples become lists, ...), so a resumed result and a freshly
 computed one are the same objects.
@@ -35,9 +23,6 @@ from __future__ import annotations
 
 import ast
 import contextlib
-import errno
-import hashlib
-import itertools
 import json
 import math
 import multiprocessing
@@ -45,26 +30,47 @@ import os
 import pickle
 import signal
 import sys
-import threading
 import time
 import tokenize
-from collections.abc import Callable, Hashable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
 from types import FrameType
-from typing import IO, Any, Literal, TypeAlias
+from typing import Any, Literal, TypeAlias
 
 from .._errors import StickslipError
-
-try:
-    import fcntl
-except ImportError:  # Windows: no advisory locks here; folders are not locked
-    fcntl = None  # type: ignore[assignment]
+from .folder import (
+    JOURNAL_NAME,
+    LOCK_NAME,
+    REQUEST_NAME,
+    RequestMismatch,
+    ResultCheck,
+    _check_request,
+    _Journal,
+    _resumed,
+    check_request,
+    read_request,
+    sweep_folder,
+)
+from .tasks import (
+    ID_KEY,
+    SweepInterrupted,
+    SweepResult,
+    Task,
+    TaskFn,
+    _Canon,
+    _canonical,
+    _describe,
+    _first_non_finite,
+    _one_line,
+    grid,
+    task_id,
+)
 
 __all__ = [
+    "ID_KEY",
     "JOURNAL_NAME",
     "LOCK_NAME",
     "REQUEST_NAME",
@@ -82,150 +88,10 @@ __all__ = [
     "task_id",
 ]
 
-Task: TypeAlias = dict[str, Any]
-TaskFn: TypeAlias = Callable[[Task], Mapping[str, Any]]
-ResultCheck: TypeAlias = Callable[[Mapping[str, Any]], None]
 Executor: TypeAlias = Literal["serial", "processes", "dask"]
 Progress: TypeAlias = bool | Literal["tty", "log"]
 
-JOURNAL_NAME = "results.jsonl"
-REQUEST_NAME = "request.json"
-LOCK_NAME = ".stickslip-lock"
-ID_KEY = "task_id"
-_REQUEST_FORMAT = 1
-_FSYNC_INTERVAL_S = 1.0  # the journal is synced to disk at least this often (and at the end)
 _MAX_AUTO_CHUNK = 64  # tasks per chunk at most, when the chunk size is chosen automatically
-
-# ---------------------------------------------------------------------------------------------
-# Tasks
-
-
-def _canonical(value: Any) -> str:
-    return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
-
-
-class _Canon:
-    """Canonical JSON of task bodies (the task without its id), as :func:`_canonical` gives it,
-    with every dict or list that many tasks share (such as a sweep's fixed context) encoded once
-    (memoized by identity; the memo holds the object, so its id is not reused meanwhile)."""
-
-    def __init__(self) -> None:
-        self._memo: dict[int, tuple[Any, str]] = {}
-
-    def body(self, task: Mapping[str, Any]) -> str:
-        keys = [k for k in task if k != ID_KEY]
-        if not all(isinstance(k, str) for k in keys):
-            return _canonical({k: task[k] for k in keys})
-        parts = [json.dumps(k) + ":" + self._value(task[k]) for k in sorted(keys)]
-        return "{" + ",".join(parts) + "}"
-
-    def _value(self, v: Any) -> str:
-        if isinstance(v, dict | list):
-            hit = self._memo.get(id(v))
-            if hit is not None and hit[0] is v:
-                return hit[1]
-            text = _canonical(v)
-            self._memo[id(v)] = (v, text)
-            return text
-        return _canonical(v)
-
-    def task_id(self, task: Mapping[str, Any]) -> str:
-        try:
-            text = self.body(task)
-        except (TypeError, ValueError) as exc:
-            raise StickslipError(
-                f"task {_describe(task)} is not JSON-serializable ({exc}); use numbers, strings, "
-                "booleans, None, lists or small dicts"
-            ) from None
-        return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def task_id(task: Mapping[str, Any]) -> str:
-    """A stable 16-hex-digit id of a task's content (its ``task_id`` entry, if any, excluded)."""
-    return _Canon().task_id(task)
-
-
-def grid(**axes: Sequence[Any]) -> list[Task]:
-    """The Cartesian product of named axes, as task dicts with a ``task_id``.
-
-    The order is deterministic: axes vary in the order given, the last one fastest
-    (``grid(a=[1, 2], b=["x", "y"])`` gives a=1,b=x; a=1,b=y; a=2,b=x; a=2,b=y). Values must be
-    JSON-serializable scalars or small dicts/lists; an axis must be a non-empty sequence without
-    repeated values (a repeated value would repeat a task).
-
-    Parameters
-    ----------
-    **axes
-        Axis name -> its values.
-
-    Returns
-    -------
-    list of dict
-        One task per combination, each with its ``task_id``.
-    """
-    if not axes:
-        raise StickslipError("grid needs at least one axis, e.g. grid(frequency_hz=[100, 200])")
-    if ID_KEY in axes:
-        raise StickslipError(f"{ID_KEY!r} is reserved; name the axis differently")
-    values: list[list[Any]] = []
-    for name, axis in axes.items():
-        if isinstance(axis, str | bytes | Mapping) or not isinstance(axis, Iterable):
-            raise StickslipError(f"axis {name!r} must be a list of values, got {axis!r}")
-        vals = list(axis)
-        if not vals:
-            raise StickslipError(f"axis {name!r} is empty; give it at least one value")
-        try:
-            keys = [_canonical(v) for v in vals]
-        except (TypeError, ValueError) as exc:
-            raise StickslipError(f"axis {name!r} has a value that is not JSON ({exc})") from None
-        if len(set(keys)) != len(keys):
-            raise StickslipError(f"axis {name!r} has repeated values {vals!r}; give each once")
-        values.append(vals)
-    names = list(axes)
-    canon = _Canon()
-    tasks: list[Task] = []
-    for combo in itertools.product(*values):
-        task: Task = dict(zip(names, combo, strict=True))
-        task[ID_KEY] = canon.task_id(task)
-        tasks.append(task)
-    return tasks
-
-
-def _describe(task: Mapping[str, Any]) -> str:
-    """The task's axes on one line, e.g. ``frequency_hz=200.0, method='inverse'`` (large dicts
-    and lists, such as a fixed context shared by every task, are left out)."""
-    shown = []
-    for k, v in task.items():
-        if k == ID_KEY:
-            continue
-        text = repr(v)
-        if isinstance(v, Mapping | list) and len(text) > 60:
-            continue
-        shown.append(f"{k}={text}")
-    return ", ".join(shown) or "{}"
-
-
-def _one_line(exc: BaseException) -> str:
-    msg = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
-
-
-def _first_non_finite(value: Any, where: str) -> str | None:
-    """The dotted place of the first NaN or infinite number in a JSON value, if any."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return where or "the value"
-    if isinstance(value, dict):
-        for k, v in value.items():
-            bad = _first_non_finite(v, f"{where}.{k}" if where else str(k))
-            if bad is not None:
-                return bad
-    elif isinstance(value, list):
-        for i, v in enumerate(value):
-            bad = _first_non_finite(v, f"{where}[{i}]")
-            if bad is not None:
-                return bad
-    return None
-
 
 # ---------------------------------------------------------------------------------------------
 # Settings
@@ -337,515 +203,6 @@ def engine_settings(
             f"{', '.join(k + '=' for k in given)}, not both"
         )
     return engine
-
-
-# ---------------------------------------------------------------------------------------------
-# Results
-
-
-@dataclass(frozen=True)
-class SweepResult:
-    """Tasks and their results, aligned and in task order.
-
-    Attributes:
-        tasks: the tasks that have a result (all of them, unless the sweep was interrupted).
-        results: ``results[i]`` is what the task function returned for ``tasks[i]``
-            (normalized through JSON).
-        n_resumed: how many results were taken from the journal instead of being computed.
-        elapsed_s: wall-clock time of the run, in s.
-    """
-
-    tasks: tuple[Task, ...]
-    results: tuple[dict[str, Any], ...]
-    n_resumed: int = 0
-    elapsed_s: float = 0.0
-
-    def rows(self) -> list[dict[str, Any]]:
-        """One flat dict per task for CSV writing: ``task_id``, the axes, then the results.
-
-        Nested dicts become dotted keys (``friction.mu_static``), lists become JSON text, and a
-        result key that repeats an axis name is written as ``result.KEY``.
-        """
-        rows = []
-        for task, result in zip(self.tasks, self.results, strict=True):
-            row: dict[str, Any] = {ID_KEY: task.get(ID_KEY, "")}
-            for k, v in task.items():
-                if k != ID_KEY:
-                    _flatten(row, k, v)
-            for k, v in result.items():
-                _flatten(row, f"result.{k}" if k in row else k, v)
-            rows.append(row)
-        return rows
-
-
-def _flatten(row: dict[str, Any], key: str, value: Any) -> None:
-    if isinstance(value, Mapping):
-        for k, v in value.items():
-            _flatten(row, f"{key}.{k}", v)
-    elif isinstance(value, list | tuple):
-        row[key] = json.dumps(value)
-    else:
-        row[key] = value
-
-
-class SweepInterrupted(StickslipError):
-    """Ctrl-C during a sweep. ``result`` holds what had finished (in task order).
-
-    The finished results are also in the journal, if there was one; run again with
-    ``resume=True`` (``--resume DIR``) to carry on.
-    """
-
-    def __init__(self, message: str, *, result: SweepResult, n_total: int) -> None:
-        super().__init__(message)
-        self.result = result
-        self.n_total = n_total
-
-
-class RequestMismatch(StickslipError):
-    """A resume that asks another question than the folder's request record.
-
-    ``differences`` names what differs (dotted keys of the request, e.g. ``frequencies_hz``
-    or ``device.friction.mu_static``), each with the recorded and the new value in brief.
-    """
-
-    def __init__(self, message: str, *, folder: Path, differences: tuple[str, ...]) -> None:
-        super().__init__(message)
-        self.folder = folder
-        self.differences = differences
-
-
-# ---------------------------------------------------------------------------------------------
-# Output folders: lock, request record
-
-
-_HELD: dict[str, int] = {}  # real path of a folder this process has locked -> the owning thread
-_HELD_GUARD = threading.Lock()
-
-
-def _read_pid(fd: int) -> int | None:
-    try:
-        text = os.pread(fd, 32, 0).decode("ascii", "replace").strip()
-        return int(text) if text.isdigit() else None
-    except OSError:
-        return None
-
-
-@contextmanager
-def _folder_lock(folder: Path) -> Iterator[None]:
-    """Hold the folder's lock file (``flock``, exclusive, not waiting) while the block runs.
-
-    Re-entrant in the thread that holds it (a run inside a caller that already holds the
-    folder); refused, naming the holder's pid, anywhere else.
-    """
-    key = os.path.realpath(folder)
-    me = threading.get_ident()
-    with _HELD_GUARD:
-        owner = _HELD.get(key)
-    if owner == me:
-        yield
-        return
-    if owner is not None:
-        raise StickslipError(
-            f"{folder} is in use by another sweep of this process (pid {os.getpid()}); wait for "
-            "it to finish, or choose another folder"
-        )
-    path = folder / LOCK_NAME
-    try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
-    except OSError as exc:
-        raise StickslipError(f"cannot lock {folder}: {exc.strerror or exc}") from None
-    try:
-        if fcntl is not None:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
-                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
-                    raise StickslipError(f"cannot lock {folder}: {exc.strerror or exc}") from None
-                pid = _read_pid(fd)
-                who = f"pid {pid}" if pid is not None else "another process"
-                raise StickslipError(
-                    f"{folder} is in use by another run ({who}); wait for it to finish, or "
-                    "choose another folder"
-                ) from None
-        os.ftruncate(fd, 0)
-        os.pwrite(fd, f"{os.getpid()}\n".encode("ascii"), 0)
-    except BaseException:
-        os.close(fd)
-        raise
-    with _HELD_GUARD:
-        _HELD[key] = me
-    try:
-        yield
-    finally:
-        with _HELD_GUARD:
-            _HELD.pop(key, None)
-        os.close(fd)  # releases the lock
-
-
-def _holds_results(path: Path, folder: Path) -> str:
-    return (
-        f"{path} already holds results; carry on from them with --resume {folder} "
-        "(resume=True), start afresh with --force (force=True), or choose another folder"
-    )
-
-
-def _journal_has_results(folder: Path) -> bool:
-    try:
-        return (folder / JOURNAL_NAME).stat().st_size > 0
-    except OSError:
-        return False
-
-
-def _remove_own(folder: Path, outputs: Sequence[str]) -> None:
-    """Remove this run's bookkeeping files and the folder it created (nothing else)."""
-    from .._io import MANIFEST
-
-    for name in (JOURNAL_NAME, REQUEST_NAME, MANIFEST, *outputs, LOCK_NAME):
-        with contextlib.suppress(OSError):
-            (folder / name).unlink()
-    with contextlib.suppress(OSError):
-        folder.rmdir()  # only if nothing else is in it
-
-
-@contextmanager
-def sweep_folder(
-    out_dir: str | os.PathLike[str],
-    *,
-    resume: bool = False,
-    force: bool = False,
-    outputs: Sequence[str] = (),
-) -> Iterator[Path]:
-    """Prepare an output folder for one run and hold its lock while the block runs.
-
-    Call it once every argument of the run has been checked. The folder is created if missing
-    (its parent must exist) and locked (a folder another run holds is refused naming that
-    run's pid). Without ``resume``, a folder whose journal holds results, or that holds one of
-    ``outputs`` (the caller's own output files), is refused unless ``force``, which removes
-    the journal, the request record and those outputs (other files stay). With ``resume``, the
-    folder must hold a journal. If the block fails (other than by Ctrl-C) before any result
-    was journaled, a folder created here is removed again, so a refused run leaves nothing.
-    Nested in a block that already holds the same folder (this thread), it only yields it.
-
-    Parameters
-    ----------
-    out_dir
-        The folder.
-    resume
-        Carry on from the folder's journal.
-    force
-        Start afresh in a folder that holds results.
-    outputs
-        Names of the files the caller writes into the folder.
-
-    Yields
-    ------
-    Path
-        The folder.
-    """
-    folder = Path(out_dir)
-    with _HELD_GUARD:
-        nested = _HELD.get(os.path.realpath(folder)) == threading.get_ident()
-    if nested:
-        yield folder
-        return
-    if folder.exists() and not folder.is_dir():
-        raise StickslipError(f"{folder} exists and is not a folder; choose another folder")
-    if resume and not (folder / JOURNAL_NAME).is_file():
-        raise StickslipError(
-            f"{folder} holds no sweep to resume ({JOURNAL_NAME} is missing); start one there "
-            "instead"
-        )
-    if force and resume:
-        raise StickslipError("force and resume exclude each other: start afresh or carry on")
-    created = False
-    if not folder.exists():
-        parent = folder.absolute().parent
-        if not parent.is_dir():
-            raise StickslipError(f"folder {parent} does not exist; create it first")
-        try:
-            folder.mkdir()
-            created = True
-        except FileExistsError:
-            pass
-        except OSError as exc:
-            raise StickslipError(
-                f"cannot create the output folder {folder}: {exc.strerror or exc}"
-            ) from None
-    try:
-        with _folder_lock(folder):
-            if not resume:
-                held = [JOURNAL_NAME] if _journal_has_results(folder) else []
-                held += [name for name in outputs if (folder / name).exists()]
-                if held and not force:
-                    raise StickslipError(_holds_results(folder / held[0], folder))
-                if force:
-                    for name in (JOURNAL_NAME, REQUEST_NAME, *outputs):
-                        with contextlib.suppress(FileNotFoundError):
-                            (folder / name).unlink()
-            yield folder
-    except BaseException as exc:
-        interrupted = isinstance(exc, KeyboardInterrupt | SweepInterrupted)
-        if created and not interrupted and not _journal_has_results(folder):
-            _remove_own(folder, outputs)
-        raise
-
-
-def read_request(out_dir: str | os.PathLike[str]) -> dict[str, Any] | None:
-    """The request record of an output folder (None if it has none: a folder of an older
-    version, or no folder).
-
-    Parameters
-    ----------
-    out_dir
-        The folder.
-
-    Returns
-    -------
-    dict or None
-        The request the folder's sweep was started with.
-    """
-    path = Path(out_dir) / REQUEST_NAME
-    if not path.is_file():
-        return None
-    fix = "restore it, or delete it and resume with the settings the sweep was started with"
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"), parse_constant=_no_constant)
-    except _BadRecord as exc:
-        raise StickslipError(f"{path} {exc}; {fix}") from None
-    except (OSError, ValueError) as exc:
-        raise StickslipError(f"{path} is unreadable or corrupt ({_one_line(exc)}); {fix}") from None
-    if not (
-        isinstance(data, dict)
-        and data.get("format") == _REQUEST_FORMAT
-        and isinstance(data.get("request"), dict)
-        and set(data) == {"format", "request"}
-    ):
-        raise StickslipError(f"{path} is not a request record of this version; {fix}")
-    bad = _first_non_finite(data["request"], "")
-    if bad is not None:
-        raise StickslipError(f"{path}: {bad} is not a finite number; {fix}")
-    return data["request"]
-
-
-def _write_request(folder: Path, request: Mapping[str, Any]) -> None:
-    from .._io import atomic_write_text
-
-    text = json.dumps({"format": _REQUEST_FORMAT, "request": request}, indent=1, allow_nan=False)
-    atomic_write_text(folder / REQUEST_NAME, text + "\n", force=True)
-
-
-def _brief(value: Any) -> str:
-    """A value in a few characters, for naming a difference."""
-    if (
-        isinstance(value, list)
-        and len(value) > 4
-        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in value)
-    ):
-        return f"{len(value)} values {value[0]:g}..{value[-1]:g}"
-    text = json.dumps(value)
-    return text if len(text) <= 40 else text[:37] + "..."
-
-
-def _mismatch(folder: Path, old: Mapping[str, Any], new: Mapping[str, Any]) -> RequestMismatch:
-    keys = _differences(dict(old), dict(new), depth=3) or ["its content"]
-
-    def at(obj: Any, key: str) -> str:
-        for part in key.split("."):
-            if not isinstance(obj, dict) or part not in obj:
-                return "none"
-            obj = obj[part]
-        return _brief(obj)
-
-    diffs = tuple(f"{k} ({at(old, k)} recorded, {at(new, k)} now)" for k in keys)
-    shown = "; ".join(diffs[:3]) + (f"; and {len(diffs) - 3} more" if len(diffs) > 3 else "")
-    return RequestMismatch(
-        f"{folder} holds a sweep of another request: it differs in {shown}; resume with the "
-        "request it was started with, or choose another folder",
-        folder=folder,
-        differences=diffs,
-    )
-
-
-def check_request(out_dir: str | os.PathLike[str], request: Mapping[str, Any]) -> bool:
-    """Compare a request with an output folder's record, before anything runs.
-
-    Parameters
-    ----------
-    out_dir
-        The folder.
-    request
-        The request of the run about to resume there.
-
-    Returns
-    -------
-    bool
-        True if the folder has a record (and it is this request); False if it has none (a
-        folder of an older version: :func:`run_tasks` then checks its journal's tasks).
-
-    Raises
-    ------
-    RequestMismatch
-        The record holds another request (the message and ``differences`` name what differs).
-    """
-    stored = read_request(out_dir)
-    if stored is None:
-        return False
-    if _canonical(stored) != _canonical(request):
-        raise _mismatch(Path(out_dir), stored, request)
-    return True
-
-
-def _check_request(
-    folder: Path,
-    request: Mapping[str, Any] | None,
-    journal: _Journal,
-    tasks: list[Task],
-    resume: bool,
-) -> None:
-    """Check the request against the folder's record (resume) or write it (fresh start)."""
-    if request is None:
-        if not resume:  # a record of an earlier request must not outlive its journal
-            with contextlib.suppress(FileNotFoundError):
-                (folder / REQUEST_NAME).unlink()
-        return
-    stored = read_request(folder) if resume else None
-    if stored is not None and _canonical(stored) != _canonical(request):
-        raise _mismatch(folder, stored, request)
-    if resume:  # also for a journal older than request records: it must be of these tasks
-        ids = {t[ID_KEY] for t in tasks}
-        stray = [e for tid, e in journal.done.items() if tid not in ids]
-        if stray:
-            raise StickslipError(
-                f"{journal.path} holds {len(stray)} result(s) of tasks outside this request "
-                f"(e.g. {_describe(json.loads(stray[0].task_json))}); resume with the settings "
-                "the sweep was started with, or choose another folder"
-            )
-    if stored is None:
-        _write_request(folder, request)
-
-
-# ---------------------------------------------------------------------------------------------
-# Journal
-
-
-@dataclass(frozen=True)
-class _Entry:
-    task_json: str  # canonical JSON of the task without its id
-    result: dict[str, Any]
-
-
-class _BadRecord(Exception):
-    """A journal line or record that parses but breaks the rules (the message says how)."""
-
-
-def _no_constant(name: str) -> Any:
-    raise _BadRecord(f"holds {name}, which is not a number (results must be finite numbers)")
-
-
-_ENTRY_KEYS = frozenset({ID_KEY, "task", "result"})
-
-
-def _parse_entry(raw: bytes, check: ResultCheck | None) -> tuple[str, _Entry] | None:
-    """A journal line as (task id, entry); None if it is not JSON at all (corrupt or half
-    written); :class:`_BadRecord` if it is JSON but not a valid record."""
-    try:
-        entry = json.loads(raw, parse_constant=_no_constant)
-    except _BadRecord:
-        raise
-    except ValueError:
-        return None
-    if not isinstance(entry, dict):
-        raise _BadRecord("is not a journal record (a JSON object with task_id, task, result)")
-    unknown = sorted(set(entry) - _ENTRY_KEYS)
-    if unknown:
-        raise _BadRecord(f"has unknown keys {unknown} (a record has task_id, task, result)")
-    missing = sorted(_ENTRY_KEYS - set(entry))
-    if missing:
-        raise _BadRecord(f"lacks {', '.join(missing)}")
-    tid, task, result = entry[ID_KEY], entry["task"], entry["result"]
-    if not isinstance(tid, str) or not tid:
-        raise _BadRecord(f"task_id must be a non-empty string, got {tid!r}")
-    if not isinstance(task, dict):
-        raise _BadRecord(f"task must be a JSON object, got {_brief(task)}")
-    if not isinstance(result, dict):
-        raise _BadRecord(f"result must be a JSON object, got {_brief(result)}")
-    bad = _first_non_finite(entry, "")
-    if bad is not None:
-        raise _BadRecord(f"{bad} is not a finite number")
-    if check is not None:
-        try:
-            check(result)
-        except (StickslipError, ValueError, TypeError) as exc:
-            raise _BadRecord(f"its result is not valid: {' '.join(str(exc).split())}") from None
-    return tid, _Entry(_canonical(task), result)
-
-
-class _Journal:
-    """The append-only ``results.jsonl`` of an output folder."""
-
-    def __init__(self, out_dir: Path, *, resume: bool, check: ResultCheck | None) -> None:
-        self.dir = out_dir
-        self.path = out_dir / JOURNAL_NAME
-        self.done: dict[str, _Entry] = {}
-        exists = self.path.exists() and self.path.stat().st_size > 0
-        if exists and not resume:
-            raise StickslipError(_holds_results(self.path, out_dir))
-        if exists:
-            self._load(check)
-        try:
-            self._fh: IO[str] = self.path.open("a", encoding="utf-8")
-        except OSError as exc:
-            raise StickslipError(f"cannot write {self.path}: {exc.strerror or exc}") from None
-        self.n_written = 0
-        self._synced = time.monotonic()
-
-    def _load(self, check: ResultCheck | None) -> None:
-        data = self.path.read_bytes()
-        lines = data.split(b"\n")
-        last = max((i for i, raw in enumerate(lines) if raw.strip()), default=-1)
-        offset = 0
-        for i, raw in enumerate(lines):
-            if raw.strip():
-                try:
-                    parsed = _parse_entry(raw, check)
-                except _BadRecord as exc:
-                    raise StickslipError(
-                        f"{self.path} line {i + 1} {exc}; fix or delete that line (its task is "
-                        "run again), or choose another folder"
-                    ) from None
-                if parsed is None:
-                    if i != last:
-                        raise StickslipError(
-                            f"{self.path} line {i + 1} is corrupt; fix or delete that line, or "
-                            "choose another folder"
-                        )
-                    # A half-written last line (a crash while appending): drop it, so that the
-                    # next line starts clean.
-                    with self.path.open("r+b") as fh:
-                        fh.truncate(offset)
-                    return
-                self.done.setdefault(parsed[0], parsed[1])
-            offset += len(raw) + 1
-        if not data.endswith(b"\n"):  # complete last line whose newline was not written
-            with self.path.open("ab") as fh:
-                fh.write(b"\n")
-
-    def append(self, tid: str, task_json: str, result_json: str) -> None:
-        line = f'{{"task_id": {json.dumps(tid)}, "task": {task_json}, "result": {result_json}}}\n'
-        self._fh.write(line)
-        self._fh.flush()  # in the operating system's hands: a crash of this process loses nothing
-        self.n_written += 1
-        now = time.monotonic()
-        if now - self._synced >= _FSYNC_INTERVAL_S:  # on disk: a crash of the machine loses < 1 s
-            os.fsync(self._fh.fileno())
-            self._synced = now
-
-    def close(self) -> None:
-        try:
-            self._fh.flush()
-            os.fsync(self._fh.fileno())
-        finally:
-            self._fh.close()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1253,40 +610,6 @@ def run_tasks(
                 f"task {_describe(exc.task)} failed: {exc.message}{saved}"
             ) from exc.__cause__
     return partial()
-
-
-def _resumed(journal: _Journal, tasks: list[Task], canon: _Canon) -> dict[str, dict[str, Any]]:
-    """The journal's results for these tasks (checking that each id still means the same task)."""
-    out: dict[str, dict[str, Any]] = {}
-    for task in tasks:
-        tid = task[ID_KEY]
-        entry = journal.done.get(tid)
-        if entry is None:
-            continue
-        if entry.task_json != canon.body(task):
-            body = {k: v for k, v in task.items() if k != ID_KEY}
-            where = ", ".join(_differences(json.loads(entry.task_json), body)) or "its content"
-            raise StickslipError(
-                f"{journal.path} holds a different task under task_id {tid} than "
-                f"{_describe(task)} (it differs in {where}); resume with the settings the journal "
-                "was written with, or choose another folder"
-            )
-        out[tid] = entry.result
-    return out
-
-
-def _differences(old: Any, new: Any, prefix: str = "", depth: int = 2) -> list[str]:
-    """The keys (dotted, at most ``depth`` levels deep) in which two JSON objects differ."""
-    if not (isinstance(old, dict) and isinstance(new, dict)) or depth == 0:
-        return [prefix] if prefix and _canonical(old) != _canonical(new) else []
-    out: list[str] = []
-    for k in sorted(set(old) | set(new), key=str):
-        name = f"{prefix}.{k}" if prefix else str(k)
-        if k not in old or k not in new:
-            out.append(name)
-        elif _canonical(old[k]) != _canonical(new[k]):
-            out.extend(_differences(old[k], new[k], name, depth - 1) or [name])
-    return out
 
 
 def _prepare(tasks: Sequence[Mapping[str, Any]], canon: _Canon) -> list[Task]:
