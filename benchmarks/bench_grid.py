@@ -10,10 +10,13 @@ drive (the periodic steady state of every point), 10 000 points. Timed:
 * ours: :func:`stickslip.speed_sweep` on 2 local processes (the CLI's default on this machine:
   chunks of whole tip-sharing groups, BLAS held to one thread), from the call to the result,
   worker start-up included;
-* ours, serially: the same sweep on a 1 000-point part of the grid, in this process;
-* the baseline: the same points computed by a plain loop of ``motor_speed`` calls (each point's
-  tip motion computed anew, as a script without the engine does), on a random sample of points;
-* the floor: the sample's device simulations alone, their tip motions computed beforehand.
+* on an 80-point sub-grid spread over the grid (every fifth frequency, the first and last
+  amplitude, every other mu_static), in this process: ours serially (BLAS at one thread); the
+  baseline, the same points computed by a plain loop of ``motor_speed`` calls (each point's tip
+  motion computed anew, as a script without the engine does), with the BLAS as it comes and
+  held to one thread; and the floor, that loop computing each (frequency, amplitude)'s tip
+  motion once (what the sweep computes, without the engine); in turn, the best of 3 rounds of
+  each.
 
 Per-point costs are compared as ratios measured in this run (the machine is shared and its
 speed drifts); the baseline's speeds must equal the sweep's bit for bit. Then ``stickslip
@@ -26,7 +29,6 @@ next to the times; nothing is asserted.
 from __future__ import annotations
 
 import os
-import random
 import subprocess
 import sys
 import tempfile
@@ -36,14 +38,15 @@ from pathlib import Path
 from threadpoolctl import threadpool_limits
 
 import stickslip as ss
+import stickslip._motor.tasks as tasks_mod
 from stickslip._motor.devicefile import load_device, paper_device_path
 from stickslip._motor.motor import motor_speed, motor_tips
 from stickslip._motor.parameters import set_parameters
 
+ROUNDS = 3  # rounds of the sub-grid comparison (best of each side)
 FREQUENCIES_HZ = [float(f) for f in range(30, 230, 10)]  # 20
 AMPLITUDES_UM = [float(a) for a in range(38, 63)]  # 25
 MU_STATIC = [round(0.45 + 0.01 * i, 2) for i in range(20)]  # 20
-SAMPLE = 120  # points of the plain-loop baseline
 
 
 def _grid(n_amplitudes: int) -> dict[str, list[float]]:
@@ -76,47 +79,61 @@ def bench_grid(quick: bool) -> None:
     }
     assert len(speeds) == n_points
 
-    # ours, serially, on the first amplitudes' part of the grid (about 1 000 points)
-    part = {"amplitude": AMPLITUDES_UM[: max(1, 1000 // (len(FREQUENCIES_HZ) * len(MU_STATIC)))]}
-    part["mu_static"] = MU_STATIC
+    # a sub-grid spread over the grid (every fifth frequency, two amplitudes, every other
+    # mu_static: 80 points): ours serially, the baselines and the floor, on the same points
+    sub_f = FREQUENCIES_HZ[::5]
+    sub_a = [axes["amplitude"][0], axes["amplitude"][-1]]
+    sub_mu = MU_STATIC[::2]
+    points = [(f, a, mu) for a in sub_a for mu in sub_mu for f in sub_f]
+    n_sub = len(points)
     serial = ss.EngineSettings(executor="serial", progress=False)
-    t0 = time.perf_counter()
-    res_s = ss.speed_sweep(
-        device, model, drive, frequencies_hz=FREQUENCIES_HZ, methods=("inverse",), axes=part,
-        engine=serial,
-    )  # fmt: skip
-    t_serial = time.perf_counter() - t0
-    n_serial = len(res_s.results)
-    same_serial = all(
-        r["raw_speed"] == speeds[(t["frequency_hz"], t["amplitude"], t["mu_static"])]
-        for t, r in zip(res_s.tasks, res_s.results, strict=True)
-    )
+    sub_axes = {"amplitude": sub_a, "mu_static": sub_mu}
 
-    # the baselines and the floor on a random sample of whole tip-sharing groups
-    rng = random.Random(0)
-    groups = rng.sample([(f, a) for f in FREQUENCIES_HZ for a in axes["amplitude"]], SAMPLE // 20)
-    sample = [(f, a, mu) for f, a in groups for mu in MU_STATIC]
-    t0 = time.perf_counter()
-    plain = [_point_speed(device, model, drive, *p) for p in sample]
-    t_plain = time.perf_counter() - t0
-    with threadpool_limits(limits=1):
-        t0 = time.perf_counter()
-        plain1 = [_point_speed(device, model, drive, *p) for p in sample]
-        t_plain1 = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        floor = []
-        for f, amp in groups:
-            dev, drv = set_parameters(device, drive, {"amplitude": amp})
-            tips = motor_tips(dev, model, f, "inverse", drv)
-            floor += [_point_speed(device, model, drive, f, amp, mu, tips=tips) for mu in MU_STATIC]
-        t_floor = time.perf_counter() - t0
-    identical = plain == [speeds[p] for p in sample] and floor == plain and plain1 == plain
+    def ours_serial() -> list[float]:
+        tasks_mod._TIPS_MEMO.clear()  # no tip motion left over from an earlier round
+        res = ss.speed_sweep(
+            device, model, drive, frequencies_hz=sub_f, methods=("inverse",), axes=sub_axes,
+            engine=serial,
+        )  # fmt: skip
+        return [r["raw_speed"] for r in res.results]
+
+    def plain() -> list[float]:
+        return [_point_speed(device, model, drive, *p) for p in points]
+
+    def plain1() -> list[float]:
+        with threadpool_limits(limits=1):
+            return plain()
+
+    def floor() -> list[float]:
+        out = {}
+        with threadpool_limits(limits=1):
+            for f in sub_f:
+                for a in sub_a:
+                    dev, drv = set_parameters(device, drive, {"amplitude": a})
+                    tips = motor_tips(dev, model, f, "inverse", drv)
+                    for mu in sub_mu:
+                        out[(f, a, mu)] = _point_speed(device, model, drive, f, a, mu, tips=tips)
+        return [out[p] for p in points]
+
+    _point_speed(device, model, drive, *points[0])  # compiled code loaded in this process
+    sides = {"serial": ours_serial, "plain": plain, "plain1": plain1, "floor": floor}
+    best = dict.fromkeys(sides, float("inf"))
+    got: dict[str, list[float]] = {}
+    for _ in range(ROUNDS):  # in turn, best of each: the machine's speed drifts
+        for name, fn in sides.items():
+            t0 = time.perf_counter()
+            got[name] = fn()
+            best[name] = min(best[name], time.perf_counter() - t0)
+    t_serial, t_plain, t_plain1, t_floor = (best[k] for k in sides)
+    want = [speeds[p] for p in points]
+    identical = all(got[k] == want for k in ("plain", "plain1", "floor"))
+    same_serial = got["serial"] == want
 
     per_sweep = t_sweep / n_points
-    per_serial = t_serial / n_serial
-    per_plain = t_plain / SAMPLE
-    per_floor = t_floor / SAMPLE
-    per_plain1 = t_plain1 / SAMPLE
+    per_serial = t_serial / n_sub
+    per_plain = t_plain / n_sub
+    per_floor = t_floor / n_sub
+    per_plain1 = t_plain1 / n_sub
     print(
         f"grid sweep: {len(FREQUENCIES_HZ)} frequencies x {n_amp} amplitudes x "
         f"{len(MU_STATIC)} mu_static = {n_points} points, paper device, default drive"
@@ -125,17 +142,13 @@ def bench_grid(quick: bool) -> None:
         f"  ours, 2 processes            {t_sweep:8.1f} s  ({per_sweep * 1e3:6.2f} ms a point)"
         + ("" if quick else f"   target < 60 s: {'met' if t_sweep < 60 else 'NOT met'}")
     )
-    print(
-        f"  ours, serial ({n_serial} points)   {t_serial:6.1f} s  "
-        f"({per_serial * 1e3:6.2f} ms a point)"
-    )
-    print(
-        f"  baseline: a plain loop of motor_speed calls ({SAMPLE} points of {SAMPLE // 20} random "
-        f"(frequency, amplitude) groups)   {per_plain * 1e3:6.2f} ms a point"
-    )
+    print(f"  on a sub-grid of {n_sub} of those points (every 5th frequency, 2 amplitudes, 10 mu):")
+    print(f"  ours, serial                   {per_serial * 1e3:6.2f} ms a point")
+    print(f"  baseline: a plain loop of motor_speed calls   {per_plain * 1e3:6.2f} ms a point")
     print(f"  the same loop, BLAS held to 1 thread   {per_plain1 * 1e3:6.2f} ms a point")
     print(
-        "  floor: that loop with each group's tip motion computed once, BLAS 1 thread   "
+        "  floor: that loop with each (frequency, amplitude)'s tip motion computed once, BLAS 1 "
+        "thread   "
         f"{per_floor * 1e3:6.2f} ms a point"
     )
     print(
@@ -144,8 +157,8 @@ def bench_grid(quick: bool) -> None:
         f"ours serial / floor {per_serial / per_floor:5.2f}x (the engine's overhead)"
     )
     print(
-        f"  speeds identical (sample vs sweep, bit for bit): {identical}; serial part vs "
-        f"processes: {same_serial}"
+        f"  speeds identical, bit for bit: plain loops vs the sweep {identical}; ours serial vs "
+        f"ours on 2 processes {same_serial}"
     )
 
 

@@ -38,6 +38,7 @@ from .._motor.parameters import (
     get_parameter,
     set_parameters,
 )
+from .._sweep.engine import blas_limited
 
 METHOD_NAMES = tuple(METHODS)
 #: Bounds of mu_kinetic / mu_static when both are fitted (handbook dry friction: 0.3-0.9).
@@ -281,36 +282,39 @@ def calibrate(
             progress(f"evaluation {count}: cost {float(np.sum(np.square(r))):.4g}")
         return float(np.sum(np.square(r)))
 
-    # A global look first (a scrambled Sobol sample of the bounded parameter box, fixed seed so
-    # the fit is reproducible), then Nelder-Mead from the best few points.
-    theta0 = pack(initial)
-    dim = len(names)
-    sample = scipy.stats.qmc.Sobol(dim, scramble=True, seed=20260613).random(n_global)
-    candidates = [theta0, *list(-3.0 + 6.0 * sample)]
-    scored = sorted(((cost(t), i) for i, t in enumerate(candidates)), key=lambda c: c[0])
-    budget = max(max_evaluations - count, 20)
-    best = None
-    for _, i in scored[:n_local]:
-        t_start = candidates[i]
-        simplex = t_start + np.vstack([np.zeros(dim), 0.5 * np.eye(dim)])
-        res = scipy.optimize.minimize(
-            cost,
-            t_start,
-            method="Nelder-Mead",
-            options={
-                "maxfev": budget // n_local,
-                "xatol": 1e-3,
-                "fatol": 1e-7,
-                "initial_simplex": simplex,
-            },
-        )
-        if best is None or res.fun < best.fun:
-            best = res
-    assert best is not None
-    res = best
-    fitted = unpack(res.x)
-    device, drv = set_parameters(start, drive, fitted)
-    sims = simulate_all(fitted)
+    # BLAS held to one thread while the motor is simulated: its solves are small, and a second
+    # thread only costs (the fit is the same)
+    with blas_limited(1):
+        # A global look first (a scrambled Sobol sample of the bounded parameter box, fixed seed so
+        # the fit is reproducible), then Nelder-Mead from the best few points.
+        theta0 = pack(initial)
+        dim = len(names)
+        sample = scipy.stats.qmc.Sobol(dim, scramble=True, seed=20260613).random(n_global)
+        candidates = [theta0, *list(-3.0 + 6.0 * sample)]
+        scored = sorted(((cost(t), i) for i, t in enumerate(candidates)), key=lambda c: c[0])
+        budget = max(max_evaluations - count, 20)
+        best = None
+        for _, i in scored[:n_local]:
+            t_start = candidates[i]
+            simplex = t_start + np.vstack([np.zeros(dim), 0.5 * np.eye(dim)])
+            res = scipy.optimize.minimize(
+                cost,
+                t_start,
+                method="Nelder-Mead",
+                options={
+                    "maxfev": budget // n_local,
+                    "xatol": 1e-3,
+                    "fatol": 1e-7,
+                    "initial_simplex": simplex,
+                },
+            )
+            if best is None or res.fun < best.fun:
+                best = res
+        assert best is not None
+        res = best
+        fitted = unpack(res.x)
+        device, drv = set_parameters(start, drive, fitted)
+        sims = simulate_all(fitted)
     points = tuple(
         {
             "frequency_hz": float(f),
