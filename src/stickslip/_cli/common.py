@@ -167,7 +167,9 @@ NOT_GIVEN: Any = type("NotGiven", (), {"__repr__": lambda self: "NOT_GIVEN"})()
 
 
 @contextlib.contextmanager
-def prepare_out(out: Path, *, force: bool, resume: bool, outputs: Sequence[str]) -> Iterator[Path]:
+def prepare_out(
+    out: Path, *, force: bool, resume: bool, outputs: Sequence[str], resume_hint: str | None = None
+) -> Iterator[Path]:
     """Hold the sweep folder ``out`` for this command: call it once every option is checked.
 
     The folder is created if missing and locked (a folder another run holds is refused naming
@@ -175,7 +177,8 @@ def prepare_out(out: Path, *, force: bool, resume: bool, outputs: Sequence[str])
     ``outputs``, or files stickslip did not write) unless ``force``, which removes stickslip's
     files there (journal, request record, ``outputs``) and leaves the others. ``resume`` needs
     the folder's journal. A refused or failed run leaves no folder it created behind. The
-    folder's manifest lists what stickslip writes there.
+    folder's manifest lists what stickslip writes there. ``resume_hint`` says how to resume
+    (default ``--resume DIR``).
     """
     from .._io import MANIFEST, TMP_PREFIX
     from .._sweep.engine import JOURNAL_NAME, LOCK_NAME, REQUEST_NAME, sweep_folder
@@ -193,7 +196,9 @@ def prepare_out(out: Path, *, force: bool, resume: bool, outputs: Sequence[str])
             )
     from .._sweep.engine import SweepInterrupted
 
-    with sweep_folder(out, resume=resume, force=force, outputs=outputs) as folder:
+    with sweep_folder(
+        out, resume=resume, force=force, outputs=outputs, resume_hint=resume_hint
+    ) as folder:
         try:
             yield folder
         except (KeyboardInterrupt, SweepInterrupted):

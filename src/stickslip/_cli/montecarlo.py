@@ -131,7 +131,13 @@ def run(args: argparse.Namespace) -> int:
         except RequestMismatch as exc:
             command = f"stickslip montecarlo --out {args.out} --resume"
             raise refuse_other_request(exc, args.out, command) from None
-    with prepare_out(args.out, force=args.force, resume=args.resume, outputs=OUTPUTS):
+    with prepare_out(
+        args.out,
+        force=args.force,
+        resume=args.resume,
+        outputs=OUTPUTS,
+        resume_hint=f"--resume --out {args.out}",
+    ):
         try:
             res = summarize(
                 run_plan(plan, engine=engine, out_dir=args.out, resume=args.resume), plan

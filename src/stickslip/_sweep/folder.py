@@ -145,10 +145,11 @@ def _folder_lock(folder: Path) -> Iterator[None]:
         os.close(fd)  # releases the lock
 
 
-def _holds_results(path: Path, folder: Path) -> str:
+def _holds_results(path: Path, folder: Path, resume_hint: str | None = None) -> str:
+    hint = resume_hint or f"--resume {folder}"
     return (
-        f"{path} already holds results; carry on from them with --resume {folder} "
-        "(resume=True), start afresh with --force (force=True), or choose another folder"
+        f"{path} already holds results; carry on from them with {hint}, start afresh with "
+        "--force, or choose another folder"
     )
 
 
@@ -177,6 +178,7 @@ def sweep_folder(
     resume: bool = False,
     force: bool = False,
     outputs: Sequence[str] = (),
+    resume_hint: str | None = None,
 ) -> Iterator[Path]:
     """Prepare an output folder for one run and hold its lock while the block runs.
 
@@ -199,6 +201,9 @@ def sweep_folder(
         Start afresh in a folder that holds results.
     outputs
         Names of the files the caller writes into the folder.
+    resume_hint
+        How a user resumes (for the refusal of a folder holding results; default
+        ``--resume DIR``).
 
     Yields
     ------
@@ -240,7 +245,7 @@ def sweep_folder(
                 held = [JOURNAL_NAME] if _journal_has_results(folder) else []
                 held += [name for name in outputs if (folder / name).exists()]
                 if held and not force:
-                    raise StickslipError(_holds_results(folder / held[0], folder))
+                    raise StickslipError(_holds_results(folder / held[0], folder, resume_hint))
                 if force:
                     for name in (JOURNAL_NAME, REQUEST_NAME, *outputs):
                         with contextlib.suppress(FileNotFoundError):
