@@ -124,7 +124,7 @@ def limits_given(args: argparse.Namespace, recorded: Any) -> Any:
     resume) or the defaults."""
     import math
 
-    from .._feedforward.core import InputLimits
+    from .._feedforward.limits import InputLimits
 
     if args.input_range is NOT_GIVEN and args.slew_rate is None and recorded is not None:
         return recorded

@@ -43,6 +43,23 @@ from numpy.typing import ArrayLike, NDArray
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.waveform import Trajectory
+from .base import SampledMethod
+
+__all__ = [
+    "InputShaping",
+    "Mode",
+    "Shaper",
+    "convolve",
+    "dominant_modes",
+    "ei",
+    "ei_zero_frequencies_hz",
+    "input_shaping_input",
+    "residual_vibration",
+    "shape",
+    "shapers_for",
+    "zv",
+    "zvd",
+]
 
 ShaperKind = Literal["zv", "zvd", "ei"]
 
@@ -107,7 +124,20 @@ def _damped_period(frequency_hz: float, damping: float) -> float:
 def zv(frequency_hz: float, damping: float) -> Shaper:
     """Zero-vibration shaper: ``[1, K] / (1 + K)`` at ``[0, T_d/2]``.
 
-    K = exp(-zeta pi / sqrt(1 - zeta^2)), T_d the damped period."""
+    K = exp(-zeta pi / sqrt(1 - zeta^2)), T_d the damped period.
+
+    Parameters
+    ----------
+    frequency_hz
+        The mode's natural frequency (Hz).
+    damping
+        Its damping ratio, in [0, 1).
+
+    Returns
+    -------
+    Shaper
+        Two impulses.
+    """
     _check_mode(frequency_hz, damping)
     k = math.exp(-damping * math.pi / math.sqrt(1 - damping**2))
     td = _damped_period(frequency_hz, damping)
@@ -115,7 +145,20 @@ def zv(frequency_hz: float, damping: float) -> Shaper:
 
 
 def zvd(frequency_hz: float, damping: float) -> Shaper:
-    """Zero-vibration-derivative shaper: ``[1, 2K, K^2] / (1 + K)^2`` at ``[0, T_d/2, T_d]``."""
+    """Zero-vibration-derivative shaper: ``[1, 2K, K^2] / (1 + K)^2`` at ``[0, T_d/2, T_d]``.
+
+    Parameters
+    ----------
+    frequency_hz
+        The mode's natural frequency (Hz).
+    damping
+        Its damping ratio, in [0, 1).
+
+    Returns
+    -------
+    Shaper
+        Three impulses.
+    """
     _check_mode(frequency_hz, damping)
     k = math.exp(-damping * math.pi / math.sqrt(1 - damping**2))
     td = _damped_period(frequency_hz, damping)
@@ -164,6 +207,20 @@ def ei(frequency_hz: float, damping: float, tolerance: float = 0.05) -> Shaper:
 
     Solved exactly (to ~1e-13) by Newton iterations continued in damping from the undamped
     closed form. The two zero-vibration frequencies are in ``ei_zero_frequencies_hz``.
+
+    Parameters
+    ----------
+    frequency_hz
+        The mode's natural frequency (Hz).
+    damping
+        Its damping ratio, in [0, 1).
+    tolerance
+        The residual vibration allowed at the design frequency, in (0, 1).
+
+    Returns
+    -------
+    Shaper
+        Three impulses.
     """
     return _ei_solve(frequency_hz, damping, tolerance)[0]
 
@@ -349,12 +406,23 @@ def shapers_for(
 
 # ---------------------------------------------------------------------------- strategy
 @dataclass(frozen=True)
-class InputShaping:
+class InputShaping(SampledMethod):
     """The DC-gain drive ``y_d / K_dc`` convolved with shapers for the model's dominant modes.
 
-    ``centered``: advance the shaped command by the shaper's centroid (noncausal, uses the
-    known future of the trajectory) so that the shaper adds no mean delay; otherwise the
-    shaped drive lags the trajectory by ``shaper.centroid_s`` (the usual causal shaper).
+    Parameters
+    ----------
+    kind
+        ``"zv"``, ``"zvd"`` (default) or ``"ei"``.
+    tolerance
+        The EI shaper's residual vibration at the design frequency, in (0, 1).
+    min_weight
+        Modes whose step-response share is below this are not shaped (:func:`dominant_modes`).
+    centered
+        Advance the shaped command by the shaper's centroid (noncausal, uses the known future
+        of the trajectory) so that the shaper adds no mean delay; otherwise the shaped drive
+        lags the trajectory by ``shaper.centroid_s`` (the usual causal shaper).
+    name
+        The method's name in results (default ``"input-shaping"``).
     """
 
     kind: ShaperKind = "zvd"

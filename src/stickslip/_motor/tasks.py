@@ -54,8 +54,8 @@ def speed_task(task: Mapping[str, Any]) -> dict[str, Any]:
     ``step_per_cycle``, ``back_slip_per_cycle``, ``stick_fraction``, ``peak_input``,
     ``max_tracking_error``.
     """
+    from .._device.bodies import RotaryDisk
     from .._device.friction import Coulomb, LuGre
-    from .._device.simulate import RotaryDisk
     from .._model.paper import paper_model
     from .._motor.motor import Device, Drive
 
@@ -156,7 +156,7 @@ def _parse_context(ctx: Mapping[str, Any]) -> _Context:
     global _LAST_CONTEXT
     if _LAST_CONTEXT is not None and _LAST_CONTEXT[0] is ctx:
         return _LAST_CONTEXT[1]
-    from .._feedforward.core import InputLimits
+    from .._feedforward.limits import InputLimits
     from .._motor.devicefile import device_from_dict, drive_from_dict
 
     device = device_from_dict(ctx["device"])

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 from .._errors import StickslipError
-from .._feedforward.core import InputLimits
+from .._feedforward.limits import InputLimits
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive
 from .._studies.speedsweep import speed_sweep

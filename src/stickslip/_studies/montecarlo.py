@@ -18,7 +18,7 @@ from typing import Any, Literal
 import numpy as np
 
 from .._errors import StickslipError
-from .._feedforward.core import InputLimits
+from .._feedforward.limits import InputLimits
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive
 from .._motor.tasks import motor_context
