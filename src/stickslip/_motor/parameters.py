@@ -20,10 +20,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 from .._errors import StickslipError
-from .motor import Device, Drive
+
+if TYPE_CHECKING:  # light at import: the CLI's parser reads the registry without numerics
+    from .motor import Device, Drive
 
 __all__ = [
     "FREE_PARAMETERS",
