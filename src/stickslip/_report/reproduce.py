@@ -188,18 +188,36 @@ def _fig_scan(scan: dict[str, Any], path: Path, unit_out: str) -> None:
     _png(fig, path)
 
 
-def compute_metrics(
-    model: ActuatorModel,
-    s: ReproduceSettings,
-    progress: Callable[[str], None],
-    speed: Callable[[], tuple[dict[str, Any], dict[str, Any], dict[str, Any]]] | None = None,
-) -> tuple[dict[str, Any], list[TrackingCase], dict[str, Any], Any]:
-    """The report's numbers; ``speed`` gives the speed section's result when it is computed
-    elsewhere (default: :func:`speed_section` here)."""
+def tracking_cases(
+    model: ActuatorModel, s: ReproduceSettings, progress: Callable[[str], None]
+) -> list[TrackingCase]:
+    """Sec. III-B's tracking at each of the settings' frequencies."""
     cases = []
     for f in s.frequencies_hz:
         progress(f"tracking at {f:g} Hz (DC-gain and exact inverse)")
         cases.append(tracking_case(model, s, f))
+    return cases
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """The report's numbers besides the speed section (see :func:`analysis`)."""
+
+    tracking: dict[str, Any]
+    agreement: dict[str, float]
+    scan: dict[str, list[float]]
+    peak_inputs: dict[str, Any]
+    ident: Any
+
+
+def analysis(
+    model: ActuatorModel,
+    s: ReproduceSettings,
+    cases: list[TrackingCase],
+    progress: Callable[[str], None],
+) -> Analysis:
+    """Tracking errors, the exact and periodic inverses' agreement, the error scan and the
+    identification workflow."""
     tracking = {
         f"{c.frequency_hz:g}": {k: _errors(c.outputs[k], c.trajectory.y) for k in c.outputs}
         for c in cases
@@ -233,14 +251,23 @@ def compute_metrics(
     }
     progress("Fig. 3 workflow: fitting the paper's model to a synthetic measurement")
     ident = identification_section(model)
-    progress("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
-    metrics_speed, device_info, findings = speed() if speed is not None else speed_section(model, s)
-    metrics: dict[str, Any] = {
+    return Analysis(tracking, agreement, scan, peak_inputs, ident)
+
+
+def assemble_metrics(
+    model: ActuatorModel,
+    s: ReproduceSettings,
+    a: Analysis,
+    speed: tuple[dict[str, Any], dict[str, Any], dict[str, Any]],
+) -> dict[str, Any]:
+    """metrics.json: the analysis and the speed section (:func:`speed_section`)."""
+    metrics_speed, device_info, findings = speed
+    return {
         "amplitude": s.amplitude_um,
         "output_unit": model.output_unit,
         "input_unit": model.input_unit,
         "dc_gain": model.dc_gain,
-        "tracking": tracking,
+        "tracking": a.tracking,
         "waveform": {
             "shape": "sawtooth",
             "duty": s.duty,
@@ -261,10 +288,10 @@ def compute_metrics(
                 np.min(model.discretize(s.sample_rate_hz).zeros.real)
             ),
         },
-        "inverse_vs_periodic_relative_difference": agreement,
-        "peak_input": peak_inputs,
-        "error_scan": scan,
-        "identification": ident.summary(),
+        "inverse_vs_periodic_relative_difference": a.agreement,
+        "peak_input": a.peak_inputs,
+        "error_scan": a.scan,
+        "identification": a.ident.summary(),
         "speed": metrics_speed,
         "device": device_info,
         "fig8_findings": findings,
@@ -281,7 +308,16 @@ def compute_metrics(
             "dc_gain": 1.3999,
         },
     }
-    return metrics, cases, scan, ident
+
+
+def compute_metrics(
+    model: ActuatorModel, s: ReproduceSettings, progress: Callable[[str], None]
+) -> tuple[dict[str, Any], list[TrackingCase], dict[str, Any], Any]:
+    """The report's numbers, all in this process (:func:`reproduce` spreads them over two)."""
+    cases = tracking_cases(model, s, progress)
+    a = analysis(model, s, cases, progress)
+    progress("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
+    return assemble_metrics(model, s, a, speed_section(model, s)), cases, a.scan, a.ident
 
 
 def identification_section(model: ActuatorModel) -> Any:
@@ -653,17 +689,21 @@ def reproduce(
             )
         }
         _matplotlib()  # imported before the helper starts, so that it has it too
+        # the tracking first: the helper then starts with the actuator's kernels loaded
+        cases = tracking_cases(model, s, say)
+        by_f = {c.frequency_hz: c for c in cases}
         jobs = [helper.submit(_fig_bode, model, low, figures["fig3_bode.png"])]
         speed = helper.submit(_speed_and_figure, model, s, figures["fig8_speed.png"])
-        metrics, cases, scan, ident = compute_metrics(model, s, say, speed=speed.result)
-        say("drawing figures")
-        by_f = {c.frequency_hz: c for c in cases}
         for f, name in ((50.0, "fig5_50hz.png"), (200.0, "fig5_200hz.png")):
             args = (by_f[f], figures[name], model.input_unit, model.output_unit)
             jobs.append(helper.submit(_fig_drives, *args))
+        a = analysis(model, s, cases, say)
+        say("drawing figures")
         _fig_errors(cases, figures["fig7_errors.png"], model.output_unit)
-        _fig_scan(scan, figures["error_scan.png"], model.output_unit)
-        _fig_fit(ident, figures["fig3_fit.png"])
+        _fig_scan(a.scan, figures["error_scan.png"], model.output_unit)
+        _fig_fit(a.ident, figures["fig3_fit.png"])
+        say("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
+        metrics = assemble_metrics(model, s, a, speed.result())
         for job in jobs:
             job.result()
         elapsed = time.perf_counter() - start

@@ -1,0 +1,37 @@
+"""`stickslip reproduce` spreads its parts over a forked helper process (Linux, 2+ cores): the
+metrics are those of the same computation done serially in one process."""
+
+import json
+
+import pytest
+
+from stickslip._model.paper import paper_model
+from stickslip._report.reproduce import ReproduceSettings, _Helper, compute_metrics, reproduce
+
+
+def test_reproduce_metrics_equal_the_serial_computation(tmp_path):
+    metrics = reproduce(tmp_path / "r")
+    serial, _, _, _ = compute_metrics(paper_model(), ReproduceSettings(), lambda msg: None)
+    metrics.pop("elapsed_s")
+    assert json.loads(json.dumps(metrics)) == json.loads(json.dumps(serial))
+    written = json.loads((tmp_path / "r" / "metrics.json").read_text())
+    written.pop("elapsed_s")
+    assert written == json.loads(json.dumps(serial))
+    assert sorted(p.name for p in (tmp_path / "r").iterdir() if p.suffix == ".png") == [
+        "error_scan.png",
+        "fig3_bode.png",
+        "fig3_fit.png",
+        "fig5_200hz.png",
+        "fig5_50hz.png",
+        "fig7_errors.png",
+        "fig8_speed.png",
+    ]
+
+
+def _boom() -> None:
+    raise ValueError("in the helper")
+
+
+def test_a_failure_in_the_helper_reaches_the_caller_and_stops_it():
+    with pytest.raises(ValueError, match="in the helper"), _Helper() as helper:
+        helper.submit(_boom).result()
