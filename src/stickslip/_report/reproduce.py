@@ -597,6 +597,9 @@ class _Done:
     def result(self) -> Any:
         return self._value
 
+    def cancel(self) -> bool:
+        return False  # done already
+
 
 def _helper_init() -> None:
     import signal
@@ -694,14 +697,20 @@ def reproduce(
         by_f = {c.frequency_hz: c for c in cases}
         jobs = [helper.submit(_fig_bode, model, low, figures["fig3_bode.png"])]
         speed = helper.submit(_speed_and_figure, model, s, figures["fig8_speed.png"])
-        for f, name in ((50.0, "fig5_50hz.png"), (200.0, "fig5_200hz.png")):
+        spare = []  # drawn here instead if the helper has not started them when this is done
+        for f, name in ((200.0, "fig5_200hz.png"), (50.0, "fig5_50hz.png")):
             args = (by_f[f], figures[name], model.input_unit, model.output_unit)
-            jobs.append(helper.submit(_fig_drives, *args))
+            spare.append((helper.submit(_fig_drives, *args), args))
         a = analysis(model, s, cases, say)
         say("drawing figures")
         _fig_errors(cases, figures["fig7_errors.png"], model.output_unit)
         _fig_scan(a.scan, figures["error_scan.png"], model.output_unit)
         _fig_fit(a.ident, figures["fig3_fit.png"])
+        for job, args in reversed(spare):
+            if job.cancel():
+                _fig_drives(*args)
+            else:
+                jobs.append(job)
         say("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
         metrics = assemble_metrics(model, s, a, speed.result())
         for job in jobs:
