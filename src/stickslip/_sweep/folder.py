@@ -239,8 +239,8 @@ def sweep_folder(
             raise StickslipError(
                 f"cannot create the output folder {folder}: {exc.strerror or exc}"
             ) from None
-    try:
-        with _folder_lock(folder):
+    with _folder_lock(folder):  # (refused: a folder created here is another run's by now)
+        try:
             if not resume:
                 held = [JOURNAL_NAME] if _journal_has_results(folder) else []
                 held += [name for name in outputs if (folder / name).exists()]
@@ -251,11 +251,11 @@ def sweep_folder(
                         with contextlib.suppress(FileNotFoundError):
                             (folder / name).unlink()
             yield folder
-    except BaseException as exc:
-        interrupted = isinstance(exc, KeyboardInterrupt | SweepInterrupted)
-        if created and not interrupted and not _journal_has_results(folder):
-            _remove_own(folder, outputs)
-        raise
+        except BaseException as exc:
+            interrupted = isinstance(exc, KeyboardInterrupt | SweepInterrupted)
+            if created and not interrupted and not _journal_has_results(folder):
+                _remove_own(folder, outputs)  # still holding the lock
+            raise
 
 
 def read_request(out_dir: str | os.PathLike[str]) -> dict[str, Any] | None:
