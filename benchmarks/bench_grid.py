@@ -29,6 +29,7 @@ next to the times; nothing is asserted.
 from __future__ import annotations
 
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -58,6 +59,12 @@ def _point_speed(device, model, drive, f: float, amp: float, mu: float, tips=Non
     return motor_speed(dev, model, f, "inverse", drv, tips=tips).speed
 
 
+def _children_cpu() -> float:
+    """CPU time (user + system) of the finished child processes, in s."""
+    ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return ru.ru_utime + ru.ru_stime
+
+
 def bench_grid(quick: bool) -> None:
     device, drive = load_device(paper_device_path())
     assert drive is not None
@@ -67,12 +74,15 @@ def bench_grid(quick: bool) -> None:
     n_points = len(FREQUENCIES_HZ) * n_amp * len(MU_STATIC)
     engine = ss.EngineSettings(executor="processes", workers=2, progress=False)
 
+    load = os.getloadavg()[0]
+    cpu0 = _children_cpu()
     t0 = time.perf_counter()
     res = ss.speed_sweep(
         device, model, drive, frequencies_hz=FREQUENCIES_HZ, methods=("inverse",), axes=axes,
         engine=engine,
     )  # fmt: skip
     t_sweep = time.perf_counter() - t0
+    cpu_workers = _children_cpu() - cpu0
     speeds = {
         (t["frequency_hz"], t["amplitude"], t["mu_static"]): r["raw_speed"]
         for t, r in zip(res.tasks, res.results, strict=True)
@@ -136,11 +146,16 @@ def bench_grid(quick: bool) -> None:
     per_plain1 = t_plain1 / n_sub
     print(
         f"grid sweep: {len(FREQUENCIES_HZ)} frequencies x {n_amp} amplitudes x "
-        f"{len(MU_STATIC)} mu_static = {n_points} points, paper device, default drive"
+        f"{len(MU_STATIC)} mu_static = {n_points} points, paper device, default drive "
+        f"(load average {load:.1f} on {os.cpu_count()} cores at the start)"
     )
     print(
         f"  ours, 2 processes            {t_sweep:8.1f} s  ({per_sweep * 1e3:6.2f} ms a point)"
         + ("" if quick else f"   target < 60 s: {'met' if t_sweep < 60 else 'NOT met'}")
+    )
+    print(
+        f"  the 2 workers' CPU time {cpu_workers:6.1f} s in all "
+        f"({cpu_workers / n_points * 1e3:5.2f} ms a point, start-up included)"
     )
     print(f"  on a sub-grid of {n_sub} of those points (every 5th frequency, 2 amplitudes, 10 mu):")
     print(f"  ours, serial                   {per_serial * 1e3:6.2f} ms a point")
@@ -162,13 +177,15 @@ def bench_grid(quick: bool) -> None:
     )
 
 
-def _run(cmd: list[str], env: dict[str, str]) -> float:
+def _run(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall time and CPU time (the process and the helpers it waited for) of a command."""
+    cpu0 = _children_cpu()
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
     elapsed = time.perf_counter() - t0
     if proc.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} failed: {proc.stderr.strip()[-400:]}")
-    return elapsed
+    return elapsed, _children_cpu() - cpu0
 
 
 def bench_reproduce(quick: bool) -> None:
@@ -181,20 +198,23 @@ def bench_reproduce(quick: bool) -> None:
             for _ in range(2)
         )
         warm = min(_run([*exe, "reproduce", "--out", out, "--force"], env) for _ in range(2))
-        print("stickslip reproduce --out DIR --force (a subprocess)")
         print(
-            f"  warm (best of 2)   {warm:6.1f} s   target < 5 s: {'met' if warm < 5 else 'NOT met'}"
+            "stickslip reproduce --out DIR --force (a subprocess; CPU time of it and its "
+            f"helper process; load average {os.getloadavg()[0]:.1f})"
         )
+        met = "met" if warm[0] < 5 else "NOT met"
+        print(f"  warm (best of 2)   {warm[0]:6.1f} s, CPU {warm[1]:5.1f} s   target < 5 s: {met}")
         if not quick:
             cold_env = dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"))
             cold = _run([*exe, "reproduce", "--out", out, "--force"], cold_env)
+            met = "met" if cold[0] < 10 else "NOT met"
             print(
-                f"  cold (fresh numba cache)   {cold:6.1f} s   target < 10 s: "
-                f"{'met' if cold < 10 else 'NOT met'}"
+                f"  cold (fresh numba cache)   {cold[0]:6.1f} s, CPU {cold[1]:5.1f} s   "
+                f"target < 10 s: {met}"
             )
         print(
-            f"  start-up floor (import the CLI and matplotlib)   {floor:6.1f} s; "
-            f"warm reproduce / floor {warm / floor:4.1f}x"
+            f"  start-up floor (import the CLI and matplotlib)   {floor[0]:6.1f} s, CPU "
+            f"{floor[1]:4.1f} s; warm reproduce / floor {warm[0] / floor[0]:4.1f}x"
         )
 
 
