@@ -2,14 +2,21 @@
 metrics are those of the same computation done serially in one process."""
 
 import json
+import os
+import sys
+import threading
 
 import pytest
 
 from stickslip._model.paper import paper_model
 from stickslip._report.reproduce import ReproduceSettings, _Helper, compute_metrics, reproduce
 
+FORKS = sys.platform == "linux" and (os.cpu_count() or 1) >= 2
+
 
 def test_reproduce_metrics_equal_the_serial_computation(tmp_path):
+    with _Helper() as helper:  # the run below does use a second process here
+        assert (helper._pool is not None) == FORKS
     metrics = reproduce(tmp_path / "r")
     serial, _, _, _ = compute_metrics(paper_model(), ReproduceSettings(), lambda msg: None)
     metrics.pop("elapsed_s")
@@ -35,3 +42,16 @@ def _boom() -> None:
 def test_a_failure_in_the_helper_reaches_the_caller_and_stops_it():
     with pytest.raises(ValueError, match="in the helper"), _Helper() as helper:
         helper.submit(_boom).result()
+
+
+def test_no_fork_while_other_threads_run():
+    stop = threading.Event()
+    t = threading.Thread(target=stop.wait)
+    t.start()
+    try:
+        with _Helper() as helper:
+            assert helper._pool is None
+            assert helper.submit(sum, [1, 2]).result() == 3  # runs here, at once
+    finally:
+        stop.set()
+        t.join()

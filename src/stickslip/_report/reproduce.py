@@ -611,17 +611,21 @@ def _helper_init() -> None:
 class _Helper:
     """A second process for the independent parts of the report, on Linux with two or more
     cores: forked, so it starts at once with everything imported (and BLAS at one thread).
-    Elsewhere each part runs here when it is submitted. Either way the results are the same.
+    Only from a process running one Python thread (the CLI): a fork while other threads run
+    (a notebook's kernel, a server) could copy a lock one of them holds. Elsewhere each part
+    runs here when it is submitted. Either way the results are the same.
     """
 
     def __init__(self) -> None:
         import multiprocessing
         import os
+        import threading
 
         self._pool: Any = None
         if (
             sys.platform == "linux"
             and (os.cpu_count() or 1) >= 2
+            and threading.active_count() == 1
             and "fork" in multiprocessing.get_all_start_methods()
         ):
             from concurrent.futures import ProcessPoolExecutor
