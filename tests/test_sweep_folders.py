@@ -258,6 +258,11 @@ def test_a_bad_journal_record_is_refused_by_the_engine(tmp_path):
         with pytest.raises(StickslipError, match="line 2") as info:
             run_tasks(fail_at_task, tasks, executor="serial", out_dir=tmp_path, resume=True)
         assert problem in str(info.value) and "\n" not in str(info.value)
+        # as the last line too: it parses, so it is not a half-written line to drop
+        path.write_text("\n".join([*lines, bad]) + "\n")
+        with pytest.raises(StickslipError, match=f"line {len(lines) + 1}") as info:
+            run_tasks(fail_at_task, tasks, executor="serial", out_dir=tmp_path, resume=True)
+        assert problem in str(info.value)
 
 
 def test_a_task_returning_nan_fails_and_nothing_is_journaled(tmp_path):
