@@ -19,10 +19,11 @@ def test_reproduce_metrics_equal_the_serial_computation(tmp_path):
         assert (helper._pool is not None) == FORKS
     metrics = reproduce(tmp_path / "r")
     serial, _, _, _ = compute_metrics(paper_model(), ReproduceSettings(), lambda msg: None)
-    metrics.pop("elapsed_s")
-    assert json.loads(json.dumps(metrics)) == json.loads(json.dumps(serial))
     written = json.loads((tmp_path / "r" / "metrics.json").read_text())
-    written.pop("elapsed_s")
+    for m in (metrics, serial, written):  # times, not results
+        m.pop("elapsed_s", None)
+        m["positioning"].pop("elapsed_s")
+    assert json.loads(json.dumps(metrics)) == json.loads(json.dumps(serial))
     assert written == json.loads(json.dumps(serial))
     assert sorted(p.name for p in (tmp_path / "r").iterdir() if p.suffix == ".png") == [
         "error_scan.png",
@@ -32,6 +33,7 @@ def test_reproduce_metrics_equal_the_serial_computation(tmp_path):
         "fig5_50hz.png",
         "fig7_errors.png",
         "fig8_speed.png",
+        "positioning.png",
     ]
 
 
