@@ -885,25 +885,35 @@ def reproduce(
             )
         }
         _matplotlib()  # imported before the helper starts, so that it has it too
-        # the tracking first: the helper then starts with the actuator's kernels loaded
-        cases = tracking_cases(model, s, say)
-        by_f = {c.frequency_hz: c for c in cases}
-        # the helper: Fig. 3's Bode plot, the speed sweep and Fig. 8, the first method's moves,
-        # Fig. 5; this process: the scan, the fit, their figures, the other methods' moves
+        # the helper: the speed sweep, Fig. 8 and the first method's moves, then the spare
+        # figures; this process: the tracking, the scan and the fit, Fig. 7, the spare figures
+        # the helper has not started (last ones first), the other methods' moves and their
+        # figure
         methods = list(s.move_lengths_rad)
-        jobs = [helper.submit(_fig_bode, model, low, figures["fig3_bode.png"])]
         speed = helper.submit(
             _speed_figure_and_moves, model, s, figures["fig8_speed.png"], methods[0]
         )
-        spare = []  # drawn here instead if the helper has not started them when this is done
+        cases = tracking_cases(model, s, say)
+        by_f = {c.frequency_hz: c for c in cases}
+        spares: list[tuple[Any, Callable[..., None], tuple[Any, ...]]] = []
+
+        def spare(fn: Callable[..., None], *args: Any) -> None:
+            spares.append((helper.submit(fn, *args), fn, args))
+
+        spare(_fig_bode, model, low, figures["fig3_bode.png"])
         for f, name in ((200.0, "fig5_200hz.png"), (50.0, "fig5_50hz.png")):
-            args = (by_f[f], figures[name], model.input_unit, model.output_unit)
-            spare.append((helper.submit(_fig_drives, *args), args))
+            spare(_fig_drives, by_f[f], figures[name], model.input_unit, model.output_unit)
         a = analysis(model, s, cases, say)
+        spare(_fig_scan, a.scan, figures["error_scan.png"], model.output_unit)
+        spare(_fig_fit, a.ident, figures["fig3_fit.png"])
         say("drawing figures")
         _fig_errors(cases, figures["fig7_errors.png"], model.output_unit)
-        _fig_scan(a.scan, figures["error_scan.png"], model.output_unit)
-        _fig_fit(a.ident, figures["fig3_fit.png"])
+        stolen = set()
+        for k in reversed(range(len(spares))):
+            job, fn, args = spares[k]
+            if job.cancel():
+                fn(*args)
+                stolen.add(k)
         say("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
         sp, first = speed.result()
         say("closed-loop moves of 1 mrad to 3 rad on the paper device (inverse, DC-gain)")
@@ -911,14 +921,10 @@ def reproduce(
         parts[methods[0]] = first
         moves = positioning_of(s, parts)
         _fig_positioning(moves, figures["positioning.png"])
-        for job, args in reversed(spare):
-            if job.cancel():
-                _fig_drives(*args)
-            else:
-                jobs.append(job)
         metrics = assemble_metrics(model, s, a, sp, moves)
-        for job in jobs:
-            job.result()
+        for k, (job, _, _) in enumerate(spares):
+            if k not in stolen:
+                job.result()  # raises what the helper raised
         elapsed = time.perf_counter() - start
         metrics["elapsed_s"] = elapsed
         say("writing metrics.json and report.html")
