@@ -3,27 +3,42 @@ metrics are those of the same computation done serially in one process."""
 
 import json
 import os
+import subprocess
 import sys
 import threading
 
 import pytest
 
 from stickslip._model.paper import paper_model
-from stickslip._report.reproduce import ReproduceSettings, _Helper, compute_metrics, reproduce
+from stickslip._report.reproduce import ReproduceSettings, _Helper, compute_metrics
 
 FORKS = sys.platform == "linux" and (os.cpu_count() or 1) >= 2
 
 
+RUN = """
+import json, sys
+from stickslip._report.reproduce import _Helper, reproduce
+with _Helper() as helper:  # in this fresh process the run below does use a second process
+    print(json.dumps({"forks": helper._pool is not None}))
+reproduce(sys.argv[1])
+"""
+
+
 def test_reproduce_metrics_equal_the_serial_computation(tmp_path):
-    with _Helper() as helper:  # the run below does use a second process here
-        assert (helper._pool is not None) == FORKS
-    metrics = reproduce(tmp_path / "r")
+    # a fresh process: one Python thread, so reproduce forks its helper where it can
+    proc = subprocess.run(
+        [sys.executable, "-c", RUN, str(tmp_path / "r")],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout)["forks"] == FORKS
     serial, _, _, _ = compute_metrics(paper_model(), ReproduceSettings(), lambda msg: None)
     written = json.loads((tmp_path / "r" / "metrics.json").read_text())
-    for m in (metrics, serial, written):  # times, not results
+    for m in (serial, written):  # times, not results
         m.pop("elapsed_s", None)
         m["positioning"].pop("elapsed_s")
-    assert json.loads(json.dumps(metrics)) == json.loads(json.dumps(serial))
     assert written == json.loads(json.dumps(serial))
     assert sorted(p.name for p in (tmp_path / "r").iterdir() if p.suffix == ".png") == [
         "error_scan.png",
