@@ -13,12 +13,14 @@ This module imports no feedforward method: the methods import it.
 
 from __future__ import annotations
 
+import functools
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._actuator.kernels import inverse_recursion
+from .._actuator.kernels import inverse_params, inverse_recursion, inverse_state, inverse_stream
 from .._actuator.simulate import polynomial_hold, quintic_hermite_weights
 from .._errors import ModelError
 from .._model.model import ActuatorModel
@@ -117,6 +119,15 @@ class NormalForm:
         return np.asarray(derivatives / self.time_scale**k)
 
 
+# The normal form and its discretization by model (weakly held: they go with the model) and
+# sample rate; a matrix exponential is most of the cost of a plan, and of a short stream.
+_DISCRETIZED: weakref.WeakKeyDictionary[
+    ActuatorModel,
+    dict[float, tuple[NormalForm, NDArray[np.float64], tuple[NDArray[np.float64], ...]]],
+] = weakref.WeakKeyDictionary()
+_DISCRETIZED_PER_MODEL = 16
+
+
 @dataclass(frozen=True)
 class InversePlan:
     """Precomputed exact discretization of the internal dynamics at one sample rate.
@@ -148,14 +159,21 @@ class InversePlan:
                 "exact inverse is unbounded; use the periodic inverse (--method periodic) or a "
                 "noncausal stable inverse"
             )
-        form = NormalForm.of(model)
-        h = form.time_scale / sample_rate_hz  # step in scaled time
-        if form.n_internal:
-            phi, gammas = polynomial_hold(form.a_eta, form.b_xi, h, degree=5)
-            weights = quintic_hermite_weights(gammas, h)
-        else:
-            phi, weights = np.zeros((0, 0)), tuple(np.zeros((0, form.r)) for _ in range(6))
-        return cls(model, sample_rate_hz, form, phi, tuple(weights))
+        per_model = _DISCRETIZED.setdefault(model, {})
+        key = float(sample_rate_hz)
+        if key not in per_model:
+            form = NormalForm.of(model)
+            h = form.time_scale / sample_rate_hz  # step in scaled time
+            if form.n_internal:
+                phi, gammas = polynomial_hold(form.a_eta, form.b_xi, h, degree=5)
+                weights = quintic_hermite_weights(gammas, h)
+            else:
+                phi, weights = np.zeros((0, 0)), tuple(np.zeros((0, form.r)) for _ in range(6))
+            if len(per_model) >= _DISCRETIZED_PER_MODEL:
+                per_model.pop(next(iter(per_model)))
+            per_model[key] = (form, phi, tuple(weights))
+        form, phi, weights = per_model[key]
+        return cls(model, sample_rate_hz, form, phi, weights)
 
     def run(
         self, derivatives: NDArray[np.float64], eta0: NDArray[np.float64]
@@ -167,10 +185,23 @@ class InversePlan:
         xi_d = [y_d, ..., y_d^(r-1)] (6th-order accurate), and Eq. (7) gives the input.
         """
         r = self.form.r
+        if self.stream_params is not None:  # the same recursion, bit for bit, faster
+            state = inverse_state(eta0, r)
+            u = inverse_stream(derivatives[: r + 2], self.stream_params, r, state)
+            return u, state[: self.form.n_internal].copy()
         d = self.form.scale_derivatives(derivatives[: r + 2])
         k = self.form.ca_r[0] @ self.form.t_inv  # u = (y^(r) - k [xi; eta]) / cab
         weights = np.stack(self.weights) if self.form.n_internal else np.zeros((6, 0, r))
         return inverse_recursion(self.phi, weights, k[:r], k[r:], self.form.cab, d, eta0)
+
+    @functools.cached_property
+    def stream_params(self) -> NDArray[np.float64] | None:
+        """The plan packed for the stream kernel (``kernels.inverse_params``), or None when it
+        does not fit (more than four internal states, or relative degree above 3)."""
+        r = self.form.r
+        k = self.form.ca_r[0] @ self.form.t_inv
+        weights = np.stack(self.weights) if self.form.n_internal else np.zeros((6, 0, r))
+        return inverse_params(self.phi, weights, k[:r], k[r:], self.form.cab, self.form.time_scale)
 
     def reference_state(
         self, derivatives_at_0: NDArray[np.float64], eta0: NDArray[np.float64]
