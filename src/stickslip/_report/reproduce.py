@@ -768,12 +768,12 @@ def _speed_and_figure(
 
 
 def _speed_figure_and_moves(
-    model: ActuatorModel, s: ReproduceSettings, path: Path, method: str
-) -> tuple[tuple[dict[str, Any], dict[str, Any], dict[str, Any]], tuple[dict[str, Any], float]]:
-    """The speed section, its figure and the closed-loop moves of ``method`` (which drive at
-    the fastest frequency the sweep found)."""
+    model: ActuatorModel, s: ReproduceSettings, path: Path
+) -> tuple[tuple[dict[str, Any], dict[str, Any], dict[str, Any]], dict[str, Any]]:
+    """The speed section, its figure and the positioning section (whose moves drive at the
+    fastest frequencies the sweep found)."""
     section = _speed_and_figure(model, s, path)
-    return section, positioning_method(model, s, section[0], method)
+    return section, positioning_section(model, s, section[0])
 
 
 class _Done:
@@ -885,14 +885,10 @@ def reproduce(
             )
         }
         _matplotlib()  # imported before the helper starts, so that it has it too
-        # the helper: the speed sweep, Fig. 8 and the first method's moves, then the spare
+        # the helper: the speed sweep, Fig. 8 and the closed-loop moves, then the spare
         # figures; this process: the tracking, the scan and the fit, Fig. 7, the spare figures
-        # the helper has not started (last ones first), the other methods' moves and their
-        # figure
-        methods = list(s.move_lengths_rad)
-        speed = helper.submit(
-            _speed_figure_and_moves, model, s, figures["fig8_speed.png"], methods[0]
-        )
+        # the helper has not started (last ones first), the moves' figure
+        speed = helper.submit(_speed_figure_and_moves, model, s, figures["fig8_speed.png"])
         cases = tracking_cases(model, s, say)
         by_f = {c.frequency_hz: c for c in cases}
         spares: list[tuple[Any, Callable[..., None], tuple[Any, ...]]] = []
@@ -914,12 +910,11 @@ def reproduce(
             if job.cancel():
                 fn(*args)
                 stolen.add(k)
-        say("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
-        sp, first = speed.result()
-        say("closed-loop moves of 1 mrad to 3 rad on the paper device (inverse, DC-gain)")
-        parts = {m: positioning_method(model, s, sp[0], m) for m in methods[1:]}
-        parts[methods[0]] = first
-        moves = positioning_of(s, parts)
+        say(
+            "Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods; "
+            "closed-loop moves of 1 mrad to 3 rad on it (inverse, DC-gain)"
+        )
+        sp, moves = speed.result()
         _fig_positioning(moves, figures["positioning.png"])
         metrics = assemble_metrics(model, s, a, sp, moves)
         for k, (job, _, _) in enumerate(spares):
