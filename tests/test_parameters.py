@@ -7,8 +7,8 @@ import pytest
 
 import stickslip as ss
 from stickslip._cli.main import build_parser
+from stickslip._device.bodies import LinearSlider, RotaryDisk
 from stickslip._device.friction import Coulomb
-from stickslip._device.simulate import LinearSlider, RotaryDisk
 from stickslip._motor.devicefile import load_device, paper_device_path
 from stickslip._motor.motor import Device, Drive
 from stickslip._motor.parameters import (
