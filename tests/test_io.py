@@ -217,15 +217,19 @@ def test_sigterm_during_a_write_leaves_no_temporaries(tmp_path):
 
 
 def test_cli_terminated_by_sigterm_exits_143_and_writes_nothing(tmp_path):
+    """SIGTERM while the output is being written: the temporary file goes, nothing lands."""
     out = tmp_path / "big.csv"
     proc = subprocess.Popen(
         [sys.executable, "-m", "stickslip", "invert", "--waveform", "sawtooth",
          "--frequency-hz", "200", "--amplitude", "50", "--cycles", "5000", "-o", str(out)],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path,
     )  # fmt: skip
-    time.sleep(4.0)  # let it import and start computing
+    deadline = time.monotonic() + 300
+    while not leftovers(tmp_path) and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)  # signal once the temporary output file exists: mid-write
+    assert leftovers(tmp_path), "the run never started writing"
     proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 143, err  # 2.5M samples take far longer than 4 s to write
+    assert proc.returncode == 143, err
     assert b"Traceback" not in err
     assert list(tmp_path.iterdir()) == []
