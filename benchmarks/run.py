@@ -14,7 +14,7 @@ from pathlib import Path
 
 def main() -> int:
     names = ("bench_actuator", "bench_device", "bench_sweep", "bench_fit", "bench_startup")
-    for i, name in enumerate((*names, "bench_positioning", "bench_output")):
+    for i, name in enumerate((*names, "bench_positioning", "bench_output", "bench_grid")):
         path = Path(__file__).with_name(f"{name}.py")
         spec = importlib.util.spec_from_file_location(name, path)
         assert spec and spec.loader

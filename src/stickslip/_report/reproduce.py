@@ -198,13 +198,36 @@ def _fig_scan(scan: dict[str, Any], path: Path, unit_out: str) -> None:
     _png(fig, path)
 
 
-def compute_metrics(
+def tracking_cases(
     model: ActuatorModel, s: ReproduceSettings, progress: Callable[[str], None]
-) -> tuple[dict[str, Any], list[TrackingCase], dict[str, Any], Any]:
+) -> list[TrackingCase]:
+    """Sec. III-B's tracking at each of the settings' frequencies."""
     cases = []
     for f in s.frequencies_hz:
         progress(f"tracking at {f:g} Hz (DC-gain and exact inverse)")
         cases.append(tracking_case(model, s, f))
+    return cases
+
+
+@dataclass(frozen=True)
+class Analysis:
+    """The report's numbers besides the speed section (see :func:`analysis`)."""
+
+    tracking: dict[str, Any]
+    agreement: dict[str, float]
+    scan: dict[str, list[float]]
+    peak_inputs: dict[str, Any]
+    ident: Any
+
+
+def analysis(
+    model: ActuatorModel,
+    s: ReproduceSettings,
+    cases: list[TrackingCase],
+    progress: Callable[[str], None],
+) -> Analysis:
+    """Tracking errors, the exact and periodic inverses' agreement, the error scan and the
+    identification workflow."""
     tracking = {
         f"{c.frequency_hz:g}": {k: _errors(c.outputs[k], c.trajectory.y) for k in c.outputs}
         for c in cases
@@ -238,16 +261,25 @@ def compute_metrics(
     }
     progress("Fig. 3 workflow: fitting the paper's model to a synthetic measurement")
     ident = identification_section(model)
-    progress("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
-    metrics_speed, device_info, findings = speed_section(model, s)
-    progress("closed-loop moves of 1 mrad to 3 rad on the paper device (inverse, DC-gain)")
-    moves = positioning_section(model, s, metrics_speed)
-    metrics: dict[str, Any] = {
+    return Analysis(tracking, agreement, scan, peak_inputs, ident)
+
+
+def assemble_metrics(
+    model: ActuatorModel,
+    s: ReproduceSettings,
+    a: Analysis,
+    speed: tuple[dict[str, Any], dict[str, Any], dict[str, Any]],
+    moves: dict[str, Any],
+) -> dict[str, Any]:
+    """metrics.json: the analysis, the speed section (:func:`speed_section`) and the
+    positioning section (:func:`positioning_section`)."""
+    metrics_speed, device_info, findings = speed
+    return {
         "amplitude": s.amplitude_um,
         "output_unit": model.output_unit,
         "input_unit": model.input_unit,
         "dc_gain": model.dc_gain,
-        "tracking": tracking,
+        "tracking": a.tracking,
         "waveform": {
             "shape": "sawtooth",
             "duty": s.duty,
@@ -268,10 +300,10 @@ def compute_metrics(
                 np.min(model.discretize(s.sample_rate_hz).zeros.real)
             ),
         },
-        "inverse_vs_periodic_relative_difference": agreement,
-        "peak_input": peak_inputs,
-        "error_scan": scan,
-        "identification": ident.summary(),
+        "inverse_vs_periodic_relative_difference": a.agreement,
+        "peak_input": a.peak_inputs,
+        "error_scan": a.scan,
+        "identification": a.ident.summary(),
         "speed": metrics_speed,
         "device": device_info,
         "fig8_findings": findings,
@@ -289,7 +321,19 @@ def compute_metrics(
             "dc_gain": 1.3999,
         },
     }
-    return metrics, cases, scan, ident
+
+
+def compute_metrics(
+    model: ActuatorModel, s: ReproduceSettings, progress: Callable[[str], None]
+) -> tuple[dict[str, Any], list[TrackingCase], dict[str, Any], Any]:
+    """The report's numbers, all in this process (:func:`reproduce` spreads them over two)."""
+    cases = tracking_cases(model, s, progress)
+    a = analysis(model, s, cases, progress)
+    progress("Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods")
+    speed = speed_section(model, s)
+    progress("closed-loop moves of 1 mrad to 3 rad on the paper device (inverse, DC-gain)")
+    moves = positioning_section(model, s, speed[0])
+    return assemble_metrics(model, s, a, speed, moves), cases, a.scan, a.ident
 
 
 def identification_section(model: ActuatorModel) -> Any:
@@ -320,10 +364,13 @@ def speed_section(
 
     from .._motor.devicefile import device_to_dict, drive_to_dict, load_device, paper_device_path
     from .._studies.speedsweep import curve_of, fig8_findings, speed_sweep
+    from .._sweep.engine import EngineSettings
 
     device, drive = load_device(paper_device_path())
     assert drive is not None
-    res = speed_sweep(device, model, drive, executor="serial", progress=False)
+    res = speed_sweep(
+        device, model, drive, engine=EngineSettings(executor="serial", progress=False)
+    )
     curve = curve_of(res, device.speed_unit)
     info = device_to_dict(device)
     calib = tomllib.loads(paper_device_path().read_text()).get("calibration", {})
@@ -345,6 +392,29 @@ def positioning_section(
     move length, per method. Each method drives at the frequency where the Fig. 8 sweep above
     found it fastest (the pick ``design`` makes, without repeating the sweep; the pulses peak
     near 35 V, inside the default +-150 V range, which the plan checks)."""
+    return positioning_of(
+        s, {m: positioning_method(model, s, speed, m) for m in s.move_lengths_rad}
+    )
+
+
+def positioning_of(
+    s: ReproduceSettings, parts: dict[str, tuple[dict[str, Any], float]]
+) -> dict[str, Any]:
+    """The positioning section from its methods' parts (:func:`positioning_method`, in the
+    settings' order); ``elapsed_s`` is the time they took together."""
+    return {
+        "tolerance_rad": s.move_tolerance_rad,
+        "sensor_resolution_rad": s.move_sensor_resolution_rad,
+        "methods": {m: parts[m][0] for m in s.move_lengths_rad},
+        "elapsed_s": sum(parts[m][1] for m in s.move_lengths_rad),
+    }
+
+
+def positioning_method(
+    model: ActuatorModel, s: ReproduceSettings, speed: dict[str, Any], method: str
+) -> tuple[dict[str, Any], float]:
+    """The closed-loop moves of one method (see :func:`positioning_section`) and the time they
+    took (s)."""
     from .._control.positioning import PositionSensor, plan_positioning, simulate_move
     from .._feedforward.core import InputLimits
     from .._motor.devicefile import load_device, paper_device_path
@@ -352,49 +422,42 @@ def positioning_section(
     start = time.perf_counter()
     device, drive = load_device(paper_device_path())
     sensor = PositionSensor(resolution=s.move_sensor_resolution_rad)
-    out: dict[str, Any] = {
-        "tolerance_rad": s.move_tolerance_rad,
-        "sensor_resolution_rad": s.move_sensor_resolution_rad,
-        "methods": {},
-    }
     key = {"inverse": "inverse", "dc-gain": "dc_gain"}
-    for method, lengths in s.move_lengths_rad.items():
-        v = speed[key[method]]
-        best = max(range(len(v)), key=lambda i: v[i])
-        plan = plan_positioning(
-            device,
-            model,
-            method=method,
-            drive=drive,
-            frequency_hz=float(speed["frequency_hz"][best]),
-            limits=InputLimits(),
+    v = speed[key[method]]
+    best = max(range(len(v)), key=lambda i: v[i])
+    plan = plan_positioning(
+        device,
+        model,
+        method=method,
+        drive=drive,
+        frequency_hz=float(speed["frequency_hz"][best]),
+        limits=InputLimits(),
+    )
+    rows = []
+    for length in s.move_lengths_rad[method]:
+        r = simulate_move(
+            plan, length, tolerance=s.move_tolerance_rad, sensor=sensor, trace_rate_hz=1000.0
         )
-        rows = []
-        for length in lengths:
-            r = simulate_move(
-                plan, length, tolerance=s.move_tolerance_rad, sensor=sensor, trace_rate_hz=1000.0
-            )
-            rows.append(
-                {
-                    "length_rad": length,
-                    "time_to_target_s": r.time_to_target_s,
-                    "coarse_time_s": r.coarse_time_s,
-                    "coarse_steps": r.coarse_steps,
-                    "approach_steps": r.approach_steps,
-                    "fine_moves": r.fine_moves,
-                    "final_error_rad": r.final_error,
-                    "max_overshoot_rad": r.max_overshoot,
-                    "settled": r.settled,
-                }
-            )
-        out["methods"][method] = {
-            "frequency_hz": plan.frequency_hz,
-            "steady_speed_rad_s": plan.steady_step * plan.frequency_hz,
-            "fine_stroke_rad": plan.fine_stroke,
-            "moves": rows,
-        }
-    out["elapsed_s"] = time.perf_counter() - start
-    return out
+        rows.append(
+            {
+                "length_rad": length,
+                "time_to_target_s": r.time_to_target_s,
+                "coarse_time_s": r.coarse_time_s,
+                "coarse_steps": r.coarse_steps,
+                "approach_steps": r.approach_steps,
+                "fine_moves": r.fine_moves,
+                "final_error_rad": r.final_error,
+                "max_overshoot_rad": r.max_overshoot,
+                "settled": r.settled,
+            }
+        )
+    entry = {
+        "frequency_hz": plan.frequency_hz,
+        "steady_speed_rad_s": plan.steady_step * plan.frequency_hz,
+        "fine_stroke_rad": plan.fine_stroke,
+        "moves": rows,
+    }
+    return entry, time.perf_counter() - start
 
 
 def _fig_positioning(moves: dict[str, Any], path: Path) -> None:
@@ -659,6 +722,128 @@ friction reaction on the actuators is neglected, as in the paper.</p>
 <th>residual</th></tr>{cal_rows}</table>"""
 
 
+def _matplotlib() -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot
+
+
+def _fig_fit(ident: Any, path: Path) -> None:
+    from .._identify.fit import bode_figure
+
+    bode_figure(
+        path,
+        ident.data.frequency_hz,
+        ident.data.response,
+        {
+            "lower-order fit": ident.lower_order.model,
+            "phase-compensated fit (z3,4, p5,6 fixed)": ident.model,
+        },
+        band_hz=ident.band_hz,
+        force=True,
+        title="Fig. 3 workflow: synthetic measurement of the paper model and fits",
+    )
+
+
+def _speed_and_figure(
+    model: ActuatorModel, s: ReproduceSettings, path: Path
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The speed section and its figure (Fig. 8)."""
+    from .._studies.speedsweep import SpeedCurve, plot_speed
+
+    section = speed_section(model, s)
+    sp = section[0]
+    plot_speed(
+        SpeedCurve(
+            tuple(sp["frequency_hz"]),
+            {"dc-gain": tuple(sp["dc_gain"]), "inverse": tuple(sp["inverse"])},
+            sp["unit"],
+        ),
+        path,
+        paper=True,
+        title="Fig. 8: simulated speed of the calibrated paper device",
+    )
+    return section
+
+
+def _speed_figure_and_moves(
+    model: ActuatorModel, s: ReproduceSettings, path: Path
+) -> tuple[tuple[dict[str, Any], dict[str, Any], dict[str, Any]], dict[str, Any]]:
+    """The speed section, its figure and the positioning section (whose moves drive at the
+    fastest frequencies the sweep found)."""
+    section = _speed_and_figure(model, s, path)
+    return section, positioning_section(model, s, section[0])
+
+
+class _Done:
+    """The result of a call made at once (a :class:`concurrent.futures.Future` look-alike)."""
+
+    def __init__(self, fn: Callable[..., Any], args: tuple[Any, ...]) -> None:
+        self._value = fn(*args)
+
+    def result(self) -> Any:
+        return self._value
+
+    def cancel(self) -> bool:
+        return False  # done already
+
+
+def _helper_init() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+class _Helper:
+    """A second process for the independent parts of the report, on Linux with two or more
+    cores: forked, so it starts at once with everything imported (and BLAS at one thread).
+    Only from a process running one Python thread (the CLI): a fork while other threads run
+    (a notebook's kernel, a server) could copy a lock one of them holds. Elsewhere each part
+    runs here when it is submitted. Either way the results are the same.
+    """
+
+    def __init__(self) -> None:
+        import multiprocessing
+        import os
+        import threading
+
+        self._pool: Any = None
+        if (
+            sys.platform == "linux"
+            and (os.cpu_count() or 1) >= 2
+            and threading.active_count() == 1
+            and "fork" in multiprocessing.get_all_start_methods()
+        ):
+            from concurrent.futures import ProcessPoolExecutor
+
+            self._pool = ProcessPoolExecutor(
+                1, mp_context=multiprocessing.get_context("fork"), initializer=_helper_init
+            )
+
+    def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
+        if self._pool is None:
+            return _Done(fn, args)
+        return self._pool.submit(fn, *args)
+
+    def __enter__(self) -> _Helper:
+        return self
+
+    def __exit__(self, kind: Any, exc: Any, tb: Any) -> None:
+        if self._pool is None:
+            return
+        if kind is None:
+            self._pool.shutdown(wait=True)
+            return
+        processes = list((getattr(self._pool, "_processes", None) or {}).values())
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            proc.terminate()
+        for proc in processes:
+            proc.join(timeout=5)
+
+
 def reproduce(
     out: str | Path,
     *,
@@ -681,59 +866,67 @@ def reproduce(
         if progress is not None:
             progress(f"[{time.perf_counter() - start:5.1f} s] {msg}")
 
-    with staged_directory(out, force=force) as tmp:
+    from .._sweep.engine import blas_limited
+
+    # BLAS held to one thread (every solve here is small: a second thread only costs); the
+    # independent parts (the speed sweep, most figures) go to a second process if there is one.
+    with (
+        staged_directory(out, force=force) as tmp,
+        blas_limited(1),
+        _Helper() as helper,
+    ):
         say("building the paper model (Table I) and its lower-order version")
         model = paper_model()
         low = paper_lower_order_model()
-        metrics, cases, scan, ident = compute_metrics(model, s, say)
-        say("drawing figures")
-        from .._studies.speedsweep import SpeedCurve, plot_speed
-
-        sp = metrics["speed"]
-        plot_speed(
-            SpeedCurve(
-                tuple(sp["frequency_hz"]),
-                {"dc-gain": tuple(sp["dc_gain"]), "inverse": tuple(sp["inverse"])},
-                sp["unit"],
-            ),
-            tmp / "fig8_speed.png",
-            paper=True,
-            title="Fig. 8: simulated speed of the calibrated paper device",
-        )
-        import matplotlib
-
-        matplotlib.use("Agg")
         figures = {
-            "fig3_bode.png": tmp / "fig3_bode.png",
-            "fig5_50hz.png": tmp / "fig5_50hz.png",
-            "fig5_200hz.png": tmp / "fig5_200hz.png",
-            "fig7_errors.png": tmp / "fig7_errors.png",
-            "error_scan.png": tmp / "error_scan.png",
-            "fig8_speed.png": tmp / "fig8_speed.png",
-            "fig3_fit.png": tmp / "fig3_fit.png",
-            "positioning.png": tmp / "positioning.png",
+            name: tmp / name
+            for name in (
+                "fig3_bode.png",
+                "fig5_50hz.png",
+                "fig5_200hz.png",
+                "fig7_errors.png",
+                "error_scan.png",
+                "fig8_speed.png",
+                "fig3_fit.png",
+                "positioning.png",
+            )
         }
-        _fig_positioning(metrics["positioning"], figures["positioning.png"])
-        _fig_bode(model, low, figures["fig3_bode.png"])
-        from .._identify.fit import bode_figure
-
-        bode_figure(
-            figures["fig3_fit.png"],
-            ident.data.frequency_hz,
-            ident.data.response,
-            {
-                "lower-order fit": ident.lower_order.model,
-                "phase-compensated fit (z3,4, p5,6 fixed)": ident.model,
-            },
-            band_hz=ident.band_hz,
-            force=True,
-            title="Fig. 3 workflow: synthetic measurement of the paper model and fits",
-        )
+        _matplotlib()  # imported before the helper starts, so that it has it too
+        # the helper: the speed sweep, Fig. 8 and the closed-loop moves, then the spare
+        # figures; this process: the tracking, the scan and the fit, Fig. 7, the spare figures
+        # the helper has not started (last ones first), the moves' figure
+        speed = helper.submit(_speed_figure_and_moves, model, s, figures["fig8_speed.png"])
+        cases = tracking_cases(model, s, say)
         by_f = {c.frequency_hz: c for c in cases}
-        _fig_drives(by_f[50.0], figures["fig5_50hz.png"], model.input_unit, model.output_unit)
-        _fig_drives(by_f[200.0], figures["fig5_200hz.png"], model.input_unit, model.output_unit)
+        spares: list[tuple[Any, Callable[..., None], tuple[Any, ...]]] = []
+
+        def spare(fn: Callable[..., None], *args: Any) -> None:
+            spares.append((helper.submit(fn, *args), fn, args))
+
+        spare(_fig_bode, model, low, figures["fig3_bode.png"])
+        for f, name in ((200.0, "fig5_200hz.png"), (50.0, "fig5_50hz.png")):
+            spare(_fig_drives, by_f[f], figures[name], model.input_unit, model.output_unit)
+        a = analysis(model, s, cases, say)
+        spare(_fig_scan, a.scan, figures["error_scan.png"], model.output_unit)
+        spare(_fig_fit, a.ident, figures["fig3_fit.png"])
+        say("drawing figures")
         _fig_errors(cases, figures["fig7_errors.png"], model.output_unit)
-        _fig_scan(scan, figures["error_scan.png"], model.output_unit)
+        stolen = set()
+        for k in reversed(range(len(spares))):
+            job, fn, args = spares[k]
+            if job.cancel():
+                fn(*args)
+                stolen.add(k)
+        say(
+            "Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods; "
+            "closed-loop moves of 1 mrad to 3 rad on it (inverse, DC-gain)"
+        )
+        sp, moves = speed.result()
+        _fig_positioning(moves, figures["positioning.png"])
+        metrics = assemble_metrics(model, s, a, sp, moves)
+        for k, (job, _, _) in enumerate(spares):
+            if k not in stolen:
+                job.result()  # raises what the helper raised
         elapsed = time.perf_counter() - start
         metrics["elapsed_s"] = elapsed
         say("writing metrics.json and report.html")

@@ -39,6 +39,7 @@ from .._motor.parameters import (
     set_parameters,
 )
 from .._summary import summary_repr
+from .._sweep.engine import blas_limited
 
 #: The methods a speed file may name: every registry method that needs no setting.
 METHOD_NAMES = tuple(e.name for e in METHOD_ENTRIES if e.standalone)
@@ -289,11 +290,14 @@ def calibrate(
             tips_memo.clear()
             memo_drive = drv
         speeds = []
-        for f, m in zip(data.frequency_hz, data.method, strict=True):
-            key = (float(f), str(m))
-            if key not in tips_memo:
-                tips_memo[key] = motor_tips(dev, model, float(f), m, drv)
-            speeds.append(motor_speed(dev, model, float(f), m, drv, tips=tips_memo[key]).speed)
+        # BLAS held to one thread: the motor's solves are small, a second thread only costs
+        with blas_limited(1):
+            for f, m in zip(data.frequency_hz, data.method, strict=True):
+                key = (float(f), str(m))
+                if key not in tips_memo:
+                    tips_memo[key] = motor_tips(dev, model, float(f), m, drv)
+                point = motor_speed(dev, model, float(f), m, drv, tips=tips_memo[key])
+                speeds.append(point.speed)
         return speeds
 
     best_seen: list[tuple[float, NDArray[np.float64]]] = []

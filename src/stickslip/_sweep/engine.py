@@ -1,14 +1,19 @@
-"""Sweeps over parameter grids: serial, on local processes, or on a Dask cluster.
+"""The sweep engine: a task function over many tasks, serially, on local processes or on a Dask
+cluster, journaled and resumable. It knows tasks, processes, Dask, journals and output folders,
+and nothing of what the tasks compute.
 
-* :func:`grid` builds the tasks: the Cartesian product of named axes, each task a dict with a
-  stable ``task_id`` (a short hash of its content).
+* :func:`grid` builds tasks: the Cartesian product of named axes, each task a dict with a stable
+  ``task_id`` (a short hash of its content; :mod:`stickslip._sweep.tasks`).
+* :class:`EngineSettings` says how to run them: executor, workers, Dask scheduler, progress,
+  chunk size, BLAS threads.
 * :func:`run_tasks` runs ``fn(task) -> dict`` over them and returns a :class:`SweepResult` whose
-  results are in task order, so any executor gives exactly what a serial run gives.
-  With ``out_dir``, every finished result is appended at once to the journal
-  ``out_dir/results.jsonl`` (one JSON line ``{"task_id", "task", "result"}``, flushed and
-  fsynced): Ctrl-C or a crash loses nothing finished, and ``resume=True`` carries on from it.
-* :func:`speed_task` is a ready-made task function: the motor speed at one driving frequency and
-  feedforward method (see :func:`stickslip._speed.motor_speed`).
+  results are in task order, so any executor gives exactly what a serial run gives. Tasks that
+  share work (``group_by``) run together; chunks of tasks go to the workers, at most two per
+  worker in flight.
+* With an output folder (:mod:`stickslip._sweep.folder`): the journal ``results.jsonl`` (every
+  finished result at once; a crash or Ctrl-C loses nothing finished, ``resume=True`` carries
+  on; every line checked when read), the request record ``request.json`` (a resume must ask
+  the same question) and a lock (one run at a time). A refused run creates and deletes nothing.
 
 Results are normalized through JSON (tuples become lists, ...), so a resumed result and a freshly
 computed one are the same objects.
@@ -17,8 +22,7 @@ computed one are the same objects.
 from __future__ import annotations
 
 import ast
-import hashlib
-import itertools
+import contextlib
 import json
 import math
 import multiprocessing
@@ -28,254 +32,177 @@ import signal
 import sys
 import time
 import tokenize
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
 from types import FrameType
-from typing import IO, Any, Literal, TypeAlias
+from typing import Any, Literal, TypeAlias
 
 from .._errors import StickslipError
-from .._summary import summary_repr
+from .folder import (
+    JOURNAL_NAME,
+    LOCK_NAME,
+    REQUEST_NAME,
+    RequestMismatch,
+    ResultCheck,
+    _check_request,
+    _Journal,
+    _resumed,
+    check_request,
+    read_request,
+    sweep_folder,
+)
+from .tasks import (
+    ID_KEY,
+    SweepInterrupted,
+    SweepResult,
+    Task,
+    TaskFn,
+    _Canon,
+    _canonical,
+    _describe,
+    _first_non_finite,
+    _one_line,
+    grid,
+    task_id,
+)
 
 __all__ = [
+    "ID_KEY",
     "JOURNAL_NAME",
+    "LOCK_NAME",
+    "REQUEST_NAME",
+    "EngineSettings",
+    "RequestMismatch",
     "SweepInterrupted",
     "SweepResult",
+    "blas_limited",
+    "check_request",
+    "engine_settings",
     "grid",
+    "read_request",
     "run_tasks",
+    "sweep_folder",
     "task_id",
 ]
 
-Task: TypeAlias = dict[str, Any]
-TaskFn: TypeAlias = Callable[[Task], Mapping[str, Any]]
 Executor: TypeAlias = Literal["serial", "processes", "dask"]
+Progress: TypeAlias = bool | Literal["tty", "log"]
 
-JOURNAL_NAME = "results.jsonl"
-ID_KEY = "task_id"
-
-# ---------------------------------------------------------------------------------------------
-# Tasks
-
-
-def _canonical(value: Any) -> str:
-    return json.dumps(value, sort_keys=True, separators=(",", ":"), allow_nan=False)
-
-
-def task_id(task: Mapping[str, Any]) -> str:
-    """A stable 16-hex-digit id of a task's content (its ``task_id`` entry, if any, excluded)."""
-    body = {k: v for k, v in task.items() if k != ID_KEY}
-    try:
-        text = _canonical(body)
-    except (TypeError, ValueError) as exc:
-        raise StickslipError(
-            f"task {_describe(task)} is not JSON-serializable ({exc}); use numbers, strings, "
-            "booleans, None, lists or small dicts"
-        ) from None
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
-
-
-def grid(**axes: Sequence[Any]) -> list[Task]:
-    """The Cartesian product of named axes, as task dicts with a ``task_id``.
-
-    The order is deterministic: axes vary in the order given, the last one fastest
-    (``grid(a=[1, 2], b=["x", "y"])`` gives a=1,b=x; a=1,b=y; a=2,b=x; a=2,b=y). Values must be
-    JSON-serializable scalars or small dicts/lists; an axis must be a non-empty sequence without
-    repeated values (a repeated value would repeat a task).
-    """
-    if not axes:
-        raise StickslipError("grid needs at least one axis, e.g. grid(frequency_hz=[100, 200])")
-    if ID_KEY in axes:
-        raise StickslipError(f"{ID_KEY!r} is reserved; name the axis differently")
-    values: list[list[Any]] = []
-    for name, axis in axes.items():
-        if isinstance(axis, str | bytes | Mapping) or not isinstance(axis, Iterable):
-            raise StickslipError(f"axis {name!r} must be a list of values, got {axis!r}")
-        vals = list(axis)
-        if not vals:
-            raise StickslipError(f"axis {name!r} is empty; give it at least one value")
-        try:
-            keys = [_canonical(v) for v in vals]
-        except (TypeError, ValueError) as exc:
-            raise StickslipError(f"axis {name!r} has a value that is not JSON ({exc})") from None
-        if len(set(keys)) != len(keys):
-            raise StickslipError(f"axis {name!r} has repeated values {vals!r}; give each once")
-        values.append(vals)
-    names = list(axes)
-    tasks: list[Task] = []
-    for combo in itertools.product(*values):
-        task: Task = dict(zip(names, combo, strict=True))
-        task[ID_KEY] = task_id(task)
-        tasks.append(task)
-    return tasks
-
-
-def _describe(task: Mapping[str, Any]) -> str:
-    """The task's axes on one line, e.g. ``frequency_hz=200.0, method='inverse'``."""
-    skip = {ID_KEY, "context"}  # the fixed context is the same for every task
-    return ", ".join(f"{k}={v!r}" for k, v in task.items() if k not in skip) or "{}"
-
-
-def _one_line(exc: BaseException) -> str:
-    msg = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
-
+_MAX_AUTO_CHUNK = 64  # tasks per chunk at most, when the chunk size is chosen automatically
 
 # ---------------------------------------------------------------------------------------------
-# Results
+# Settings
 
 
 @dataclass(frozen=True)
-class SweepResult:
-    """Tasks and their results, aligned and in task order.
+class EngineSettings:
+    """How :func:`run_tasks` runs its tasks (none of it changes a result).
 
     Attributes
     ----------
-    tasks
-        the tasks that have a result (all of them, unless the sweep was interrupted).
-    results
-        ``results[i]`` is what the task function returned for ``tasks[i]``
-        (normalized through JSON).
-    n_resumed
-        how many results were taken from the journal instead of being computed.
-    elapsed_s
-        wall-clock time of the run, in s.
+    executor
+        ``"serial"`` (in this process), ``"processes"`` (a local process pool, "spawn" start
+        method) or ``"dask"`` (needs ``scheduler``).
+    scheduler
+        A Dask scheduler address (``"tcp://HOST:8786"``), a ``dask.distributed.Client`` (used,
+        not closed), or a cluster such as ``LocalCluster`` (a client is opened on it and closed
+        at the end). Implies the Dask executor; ``workers`` is then the cluster's business.
+    workers
+        Number of local processes (default ``os.cpu_count()``).
+    progress
+        A progress bar on stderr: ``True`` redraws a line on a terminal and prints at most one
+        line per 10 % otherwise; ``"tty"``/``"log"`` force either; ``False`` prints nothing.
+    chunksize
+        Tasks sent to a worker at a time; a chunk's results are journaled when the whole chunk
+        is done. None (default): from the number of tasks and workers, 1 for a few tasks, up
+        to 64 for many (so that the per-task cost of sending and journaling is amortized).
+    blas_threads
+        Threads each BLAS/OpenMP library (OpenBLAS, MKL) may use while the tasks run, in this
+        process (serial) and in each worker. 1 (default): the tasks' linear algebra is small
+        (a second thread only costs), and the workers are the parallelism. None leaves the
+        libraries' own setting.
     """
 
-    tasks: tuple[Task, ...]
-    results: tuple[dict[str, Any], ...]
-    n_resumed: int = 0
-    elapsed_s: float = 0.0
+    executor: Executor = "processes"
+    scheduler: Any = None
+    workers: int | None = None
+    progress: Progress = True
+    chunksize: int | None = None
+    blas_threads: int | None = 1
 
-    def rows(self) -> list[dict[str, Any]]:
-        """One flat dict per task for CSV writing: ``task_id``, the axes, then the results.
-
-        Nested dicts become dotted keys (``friction.mu_static``), lists become JSON text, and a
-        result key that repeats an axis name is written as ``result.KEY``.
-        """
-        rows = []
-        for task, result in zip(self.tasks, self.results, strict=True):
-            row: dict[str, Any] = {ID_KEY: task.get(ID_KEY, "")}
-            for k, v in task.items():
-                if k != ID_KEY:
-                    _flatten(row, k, v)
-            for k, v in result.items():
-                _flatten(row, f"result.{k}" if k in row else k, v)
-            rows.append(row)
-        return rows
-
-    def __repr__(self) -> str:
-        return summary_repr(self)
-
-
-def _flatten(row: dict[str, Any], key: str, value: Any) -> None:
-    if isinstance(value, Mapping):
-        for k, v in value.items():
-            _flatten(row, f"{key}.{k}", v)
-    elif isinstance(value, list | tuple):
-        row[key] = json.dumps(value)
-    else:
-        row[key] = value
-
-
-class SweepInterrupted(StickslipError):
-    """Ctrl-C during a sweep. ``result`` holds what had finished (in task order).
-
-    The finished results are also in the journal, if there was one; run again with
-    ``resume=True`` (``--resume DIR``) to carry on.
-    """
-
-    def __init__(self, message: str, *, result: SweepResult, n_total: int) -> None:
-        super().__init__(message)
-        self.result = result
-        self.n_total = n_total
-
-
-# ---------------------------------------------------------------------------------------------
-# Journal
-
-
-@dataclass(frozen=True)
-class _Entry:
-    task_json: str  # canonical JSON of the task without its id
-    result: dict[str, Any]
-
-
-class _Journal:
-    """The append-only ``results.jsonl`` of an output folder."""
-
-    def __init__(self, out_dir: Path, *, resume: bool) -> None:
-        self.dir = out_dir
-        self.path = out_dir / JOURNAL_NAME
-        try:
-            out_dir.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise StickslipError(f"cannot create the output folder {out_dir}: {exc}") from None
-        self.done: dict[str, _Entry] = {}
-        exists = self.path.exists() and self.path.stat().st_size > 0
-        if exists and not resume:
+    def __post_init__(self) -> None:
+        if self.executor not in ("serial", "processes", "dask"):
             raise StickslipError(
-                f"{self.path} already holds results; pass --resume {out_dir} to carry on from "
-                "them, or choose another folder"
+                f"executor must be 'serial', 'processes' or 'dask', got {self.executor!r}"
             )
-        if exists:
-            self._load()
-        try:
-            self._fh: IO[str] = self.path.open("a", encoding="utf-8")
-        except OSError as exc:
-            raise StickslipError(f"cannot write {self.path}: {exc}") from None
+        if self.scheduler is not None and self.executor == "serial":
+            raise StickslipError("a Dask scheduler was given with executor='serial'; drop one")
+        if self.scheduler is None and self.executor == "dask":
+            raise StickslipError(
+                "the dask executor needs a scheduler address: --scheduler tcp://..."
+            )
+        for name in ("workers", "chunksize", "blas_threads"):
+            v = getattr(self, name)
+            if v is not None and (isinstance(v, bool) or not isinstance(v, int) or v < 1):
+                raise StickslipError(f"{name} must be a positive integer or None, got {v!r}")
+        if not (isinstance(self.progress, bool) or self.progress in ("tty", "log")):
+            raise StickslipError(
+                f"progress must be True, False, 'tty' or 'log', got {self.progress!r}"
+            )
 
-    def _load(self) -> None:
-        data = self.path.read_bytes()
-        lines = data.split(b"\n")
-        last = max((i for i, raw in enumerate(lines) if raw.strip()), default=-1)
-        offset = 0
-        for i, raw in enumerate(lines):
-            entry = self._parse(raw)
-            if entry is None and raw.strip():
-                if i != last:
-                    raise StickslipError(
-                        f"{self.path} line {i + 1} is corrupt; fix or delete that line, or "
-                        "choose another folder"
-                    )
-                # A half-written last line (a crash while appending): drop it, so that the next
-                # line starts clean.
-                with self.path.open("r+b") as fh:
-                    fh.truncate(offset)
-                return
-            if entry is not None:
-                self.done.setdefault(entry[0], entry[1])
-            offset += len(raw) + 1
-        if not data.endswith(b"\n"):  # complete last line whose newline was not written
-            with self.path.open("ab") as fh:
-                fh.write(b"\n")
+    @property
+    def kind(self) -> Executor:
+        """The executor that runs: ``"dask"`` whenever a scheduler is given."""
+        return "dask" if self.scheduler is not None else self.executor
 
-    @staticmethod
-    def _parse(raw: bytes) -> tuple[str, _Entry] | None:
-        try:
-            entry = json.loads(raw)
-            if (
-                isinstance(entry, dict)
-                and isinstance(entry.get(ID_KEY), str)
-                and isinstance(entry.get("task"), dict)
-                and isinstance(entry.get("result"), dict)
-            ):
-                return entry[ID_KEY], _Entry(_canonical(entry["task"]), entry["result"])
-        except ValueError:
-            pass
-        return None
 
-    def append(self, tid: str, task: Task, result_json: str) -> None:
-        task_json = json.dumps({k: v for k, v in task.items() if k != ID_KEY})
-        line = f'{{"task_id": {json.dumps(tid)}, "task": {task_json}, "result": {result_json}}}\n'
-        self._fh.write(line)
-        self._fh.flush()
-        os.fsync(self._fh.fileno())
+def engine_settings(
+    engine: EngineSettings | None,
+    *,
+    executor: Executor | None = None,
+    scheduler: Any = None,
+    workers: int | None = None,
+    progress: Progress | None = None,
+    chunksize: int | None = None,
+) -> EngineSettings:
+    """One :class:`EngineSettings` from ``engine`` or from the separate keyword arguments that
+    the public functions still accept (``executor=...`` etc.); giving both is refused.
 
-    def close(self) -> None:
-        self._fh.close()
+    Parameters
+    ----------
+    engine
+        The settings, or None.
+    executor, scheduler, workers, progress, chunksize
+        The fields of :class:`EngineSettings` given separately (None = not given).
+
+    Returns
+    -------
+    EngineSettings
+    """
+    given: dict[str, Any] = {
+        k: v
+        for k, v in (
+            ("executor", executor),
+            ("scheduler", scheduler),
+            ("workers", workers),
+            ("progress", progress),
+            ("chunksize", chunksize),
+        )
+        if v is not None
+    }
+    if engine is None:
+        return EngineSettings(**given)
+    if not isinstance(engine, EngineSettings):
+        raise StickslipError(f"engine must be an EngineSettings, got {type(engine).__name__}")
+    if given:
+        raise StickslipError(
+            f"give the engine settings once: engine=EngineSettings(...) or "
+            f"{', '.join(k + '=' for k in given)}, not both"
+        )
+    return engine
 
 
 # ---------------------------------------------------------------------------------------------
@@ -353,7 +280,7 @@ def _hms(seconds: float) -> str:
     return f"{h}:{m:02d}:{s:02d}" if h else f"{m}:{s:02d}"
 
 
-def _progress_mode(progress: bool | Literal["tty", "log"]) -> Literal["tty", "log"] | None:
+def _progress_mode(progress: Progress) -> Literal["tty", "log"] | None:
     if progress is False:
         return None
     if progress is True:
@@ -361,9 +288,7 @@ def _progress_mode(progress: bool | Literal["tty", "log"]) -> Literal["tty", "lo
             return "tty" if sys.stderr.isatty() else "log"
         except (AttributeError, ValueError):
             return "log"
-    if progress in ("tty", "log"):
-        return progress
-    raise StickslipError(f"progress must be True, False, 'tty' or 'log', got {progress!r}")
+    return progress
 
 
 # ---------------------------------------------------------------------------------------------
@@ -374,16 +299,41 @@ def _progress_mode(progress: bool | Literal["tty", "log"]) -> Literal["tty", "lo
 # The chunk stops at the first error.
 _Outcome: TypeAlias = tuple[Literal["ok", "error"], str]
 
+_BLAS_VARS = ("OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "OMP_NUM_THREADS", "BLIS_NUM_THREADS")
 
-def _run_chunk(fn: TaskFn, chunk: list[Task]) -> list[_Outcome]:
+
+def blas_limited(threads: int | None) -> contextlib.AbstractContextManager[Any]:
+    """Hold the BLAS/OpenMP thread pools loaded in this process at ``threads`` while the block
+    runs (None: leave them), with ``threadpoolctl``.
+
+    Parameters
+    ----------
+    threads
+        Threads per library, or None.
+
+    Returns
+    -------
+    context manager
+    """
+    if threads is None:
+        return contextlib.nullcontext()
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # pragma: no cover - a dependency; without it nothing is limited
+        return contextlib.nullcontext()
+    return threadpool_limits(limits=threads)
+
+
+def _run_chunk(fn: TaskFn, chunk: list[Task], blas_threads: int | None = None) -> list[_Outcome]:
     """Run tasks in a worker; errors come back as one-line messages (picklable, no traceback)."""
     out: list[_Outcome] = []
-    for task in chunk:
-        try:
-            out.append(("ok", _result_json(fn, task)))
-        except Exception as exc:
-            out.append(("error", _one_line(exc)))
-            break
+    with blas_limited(blas_threads):
+        for task in chunk:
+            try:
+                out.append(("ok", _result_json(fn, task)))
+            except Exception as exc:
+                out.append(("error", _one_line(exc)))
+                break
     return out
 
 
@@ -391,14 +341,22 @@ def _result_json(fn: TaskFn, task: Task) -> str:
     result = fn(dict(task))
     if not isinstance(result, Mapping):
         raise TypeError(f"the task function returned {type(result).__name__}, expected a dict")
+    result = dict(result)
     try:
-        return json.dumps(dict(result))
-    except (TypeError, ValueError) as exc:
+        return json.dumps(result, allow_nan=False)
+    except ValueError:
+        bad = _first_non_finite(json.loads(json.dumps(result)), "")
+        raise TypeError(
+            f"the task function returned a non-finite number ({bad}); return None for a value "
+            "that does not exist"
+        ) from None
+    except TypeError as exc:
         raise TypeError(f"the task function returned a result that is not JSON ({exc})") from None
 
 
-def _init_worker() -> None:
-    """Process-pool worker: leave Ctrl-C to the parent, which cancels and shuts the pool down.
+def _init_worker(blas_threads: int | None = None) -> None:
+    """Process-pool worker: leave Ctrl-C to the parent, which cancels and shuts the pool down;
+    BLAS libraries this worker loads later start with ``blas_threads`` threads.
 
     The worker was started with SIGINT blocked (:func:`_sigint_held`), so a Ctrl-C that came while
     it was still starting up is pending; ignoring SIGINT before unblocking it drops that one too.
@@ -406,6 +364,9 @@ def _init_worker() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+    if blas_threads is not None:
+        for var in _BLAS_VARS:
+            os.environ[var] = str(blas_threads)
 
 
 @contextmanager
@@ -431,9 +392,40 @@ def _sigint_held() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def _chunks(items: list[Task], size: int) -> Iterator[list[Task]]:
-    for i in range(0, len(items), size):
-        yield items[i : i + size]
+def _auto_chunksize(n_tasks: int, n_workers: int) -> int:
+    """About 8 chunks per worker (so the last ones balance the load), at most 64 tasks each."""
+    return max(1, min(_MAX_AUTO_CHUNK, n_tasks // (8 * max(1, n_workers))))
+
+
+def _chunks(
+    todo: list[Task], size: int, group_by: Callable[[Task], Hashable] | None
+) -> list[list[Task]]:
+    """The tasks in chunks of at most ``size``. With ``group_by``, tasks of one group run one
+    after another and whole groups stay in one chunk where they fit."""
+    if group_by is None:
+        return [todo[i : i + size] for i in range(0, len(todo), size)]
+    groups: dict[Hashable, list[Task]] = {}
+    for task in todo:
+        try:
+            key = group_by(task)
+            groups.setdefault(key, []).append(task)
+        except Exception as exc:
+            raise StickslipError(
+                f"cannot group task {_describe(task)} ({_one_line(exc)}); check its keys"
+            ) from None
+    chunks: list[list[Task]] = []
+    current: list[Task] = []
+    for members in groups.values():
+        if len(current) + len(members) > size and current:
+            chunks.append(current)
+            current = []
+        if len(members) >= size:
+            chunks.extend(members[i : i + size] for i in range(0, len(members), size))
+        else:
+            current.extend(members)
+    if current:
+        chunks.append(current)
+    return chunks
 
 
 class _TaskFailed(Exception):
@@ -447,68 +439,101 @@ def run_tasks(
     fn: TaskFn,
     tasks: Sequence[Mapping[str, Any]],
     *,
-    executor: Executor = "processes",
-    scheduler: Any = None,
-    workers: int | None = None,
+    engine: EngineSettings | None = None,
     out_dir: str | os.PathLike[str] | None = None,
     resume: bool = False,
-    progress: bool | Literal["tty", "log"] = True,
-    chunksize: int = 1,
+    force: bool = False,
+    request: Mapping[str, Any] | None = None,
+    group_by: Callable[[Task], Hashable] | None = None,
+    check_result: ResultCheck | None = None,
+    executor: Executor | None = None,
+    scheduler: Any = None,
+    workers: int | None = None,
+    progress: Progress | None = None,
+    chunksize: int | None = None,
 ) -> SweepResult:
     """Run ``fn(task) -> dict`` over ``tasks``; the results come back in task order.
 
     Parameters
     ----------
     fn
-        a top-level (picklable) function of one task dict returning a dict of
-        JSON-serializable values.
+        A top-level (picklable) function of one task dict returning a dict of JSON values
+        (finite numbers, strings, booleans, None, lists, dicts).
     tasks
-        task dicts, e.g. from :func:`grid`; one without a ``task_id`` gets one from its
+        Task dicts, e.g. from :func:`grid`; one without a ``task_id`` gets one from its
         content. Task ids must be unique.
-    executor
-        ``"serial"`` (in this process), ``"processes"`` (a local process pool,
-        "spawn" start method, ``workers`` processes, default ``os.cpu_count()``) or
-        ``"dask"`` (needs ``scheduler``).
-    scheduler
-        a Dask scheduler address (``"tcp://HOST:8786"``), a
-        ``dask.distributed.Client`` (used, not closed), or a cluster such as ``LocalCluster``
-        (a client is opened on it and closed at the end). Implies ``executor="dask"``;
-        ``workers`` is then the cluster's business and ignored.
-    workers
-        number of local processes.
+    engine
+        How to run them (:class:`EngineSettings`; default: local processes, one per core).
     out_dir
-        folder for the journal ``results.jsonl`` (created if missing). Every finished
-        result is appended at once, flushed and fsynced.
+        Output folder for the journal ``results.jsonl`` and the request record (created if
+        missing, locked while the run lasts; see the module notes and :func:`sweep_folder`).
     resume
-        take the results of tasks already in the journal instead of running them again
-        (a half-written last line is dropped). Without it, a non-empty journal is refused.
-    progress
-        a progress bar on stderr: ``True`` redraws a line on a terminal and prints at
-        most one line per 10 % otherwise; ``"tty"``/``"log"`` force either; ``False``.
-    chunksize
-        tasks sent to a worker at a time (more amortizes overhead on tiny tasks; a
-        chunk's results are journaled when the whole chunk is done).
+        Take the results of tasks already in the journal instead of running them again (a
+        half-written last line is dropped; a bad line is refused). Without it, a journal
+        holding results is refused.
+    force
+        Start afresh in an ``out_dir`` that holds results: its journal and request record are
+        removed once every argument has been checked.
+    request
+        The whole question these tasks answer, as JSON (e.g. the grid and every setting), kept
+        in ``out_dir``: a resume with another request is refused (:class:`RequestMismatch`)
+        naming the difference, and a resume of a journal without a record must only hold
+        results of these tasks.
+    group_by
+        Tasks with equal ``group_by(task)`` run one after another in one worker (when they fit
+        in a chunk): for a task function that keeps work they share (a memo), so it is done
+        once per group. It changes no result, only the order tasks run in.
+    check_result
+        Raises ``ValueError`` (or ``StickslipError``) for a result that is not valid; applied to
+        every result, computed or read from the journal (a bad journal line is refused naming
+        the file and line).
+    executor, scheduler, workers, progress, chunksize
+        The fields of :class:`EngineSettings`, given separately (instead of ``engine``).
 
-    With ``executor="processes"`` the workers are spawned: as with any ``multiprocessing``
-    code, a script calling this must guard its entry point with ``if __name__ == "__main__":``
-    (a call from the unguarded top level of the main script is refused with that fix).
+    Returns
+    -------
+    SweepResult
+        The tasks and their results, in task order.
 
     Raises
     ------
     StickslipError
-        bad arguments, a refused journal, or a task that raised (the message
-        names the task and the original error; the journal keeps what had finished).
+        Bad arguments, a refused folder or journal, or a task that raised (the message names the
+        task and the original error; the journal keeps what had finished).
     SweepInterrupted
-        on Ctrl-C; carries the finished results as ``.result``.
+        On Ctrl-C; carries the finished results as ``.result``.
+
+    Notes
+    -----
+    With the ``"processes"`` executor the workers are spawned: as with any ``multiprocessing``
+    code, a script calling this must guard its entry point with ``if __name__ == "__main__":``
+    (a call from the unguarded top level of the main script is refused with that fix).
     """
     t0 = time.perf_counter()
-    all_tasks = _prepare(tasks)
-    kind = _check_args(executor, scheduler, workers, chunksize, resume, out_dir)
+    settings = engine_settings(
+        engine,
+        executor=executor,
+        scheduler=scheduler,
+        workers=workers,
+        progress=progress,
+        chunksize=chunksize,
+    )
+    canon = _Canon()
+    all_tasks = _prepare(tasks, canon)
+    if resume and out_dir is None:
+        raise StickslipError("resume needs the output folder of the earlier run (out_dir)")
+    if force and resume:
+        raise StickslipError("force and resume exclude each other: start afresh or carry on")
+    if request is not None:
+        try:
+            _canonical(request)
+        except (TypeError, ValueError) as exc:
+            raise StickslipError(f"the request is not JSON ({exc})") from None
+    kind = settings.kind
     if kind == "processes":  # refused before the journal folder is created
         _check_importable(fn)
         _check_main_guard()
-    mode = _progress_mode(progress)
-    journal = None if out_dir is None else _Journal(Path(out_dir), resume=resume)
+    mode = _progress_mode(settings.progress)
     results: dict[str, dict[str, Any]] = {}
     n_resumed = 0
 
@@ -521,90 +546,73 @@ def run_tasks(
             elapsed_s=time.perf_counter() - t0,
         )
 
-    try:
-        if journal is not None:
-            results.update(_resumed(journal, all_tasks))
+    with contextlib.ExitStack() as stack:
+        journal = None
+        if out_dir is not None:
+            folder = stack.enter_context(sweep_folder(out_dir, resume=resume, force=force))
+            journal = _Journal(folder, resume=resume, check=check_result)
+            stack.callback(journal.close)
+            results.update(_resumed(journal, all_tasks, canon))
+            _check_request(folder, request, journal, all_tasks, resume)
         n_resumed = len(results)
         todo = [t for t in all_tasks if t[ID_KEY] not in results]
-        bar = _Progress(len(all_tasks), n_resumed, mode)
-
-        def record(task: Task, result_json: str) -> None:
-            results[task[ID_KEY]] = json.loads(result_json)
-            if journal is not None:
-                journal.append(task[ID_KEY], task, result_json)
-            bar.update()
-
         try:
-            if not todo:
-                pass
-            elif kind == "serial":
-                _run_serial(fn, todo, record)
-            elif kind == "processes":
-                n = workers if workers is not None else (os.cpu_count() or 1)
-                _run_pool(fn, todo, record, max(1, min(n, len(todo))), chunksize)
-            else:
-                _run_dask(fn, todo, record, scheduler, chunksize)
-        finally:
-            bar.close()
-    except KeyboardInterrupt:
-        res = partial()
-        where = (
-            f"the finished results are in {journal.path}; run again with --resume {journal.dir} "
-            "to carry on"
-            if journal is not None
-            else "nothing was saved: give an output folder (out_dir) to keep results"
-        )
-        raise SweepInterrupted(
-            f"sweep interrupted after {len(res.tasks)} of {len(all_tasks)} tasks; {where}",
-            result=res,
-            n_total=len(all_tasks),
-        ) from None
-    except _TaskFailed as exc:
-        saved = f"; finished results are in {journal.path}" if journal is not None else ""
-        raise StickslipError(
-            f"task {_describe(exc.task)} failed: {exc.message}{saved}"
-        ) from exc.__cause__
-    finally:
-        if journal is not None:
-            journal.close()
+            bar = _Progress(len(all_tasks), n_resumed, mode)
+
+            def record(task: Task, result_json: str) -> None:
+                result = json.loads(result_json)
+                if check_result is not None:
+                    try:
+                        check_result(result)
+                    except (StickslipError, ValueError, TypeError) as exc:
+                        msg = f"its result is not valid ({_one_line(exc)})"
+                        raise _TaskFailed(task, msg) from exc
+                results[task[ID_KEY]] = result
+                if journal is not None:
+                    journal.append(task[ID_KEY], canon.body(task), result_json)
+                bar.update()
+
+            try:
+                if not todo:
+                    pass
+                elif kind == "serial":
+                    size = settings.chunksize or _MAX_AUTO_CHUNK
+                    chunks = _chunks(todo, size, group_by)
+                    _run_serial(fn, chunks, record, settings.blas_threads)
+                elif kind == "processes":
+                    n = settings.workers if settings.workers is not None else os.cpu_count() or 1
+                    n = max(1, min(n, len(todo)))
+                    size = settings.chunksize or _auto_chunksize(len(todo), n)
+                    chunks = _chunks(todo, size, group_by)
+                    _run_pool(fn, chunks, record, n, settings.blas_threads)
+                else:
+                    _run_dask(fn, todo, record, settings, group_by)
+            finally:
+                bar.close()
+        except KeyboardInterrupt:
+            res = partial()
+            where = (
+                f"the finished results are in {journal.path}; run again with --resume "
+                f"{journal.dir} to carry on"
+                if journal is not None
+                else "nothing was saved: give an output folder (out_dir) to keep results"
+            )
+            raise SweepInterrupted(
+                f"sweep interrupted after {len(res.tasks)} of {len(all_tasks)} tasks; {where}",
+                result=res,
+                n_total=len(all_tasks),
+            ) from None
+        except _TaskFailed as exc:
+            saved = ""
+            if journal is not None and (n_resumed or journal.n_written):
+                saved = f"; finished results are in {journal.path}"
+            raise StickslipError(
+                f"task {_describe(exc.task)} failed: {exc.message}{saved}"
+            ) from exc.__cause__
     return partial()
 
 
-def _resumed(journal: _Journal, tasks: list[Task]) -> dict[str, dict[str, Any]]:
-    """The journal's results for these tasks (checking that each id still means the same task)."""
-    out: dict[str, dict[str, Any]] = {}
-    for task in tasks:
-        tid = task[ID_KEY]
-        entry = journal.done.get(tid)
-        if entry is None:
-            continue
-        body = {k: v for k, v in task.items() if k != ID_KEY}
-        if entry.task_json != _canonical(body):
-            where = ", ".join(_differences(json.loads(entry.task_json), body)) or "its content"
-            raise StickslipError(
-                f"{journal.path} holds a different task under task_id {tid} than "
-                f"{_describe(task)} (it differs in {where}); resume with the settings the journal "
-                "was written with, or choose another folder"
-            )
-        out[tid] = entry.result
-    return out
-
-
-def _differences(old: Any, new: Any, prefix: str = "", depth: int = 2) -> list[str]:
-    """The keys (dotted, at most ``depth`` levels deep) in which two JSON objects differ."""
-    if not (isinstance(old, dict) and isinstance(new, dict)) or depth == 0:
-        return [prefix] if prefix and _canonical(old) != _canonical(new) else []
-    out: list[str] = []
-    for k in sorted(set(old) | set(new), key=str):
-        name = f"{prefix}.{k}" if prefix else str(k)
-        if k not in old or k not in new:
-            out.append(name)
-        elif _canonical(old[k]) != _canonical(new[k]):
-            out.extend(_differences(old[k], new[k], name, depth - 1) or [name])
-    return out
-
-
-def _prepare(tasks: Sequence[Mapping[str, Any]]) -> list[Task]:
+def _prepare(tasks: Sequence[Mapping[str, Any]], canon: _Canon) -> list[Task]:
     out: list[Task] = []
     seen: set[str] = set()
     for task in tasks:
@@ -613,11 +621,11 @@ def _prepare(tasks: Sequence[Mapping[str, Any]]) -> list[Task]:
         t = dict(task)
         tid = t.get(ID_KEY)
         if tid is None:
-            tid = t[ID_KEY] = task_id(t)
+            tid = t[ID_KEY] = canon.task_id(t)
         elif not isinstance(tid, str) or not tid:
             raise StickslipError(f"task_id must be a non-empty string, got {tid!r}")
         else:
-            task_id(t)  # checks that the task is JSON
+            canon.task_id(t)  # checks that the task is JSON
         if tid in seen:
             raise StickslipError(f"task {_describe(t)} appears twice (task_id {tid}); give it once")
         seen.add(tid)
@@ -625,38 +633,20 @@ def _prepare(tasks: Sequence[Mapping[str, Any]]) -> list[Task]:
     return out
 
 
-def _check_args(
-    executor: str,
-    scheduler: Any,
-    workers: int | None,
-    chunksize: int,
-    resume: bool,
-    out_dir: object,
-) -> str:
-    if executor not in ("serial", "processes", "dask"):
-        raise StickslipError(f"executor must be 'serial', 'processes' or 'dask', got {executor!r}")
-    if scheduler is not None and executor == "serial":
-        raise StickslipError("a Dask scheduler was given with executor='serial'; drop one")
-    if scheduler is None and executor == "dask":
-        raise StickslipError("the dask executor needs a scheduler address: --scheduler tcp://...")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)):
-        raise StickslipError(f"workers must be a positive integer, got {workers!r}")
-    if workers is not None and workers < 1:
-        raise StickslipError(f"workers must be a positive integer, got {workers!r}")
-    if isinstance(chunksize, bool) or not isinstance(chunksize, int) or chunksize < 1:
-        raise StickslipError(f"chunksize must be a positive integer, got {chunksize!r}")
-    if resume and out_dir is None:
-        raise StickslipError("resume needs the output folder of the earlier run (out_dir)")
-    return "dask" if scheduler is not None else executor
-
-
-def _run_serial(fn: TaskFn, todo: list[Task], record: Callable[[Task, str], None]) -> None:
-    for task in todo:
-        try:
-            result_json = _result_json(fn, task)
-        except Exception as exc:
-            raise _TaskFailed(task, _one_line(exc)) from exc
-        record(task, result_json)
+def _run_serial(
+    fn: TaskFn,
+    chunks: list[list[Task]],
+    record: Callable[[Task, str], None],
+    blas_threads: int | None,
+) -> None:
+    for chunk in chunks:
+        with blas_limited(blas_threads):  # again per chunk: libraries a task loaded count too
+            for task in chunk:
+                try:
+                    result_json = _result_json(fn, task)
+                except Exception as exc:
+                    raise _TaskFailed(task, _one_line(exc)) from exc
+                record(task, result_json)
 
 
 def _handle(
@@ -672,21 +662,38 @@ def _handle(
 
 def _run_pool(
     fn: TaskFn,
-    todo: list[Task],
+    chunks: list[list[Task]],
     record: Callable[[Task, str], None],
     n_workers: int,
-    chunksize: int,
+    blas_threads: int | None,
 ) -> None:
     # "spawn": fresh interpreters, safe with numba, threads and any platform (fork after threads
     # are running can deadlock).
     ctx = multiprocessing.get_context("spawn")
-    pool = ProcessPoolExecutor(max_workers=n_workers, mp_context=ctx, initializer=_init_worker)
+    pool = ProcessPoolExecutor(
+        max_workers=n_workers,
+        mp_context=ctx,
+        initializer=_init_worker,
+        initargs=(blas_threads,),
+    )
+    # At most two chunks per worker are submitted at a time: waiting on few futures is cheap
+    # (wait() looks at every pending future), and Ctrl-C has little to cancel.
+    window = 2 * n_workers
+    queue = iter(chunks)
     pending: dict[Future[list[_Outcome]], list[Task]] = {}
+
+    def submit() -> bool:
+        chunk = next(queue, None)
+        if chunk is None:
+            return False
+        with _sigint_held():  # a submit may start a worker
+            pending[pool.submit(_run_chunk, fn, chunk, blas_threads)] = chunk
+        return True
+
     clean = False
     try:
-        with _sigint_held():  # the workers are started by the submits
-            for chunk in _chunks(todo, chunksize):
-                pending[pool.submit(_run_chunk, fn, chunk)] = chunk
+        while len(pending) < window and submit():
+            pass
         failure: _TaskFailed | None = None
         while pending:
             done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -701,6 +708,9 @@ def _run_pool(
                 for fut in list(pending):
                     if fut.cancel():
                         del pending[fut]
+            else:
+                while len(pending) < window and submit():
+                    pass
         if failure is not None:
             raise failure
         clean = True
@@ -820,10 +830,11 @@ def _run_dask(
     fn: TaskFn,
     todo: list[Task],
     record: Callable[[Task, str], None],
-    scheduler: Any,
-    chunksize: int,
+    settings: EngineSettings,
+    group_by: Callable[[Task], Hashable] | None,
 ) -> None:
     dd = _dask()
+    scheduler = settings.scheduler
     own = not isinstance(scheduler, dd.Client)
     if own:
         try:
@@ -837,8 +848,16 @@ def _run_dask(
         client = scheduler
     futures: dict[Any, list[Task]] = {}
     try:
-        for chunk in _chunks(todo, chunksize):
-            futures[client.submit(_run_chunk, fn, chunk, pure=False)] = chunk
+        size = settings.chunksize
+        if size is None:
+            try:
+                n_threads = sum(client.nthreads().values())
+            except Exception:
+                n_threads = 1
+            size = _auto_chunksize(len(todo), max(1, n_threads))
+        for chunk in _chunks(todo, size, group_by):
+            fut = client.submit(_run_chunk, fn, chunk, settings.blas_threads, pure=False)
+            futures[fut] = chunk
         for fut in dd.as_completed(list(futures), loop=client.loop):
             chunk = futures.pop(fut)
             try:
