@@ -149,6 +149,9 @@ _EXPORTS: dict[str, str] = {
     "held_preview_needed_s": "._feedforward.stable",
     "PreviewInverse": "._feedforward.stable",
     "preview_needed_s": "._feedforward.stable",
+    "with_lead_in": "._feedforward.stable",
+    "actuation_times": "._feedforward.stable",
+    "ActuationTimes": "._feedforward.stable",
     "ZPETC": "._feedforward.zpetc",
     "Excitation": "._identify.excite",
     "ExcitationInfo": "._identify.excite",
@@ -276,10 +279,13 @@ if TYPE_CHECKING:
     from ._feedforward.periodic import PeriodicInverse
     from ._feedforward.shaping import InputShaping, ei, zv, zvd
     from ._feedforward.stable import (
+        ActuationTimes,
         NoncausalInverse,
         PreviewInverse,
+        actuation_times,
         held_preview_needed_s,
         preview_needed_s,
+        with_lead_in,
     )
     from ._feedforward.zpetc import ZPETC
     from ._identify.excite import (
@@ -359,6 +365,7 @@ __all__ = [
     "DAC",
     "S_UNITS",
     "ZPETC",
+    "ActuationTimes",
     "ActuatorModel",
     "ActuatorResponse",
     "ActuatorStream",
@@ -439,6 +446,7 @@ __all__ = [
     "Transition",
     "TrueActuator",
     "WaveformError",
+    "actuation_times",
     "band_limited_noise",
     "block_cycles",
     "bode_figure",
@@ -498,6 +506,7 @@ __all__ = [
     "simulate_move",
     "speed_sweep",
     "start_iteration",
+    "with_lead_in",
     "with_reconstruction_filter",
     "write_excitation",
     "write_frequency_response",

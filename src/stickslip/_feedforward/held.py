@@ -617,7 +617,7 @@ def check_move_edges(
             f"the {what} for the {hold} hold starts before the record (input {u[0]:.3g} "
             f"{model.input_unit} at t = 0, not the rest input {u0:.3g}): the zeros of the held "
             "model outside the unit circle need pre-actuation; give the move more rest before "
-            "the motion (smoothing, or with_lead_in(trajectory, lead_in_s))"
+            "the motion (smoothing, or stickslip.with_lead_in(trajectory, lead_in_s))"
         )
     if post and abs(u[-1] - u1) > tolerance * peak:
         raise StickslipError(

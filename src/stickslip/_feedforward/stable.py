@@ -544,8 +544,8 @@ def _refuse_short_record(
             f"the {what} needs about {need:.3g} s of pre-actuation before the motion (input "
             f"{u[0]:.3g} {model.input_unit} at t = 0) but the record has {before:.3g} s of rest "
             f"before it; lengthen the pre-roll: add {math.ceil(need * 1e4) / 1e4:g} s to "
-            f"finite_move(..., settle_s=...) and move that rest ahead with "
-            f"with_lead_in(trajectory, {math.ceil(need * 1e4) / 1e4:g})"
+            f"stickslip.finite_move(..., settle_s=...) and move that rest ahead with "
+            f"stickslip.with_lead_in(trajectory, {math.ceil(need * 1e4) / 1e4:g})"
         )
     if abs(u_s[-1]) > tolerance * peak:
         raise StickslipError(
