@@ -159,3 +159,15 @@ def test_short_values():
     assert short((1,)) == "(1,)"
     assert short(1 - 2j) == "(1-2j)"
     assert len(short("x" * 500)) < 40
+
+
+def test_output_results_are_one_line():
+    m = ss.paper_model()
+    d = ss.looped_drive(
+        m, ss.Sawtooth(0.8), ss.ExactInverse(hold="zoh"), frequency_hz=180, amplitude=50,
+        sample_rate_hz=100_000,
+    )  # fmt: skip
+    q = ss.quantize(d.input, ss.DAC(amplifier_gain=15.0))
+    for x in (d, q):
+        text = repr(x)
+        assert "\n" not in text and len(text) < 300 and "array(" not in text

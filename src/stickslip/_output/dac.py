@@ -23,6 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._errors import InputLimitError, StickslipError
 from .._model.model import ActuatorModel
+from .._summary import summary_repr
 
 __all__ = ["DAC", "Quantized", "quantize", "with_reconstruction_filter"]
 
@@ -122,6 +123,9 @@ class Quantized:
     codes: NDArray[np.signedinteger]
     played: NDArray[np.float64]
     max_error: float
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def quantize(u: ArrayLike, dac: DAC) -> Quantized:

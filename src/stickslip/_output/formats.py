@@ -29,6 +29,7 @@ import scipy.io.wavfile
 from numpy.typing import NDArray
 
 from .._errors import StickslipError
+from .._summary import summary_repr
 from .dac import DAC
 
 __all__ = [
@@ -269,3 +270,6 @@ class CodeFile:
             wav_sample=self.wav_sample,
         )
         return {path: data, sidecar_path(path): (json.dumps(meta, indent=2) + "\n").encode()}
+
+    def __repr__(self) -> str:
+        return summary_repr(self)

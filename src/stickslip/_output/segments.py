@@ -36,6 +36,7 @@ from .._feedforward.core import Feedforward, feedforward
 from .._feedforward.held import HeldInverse
 from .._feedforward.limits import InputLimits
 from .._model.model import ActuatorModel
+from .._summary import summary_repr
 from .._waveform.spectral import sample_series
 from .._waveform.waveform import Smoothing, Trajectory, Waveform, periodic_trajectory
 
@@ -178,6 +179,9 @@ class LoopedDrive:
         """The ``[start, stop)`` of a segment as a slice."""
         a, b = self.segments[name]
         return slice(a, b)
+
+    def __repr__(self) -> str:
+        return summary_repr(self)
 
 
 def _guard_samples(model: ActuatorModel, method: FeedforwardMethod, fs: float) -> int:
