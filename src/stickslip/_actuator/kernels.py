@@ -149,6 +149,17 @@ def simulate_recursion(
 # or not) ran it, and a stream of blocks gives one call's results bit for bit.
 
 _CHUNK = 512
+
+
+def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
+    """A read-only view of ``a`` (no copy): numba types read-only and writable arrays apart,
+    so a kernel called with both compiles twice (3-8 s each on a cold cache); the inputs of
+    the big kernels are always passed read-only."""
+    if not a.flags.writeable:
+        return a
+    view = a.view()
+    view.flags.writeable = False
+    return view
 _TAPS = 3  # taps on up[k], up[k + 1], up[k + 2]
 
 
@@ -184,12 +195,12 @@ def _out(first, taps, ty, td, v0, v1, v2, yk, dyk, sy, sd):
 
 
 @numba.njit(cache=True, nogil=True)
-def _group1(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+def _group1(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a = _coefs(m, s)
     p0, q0 = w[s, 0], w[s, 1]
-    c0, off, n_upd = _u(c0), _u(off), _u(n_upd)
+    c0, n_upd = _u(c0), _u(n_upd)
     for i in range(_u(n_out)):
-        j, k = off + i, c0 + i
+        j, k = i, c0 + i
         y[k], dy[k] = _out(
             first, taps, ty, td, src[j], src[j + _u(1)], src[j + _u(2)], y[k], dy[k], p0, a[6] * q0
         )
@@ -199,12 +210,12 @@ def _group1(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
 
 
 @numba.njit(cache=True, nogil=True)
-def _group2(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+def _group2(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a, b = _coefs(m, s), _coefs(m, s + 1)
     p0, q0, p1, q1 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1]
-    c0, off, n_upd = _u(c0), _u(off), _u(n_upd)
+    c0, n_upd = _u(c0), _u(n_upd)
     for i in range(_u(n_out)):
-        j, k = off + i, c0 + i
+        j, k = i, c0 + i
         sy = p0 + p1
         sd = a[6] * q0 + b[6] * q1
         y[k], dy[k] = _out(
@@ -218,12 +229,12 @@ def _group2(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
 
 
 @numba.njit(cache=True, nogil=True)
-def _group3(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+def _group3(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a, b, c = _coefs(m, s), _coefs(m, s + 1), _coefs(m, s + 2)
     p0, q0, p1, q1, p2, q2 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1], w[s + 2, 0], w[s + 2, 1]
-    c0, off, n_upd = _u(c0), _u(off), _u(n_upd)
+    c0, n_upd = _u(c0), _u(n_upd)
     for i in range(_u(n_out)):
-        j, k = off + i, c0 + i
+        j, k = i, c0 + i
         sy = (p0 + p1) + p2
         sd = (a[6] * q0 + b[6] * q1) + c[6] * q2
         y[k], dy[k] = _out(
@@ -239,13 +250,13 @@ def _group3(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
 
 
 @numba.njit(cache=True, nogil=True)
-def _group4(m, w, s, src, off, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+def _group4(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a, b, c, d = _coefs(m, s), _coefs(m, s + 1), _coefs(m, s + 2), _coefs(m, s + 3)
     p0, q0, p1, q1 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1]
     p2, q2, p3, q3 = w[s + 2, 0], w[s + 2, 1], w[s + 3, 0], w[s + 3, 1]
-    c0, off, n_upd = _u(c0), _u(off), _u(n_upd)
+    c0, n_upd = _u(c0), _u(n_upd)
     for i in range(_u(n_out)):
-        j, k = off + i, c0 + i
+        j, k = i, c0 + i
         sy = (p0 + p1) + (p2 + p3)
         sd = (a[6] * q0 + b[6] * q1) + (c[6] * q2 + d[6] * q3)
         y[k], dy[k] = _out(
@@ -268,34 +279,40 @@ def _sections_kernel(m, groups, taps_y, taps_dy, u, pre, post, w, y, dy):
     lag = pre.shape[0]
     ty = (taps_y[0], taps_y[1], taps_y[2])
     td = (taps_dy[0], taps_dy[1], taps_dy[2])
-    taps = False
-    for j in range(_TAPS):
-        taps = taps or ty[j] != 0.0 or td[j] != 0.0
+    # taps and the first section of each group as values of plain types (not literals such
+    # as False or 0): a literal argument compiles the groups a second time
+    taps = (ty[0] != 0.0 or ty[1] != 0.0 or ty[2] != 0.0) or (
+        td[0] != 0.0 or td[1] != 0.0 or td[2] != 0.0
+    )
+    starts = np.zeros(groups.shape[0] + 1, dtype=np.int64)
+    for g in range(groups.shape[0]):
+        starts[g + 1] = starts[g] + groups[g]
     buf = np.empty(_CHUNK + _TAPS - 1)
     for c0 in range(0, n, _CHUNK):
         c1 = min(n, c0 + _CHUNK)
         size = c1 - c0
         base = c0 - lag  # index in u of up[c0]
+        # the chunk's input always goes through buf (a copy of 514 samples, ~3 % of the
+        # kernel's time): one type for the groups' source, so each group compiles once (reading
+        # u directly gave four specializations of each: 8 s more on a cold cache)
         if base >= 0 and base + size + _TAPS - 1 <= n:
-            src, off = u, base
+            for i in range(size + _TAPS - 1):
+                buf[i] = u[base + i]
         else:
             for i in range(size + _TAPS - 1):
                 j = base + i
                 buf[i] = pre[j + lag] if j < 0 else (u[j] if j < n else post[j - n])
-            src, off = buf, 0
         n_upd = size if c1 < n else size - 1  # no step after the last sample
-        s = 0
         for g in range(groups.shape[0]):
-            count = groups[g]
+            count, s = groups[g], starts[g]
             if count == 1:
-                _group1(m, w, s, src, off, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
+                _group1(m, w, s, buf, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
             elif count == 2:
-                _group2(m, w, s, src, off, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
+                _group2(m, w, s, buf, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
             elif count == 3:
-                _group3(m, w, s, src, off, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
+                _group3(m, w, s, buf, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
             else:
-                _group4(m, w, s, src, off, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
-            s += count
+                _group4(m, w, s, buf, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
 
 
 def section_groups(n_sections: int) -> NDArray[np.int64]:
@@ -328,7 +345,7 @@ def sections_recursion(
     out = np.empty((2, n))
     y, dy = out[0], out[1]
     w = np.array(w0, dtype=np.float64, order="C")
-    _sections_kernel(coefs, groups, taps_y, taps_dy, u, pre, post, w, y, dy)
+    _sections_kernel(coefs, groups, taps_y, taps_dy, _readonly(u), pre, post, w, y, dy)
     return y, dy, w
 
 
@@ -552,7 +569,7 @@ def inverse_stream(
     continues from this one): bit for bit the input of :func:`inverse_recursion` on the scaled
     derivatives of all blocks at once."""
     u = np.empty(raw.shape[1])
-    _inverse_stream_kernel(raw, not raw.flags.c_contiguous, params, r, state, u)
+    _inverse_stream_kernel(_readonly(raw), not raw.flags.c_contiguous, params, r, state, u)
     return u
 
 
