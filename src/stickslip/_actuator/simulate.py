@@ -130,20 +130,8 @@ def _pad_input(u: NDArray[np.float64], lag: int, count: int) -> NDArray[np.float
     The hold's cubic on the first and last intervals is then the one-sided cubic through the
     four end samples, so the 4th-order accuracy holds up to the ends.
     """
-    if u.size < 4:
-        return np.concatenate([np.full(lag, u[0]), u, np.full(count, u[-1])])
-
-    def extend(tail: list[float], k: int) -> list[float]:
-        out = []
-        for _ in range(k):
-            nxt = 4 * tail[-1] - 6 * tail[-2] + 4 * tail[-3] - tail[-4]
-            out.append(nxt)
-            tail = [*tail[1:], nxt]
-        return out
-
-    before = extend(list(u[3::-1]), lag)[::-1]
-    after = extend(list(u[-4:]), count)
-    return np.concatenate([before, u, after])
+    before, after = _pad_values(u, lag, count)
+    return np.concatenate([np.asarray(before, dtype=np.float64), u, after])
 
 
 def periodic_initial_state(

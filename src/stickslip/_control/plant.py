@@ -36,6 +36,7 @@ from .._device.friction import Coulomb
 from .._device.simulate import simulate_device
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
+from .._motor.motor import check_plants
 
 __all__ = ["ActuatorStream", "DevicePlant"]
 
@@ -250,14 +251,7 @@ class DevicePlant:
                 f"block-by-block simulation needs Coulomb friction, got {device.friction.name}: "
                 "simulate_device cannot carry LuGre's bristle state from one block to the next"
             )
-        if model.output_unit != "um":
-            raise StickslipError(
-                f"the device simulation needs the model's output in um, got {model.output_unit!r}"
-            )
-        if device.actuators is not None and actuator is not None:
-            raise StickslipError(
-                "the device lists its actuators' models; give those, or one true actuator, not both"
-            )
+        check_plants(device, model, actuator)
         if not math.isfinite(float(initial_position)):
             raise StickslipError(f"initial_position must be finite, got {initial_position!r}")
         plants = device.actuators if device.actuators is not None else (actuator or model,)

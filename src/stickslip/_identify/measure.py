@@ -717,6 +717,29 @@ def welch_segments(n: int, nperseg: int, noverlap: int) -> int:
     return 1 + (n - nperseg) // (nperseg - noverlap)
 
 
+def _records(
+    u: ArrayLike, y: ArrayLike, sample_rate_hz: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64], float]:
+    """The input and output records as finite 1-D float arrays of one length, and the
+    sample rate (Hz) as a positive float; refused in one line otherwise."""
+    try:
+        ua = np.asarray(u, dtype=float)
+        ya = np.asarray(y, dtype=float)
+    except (TypeError, ValueError):
+        raise StickslipError("input and output records must be numbers") from None
+    fs = float(sample_rate_hz)
+    if not (math.isfinite(fs) and fs > 0):
+        raise StickslipError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
+    if ua.ndim != 1 or ua.shape != ya.shape:
+        raise StickslipError(
+            f"input and output must be 1-D records of the same length, got shapes "
+            f"{ua.shape} and {ya.shape}"
+        )
+    if not (np.all(np.isfinite(ua)) and np.all(np.isfinite(ya))):
+        raise StickslipError("input and output records must be finite (no NaN or inf)")
+    return ua, ya, fs
+
+
 def estimate_frequency_response(
     u: ArrayLike,
     y: ArrayLike,
@@ -741,21 +764,7 @@ def estimate_frequency_response(
     ``band_hz`` (inclusive; default all but 0 Hz) where the input has power (S_uu above 1e-12
     of its largest value); ``source`` says how many segments were averaged.
     """
-    try:
-        ua = np.asarray(u, dtype=float)
-        ya = np.asarray(y, dtype=float)
-    except (TypeError, ValueError):
-        raise StickslipError("input and output records must be numbers") from None
-    fs = float(sample_rate_hz)
-    if not (math.isfinite(fs) and fs > 0):
-        raise StickslipError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
-    if ua.ndim != 1 or ua.shape != ya.shape:
-        raise StickslipError(
-            f"input and output must be 1-D records of the same length, got shapes "
-            f"{ua.shape} and {ya.shape}"
-        )
-    if not (np.all(np.isfinite(ua)) and np.all(np.isfinite(ya))):
-        raise StickslipError("input and output records must be finite (no NaN or inf)")
+    ua, ya, fs = _records(u, y, sample_rate_hz)
     n = ua.size
     if n < 16:
         raise StickslipError(f"records of {n} samples are too short; record at least 16")
@@ -857,21 +866,7 @@ def estimate_periodic_response(
     FrequencyResponseData
         One point per excited line; ``source`` says how many periods were used and dropped.
     """
-    try:
-        ua = np.asarray(u, dtype=float)
-        ya = np.asarray(y, dtype=float)
-    except (TypeError, ValueError):
-        raise StickslipError("input and output records must be numbers") from None
-    fs = float(sample_rate_hz)
-    if not (math.isfinite(fs) and fs > 0):
-        raise StickslipError(f"sample_rate_hz must be positive, got {sample_rate_hz!r}")
-    if ua.ndim != 1 or ua.shape != ya.shape:
-        raise StickslipError(
-            f"input and output must be 1-D records of the same length, got shapes "
-            f"{ua.shape} and {ya.shape}"
-        )
-    if not (np.all(np.isfinite(ua)) and np.all(np.isfinite(ya))):
-        raise StickslipError("input and output records must be finite (no NaN or inf)")
+    ua, ya, fs = _records(u, y, sample_rate_hz)
     if isinstance(period_samples, bool) or not isinstance(period_samples, int | np.integer):
         raise StickslipError(f"period_samples must be a whole number, got {period_samples!r}")
     per = int(period_samples)

@@ -215,6 +215,19 @@ class MotorTips:
         return summary_repr(self)
 
 
+def check_plants(device: Device, model: ActuatorModel, actuator: ActuatorModel | None) -> None:
+    """Refuse, in one line, a model whose output is not in um (the device's unit) and a true
+    ``actuator`` given although the device lists its own actuators' models."""
+    if model.output_unit != "um":
+        raise StickslipError(
+            f"the device simulation needs the model's output in um, got {model.output_unit!r}"
+        )
+    if device.actuators is not None and actuator is not None:
+        raise StickslipError(
+            "the device lists its actuators' models; give those, or one true actuator, not both"
+        )
+
+
 def motor_tips(
     device: Device,
     model: ActuatorModel,
@@ -229,14 +242,7 @@ def motor_tips(
     drive = Drive() if drive is None else drive
     model = as_model(model)
     meth = method_for(method, model) if isinstance(method, str) else method
-    if model.output_unit != "um":
-        raise StickslipError(
-            f"the device simulation needs the model's output in um, got {model.output_unit!r}"
-        )
-    if device.actuators is not None and actuator is not None:
-        raise StickslipError(
-            "the device lists its actuators' models; give those, or one true actuator, not both"
-        )
+    check_plants(device, model, actuator)
     plants: tuple[ActuatorModel | None, ...] = (
         device.actuators if device.actuators is not None else (actuator,)
     )
