@@ -160,6 +160,8 @@ def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
     view = a.view()
     view.flags.writeable = False
     return view
+
+
 _TAPS = 3  # taps on up[k], up[k + 1], up[k + 2]
 
 
