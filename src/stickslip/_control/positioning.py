@@ -72,6 +72,7 @@ from .._feedforward.core import (
     StickslipWarning,
     feedforward,
 )
+from .._figure import fixed_layout
 from .._model.model import ActuatorModel
 from .._motor.motor import Drive
 from .._studies.speedsweep import PAPER_FREQUENCIES_HZ
@@ -1716,6 +1717,6 @@ def move_figure(result: MoveResult, path: str | Any, *, title: str = "") -> None
             + (f"within tolerance at {ttt:.4g} s" if ttt is not None else result.status)
         )
     )
-    fig.tight_layout()
+    fixed_layout(fig)
     fig.savefig(path, dpi=110)
     plt.close(fig)

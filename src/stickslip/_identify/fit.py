@@ -46,6 +46,7 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from .._errors import ModelError, StickslipError
+from .._figure import fixed_layout
 from .._io import atomic_write_bytes
 from .._model.model import S_UNITS, ActuatorModel
 from .._summary import summary_repr
@@ -1098,7 +1099,7 @@ def bode_figure(
         ax.grid(True, which="both", alpha=0.3)
     if title:
         ax1.set_title(title)
-    fig.tight_layout()
+    fixed_layout(fig)
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     atomic_write_bytes(path, buf.getvalue(), force=force)

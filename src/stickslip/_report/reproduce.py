@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 
 from .._actuator.simulate import simulate
 from .._feedforward.core import DCGain, ExactInverse, Feedforward, PeriodicInverse, feedforward
+from .._figure import fixed_layout
 from .._io import staged_directory
 from .._model.model import ActuatorModel
 from .._model.paper import PAPER_MEASURED_MAX_ERROR_200HZ_UM, paper_lower_order_model, paper_model
@@ -135,7 +136,7 @@ def _fig_bode(model: ActuatorModel, low: ActuatorModel, path: Path) -> None:
     a1.set_title("Fig. 3: actuator frequency response")
     for a in (a1, a2):
         a.grid(True, which="both", alpha=0.3)
-    fig.tight_layout()
+    fixed_layout(fig)
     _png(fig, path)
 
 
@@ -161,7 +162,7 @@ def _fig_drives(case: TrackingCase, path: Path, unit_in: str, unit_out: str) -> 
     a1.set_title(f"Fig. 5: simulated inputs and outputs at {case.frequency_hz:g} Hz (from rest)")
     for a in (a1, a2):
         a.grid(True, alpha=0.3)
-    fig.tight_layout()
+    fixed_layout(fig)
     _png(fig, path)
 
 
@@ -178,7 +179,7 @@ def _fig_errors(cases: list[TrackingCase], path: Path, unit_out: str) -> None:
         a.grid(True, alpha=0.3)
         a.legend(loc="upper right")
     np.atleast_1d(axes)[-1].set_xlabel("time (ms)")
-    fig.tight_layout()
+    fixed_layout(fig, gap_in=0.55)
     _png(fig, path)
 
 
@@ -194,7 +195,7 @@ def _fig_scan(scan: dict[str, Any], path: Path, unit_out: str) -> None:
     a.set_title("Simulated maximum tracking error vs driving frequency")
     a.grid(True, which="both", alpha=0.3)
     a.legend()
-    fig.tight_layout()
+    fixed_layout(fig)
     _png(fig, path)
 
 
@@ -483,7 +484,7 @@ def _fig_positioning(moves: dict[str, Any], path: Path) -> None:
     )
     a.grid(True, which="both", alpha=0.3)
     a.legend()
-    fig.tight_layout()
+    fixed_layout(fig)
     _png(fig, path)
 
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from .._errors import StickslipError
 from .._feedforward.core import METHODS, InputLimits
+from .._figure import fixed_layout
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive
 from .._motor.parameters import MOTOR_AXES
@@ -393,7 +394,7 @@ def plot_speed(
     ax.set_title(title or "Speed against driving frequency (Fig. 8 style)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
+    fixed_layout(fig)
     fig.savefig(Path(path), dpi=110)
     plt.close(fig)
 
