@@ -155,3 +155,22 @@ def test_reproduce_refuses_before_work_without_matplotlib(tmp_path):
 @pytest.mark.parametrize("extra", ["plot", "control"])
 def test_readme_names_the_extras(extra):
     assert f"stickslip[{extra}]" in (ROOT / "README.md").read_text()
+
+
+def test_every_module_names_its_public_surface() -> None:
+    """Every module of the package has ``__all__``, and each name in it is defined there."""
+    import importlib
+    import pkgutil
+
+    missing, unknown = [], []
+    for info in pkgutil.walk_packages(ss.__path__, "stickslip."):
+        if info.name.endswith("__main__"):
+            continue
+        mod = importlib.import_module(info.name)
+        names = getattr(mod, "__all__", None)
+        if names is None:
+            missing.append(info.name)
+            continue
+        unknown += [f"{info.name}.{n}" for n in names if not hasattr(mod, n)]
+    assert not missing, f"modules without __all__: {missing}"
+    assert not unknown, f"names in __all__ that the module does not define: {unknown}"

@@ -25,3 +25,11 @@ class InputLimitError(StickslipError):
         super().__init__(message)
         self.size = size
         self.time_s = time_s
+
+
+__all__ = [
+    "InputLimitError",
+    "ModelError",
+    "StickslipError",
+    "WaveformError",
+]

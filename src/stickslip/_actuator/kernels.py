@@ -594,3 +594,15 @@ def slew_limit(u: NDArray[np.float64], max_step: float) -> NDArray[np.float64]:
     if u.size:
         _slew_kernel(u, float(max_step), out)
     return out
+
+
+__all__ = [
+    "inverse_params",
+    "inverse_recursion",
+    "inverse_state",
+    "inverse_stream",
+    "section_groups",
+    "sections_recursion",
+    "simulate_recursion",
+    "slew_limit",
+]

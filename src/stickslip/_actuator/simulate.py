@@ -465,3 +465,13 @@ def _simulate_reference(
     for arr in (t, y, dy, x_end):
         arr.setflags(write=False)
     return ActuatorResponse(t_s=t, y=y, dy=dy, final_state=x_end, unit=model.output_unit, hold=hold)
+
+
+__all__ = [
+    "ActuatorResponse",
+    "Hold",
+    "periodic_initial_state",
+    "polynomial_hold",
+    "quintic_hermite_weights",
+    "simulate",
+]

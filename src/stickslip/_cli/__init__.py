@@ -1,1 +1,3 @@
 """The ``stickslip`` command line."""
+
+__all__: list[str] = []

@@ -122,3 +122,10 @@ def run(args: argparse.Namespace) -> int:
     save_device(res.device, args.output, drive=res.drive, calibration=calib, force=args.force)
     print(f"wrote {args.output}")
     return 0
+
+
+__all__ = [
+    "DEFAULT_FREE_CLI",
+    "add_parser",
+    "run",
+]

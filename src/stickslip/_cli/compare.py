@@ -94,3 +94,9 @@ def run(args: argparse.Namespace) -> int:
             plot_compare(rows, str(tmp / "compare.png"))
     print(f"wrote {args.out / 'compare.csv'}, compare.json" + (", compare.png" if drawn else ""))
     return 0
+
+
+__all__ = [
+    "add_parser",
+    "run",
+]

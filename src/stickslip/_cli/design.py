@@ -61,3 +61,9 @@ def run(args: argparse.Namespace) -> int:
             (tmp / "design.csv").write_text(speeds_csv(list(res.rows)))
         print(f"wrote {args.out / 'design.json'} and {args.out / 'design.csv'}")
     return 0
+
+
+__all__ = [
+    "add_parser",
+    "run",
+]

@@ -149,3 +149,10 @@ def run(args: argparse.Namespace) -> int:
 
 def band_text(band: tuple[float, float]) -> str:
     return f"{band[0]:g}-{band[1]:g} Hz"
+
+
+__all__ = [
+    "add_parser",
+    "band_text",
+    "run",
+]

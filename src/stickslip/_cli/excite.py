@@ -97,3 +97,9 @@ def run(args: argparse.Namespace) -> int:
         f"{exc.u.max():.4g}], crest factor {exc.crest_factor:.3f}"
     )
     return 0
+
+
+__all__ = [
+    "add_parser",
+    "run",
+]

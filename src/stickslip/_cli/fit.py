@@ -160,3 +160,9 @@ def run(args: argparse.Namespace) -> int:
             written = write_report(ident, tmp)
         print(f"wrote {' and '.join(str(args.report / name) for name in written)}")
     return 0
+
+
+__all__ = [
+    "add_parser",
+    "run",
+]

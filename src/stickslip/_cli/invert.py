@@ -269,3 +269,13 @@ def run(args: argparse.Namespace) -> int:
         f"{r['max_tracking_error']:.3g} {model.output_unit}"
     )
     return 0
+
+
+__all__ = [
+    "add_method_options",
+    "add_parser",
+    "add_waveform_options",
+    "run",
+    "smoothing_from",
+    "waveform_from",
+]

@@ -89,3 +89,9 @@ def run(args: argparse.Namespace) -> int:
     report = iterate_step(args.state, args.measured, init=setup, force=args.force)
     print(report.summary())
     return 0
+
+
+__all__ = [
+    "add_parser",
+    "run",
+]

@@ -111,3 +111,11 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
+
+__all__ = [
+    "COMMANDS",
+    "Terminated",
+    "build_parser",
+    "main",
+    "sigterm_as_exception",
+]

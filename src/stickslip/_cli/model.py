@@ -53,3 +53,9 @@ def run(args: argparse.Namespace) -> int:
         save_model(model, args.export, force=args.force)
         print(f"wrote {args.export}")
     return 0
+
+
+__all__ = [
+    "add_parser",
+    "run",
+]

@@ -169,3 +169,11 @@ def run(args: argparse.Namespace) -> int:
         )
     print(f"wrote {args.out / 'montecarlo.json'}")
     return 0
+
+
+__all__ = [
+    "DEFAULTS",
+    "OUTPUTS",
+    "add_parser",
+    "run",
+]

@@ -275,3 +275,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"stickslip move: the move did not settle: {res.status}", file=sys.stderr)
         return 1
     return 0
+
+
+__all__ = [
+    "COMPARE_FILE",
+    "OUTPUTS",
+    "add_parser",
+    "run",
+]

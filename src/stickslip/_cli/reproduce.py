@@ -24,3 +24,9 @@ def run(args: argparse.Namespace) -> int:
         f"inverse {t['200']['inverse']['max_error']:.3g} um; report: {args.out / 'report.html'}"
     )
     return 0
+
+
+__all__ = [
+    "add_parser",
+    "run",
+]

@@ -76,3 +76,9 @@ def run(args: argparse.Namespace) -> int:
     atomic_write_text(args.output, buf.getvalue(), force=args.force)
     print(f"wrote {args.output}: {y.size} samples, output in {model.output_unit}")
     return 0
+
+
+__all__ = [
+    "add_parser",
+    "run",
+]

@@ -245,3 +245,15 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
     return 0
+
+
+__all__ = [
+    "DEFAULT_FREQUENCIES",
+    "DEFAULT_INPUT_RANGE",
+    "DEFAULT_METHODS",
+    "OUTPUTS",
+    "add_parser",
+    "limits_given",
+    "refuse_other_request",
+    "run",
+]

@@ -1,1 +1,3 @@
 """Control on the real device: inversion-based iterative control."""
+
+__all__: list[str] = []

@@ -4,3 +4,5 @@ dispatches to a scheme), one module of kernels per friction family (coulomb.py, 
 result and its cycle metrics (result.py), shared compiled helpers (numerics.py) and argument
 checks (checks.py).
 """
+
+__all__: list[str] = []

@@ -953,3 +953,26 @@ def welch_segment_for_band(f_lo_hz: float, sample_rate_hz: float, n_samples: int
         return min(1 << max(3, math.floor(math.log2(max(n / 4, 8)))), n)
     want = 1 << max(3, math.ceil(math.log2(4.0 * sample_rate_hz / f_lo_hz)))
     return min(want, cap, n)
+
+
+__all__ = [
+    "ACCEPTED_LAYOUTS",
+    "DELIMITERS",
+    "FREQUENCY_RESPONSE_COLUMNS",
+    "HEADER_ALIASES",
+    "SAMPLING_TOLERANCE",
+    "TIME_RECORD_COLUMNS",
+    "FrequencyResponseData",
+    "Layout",
+    "PhaseUnit",
+    "TimeRecords",
+    "estimate_frequency_response",
+    "estimate_periodic_response",
+    "frequency_response_csv",
+    "parse_column_map",
+    "read_frequency_response",
+    "read_time_records",
+    "welch_segment_for_band",
+    "welch_segments",
+    "write_frequency_response",
+]

@@ -360,3 +360,14 @@ def random_actuator(
     )
     f = np.geomspace(max(10.0, modes[0] / 10), min(2.5 * modes[-1], 20_000.0), n_points)
     return model, f
+
+
+__all__ = [
+    "Identification",
+    "identify",
+    "noise_weight",
+    "parse_roots",
+    "random_actuator",
+    "synthetic_measurement",
+    "write_report",
+]

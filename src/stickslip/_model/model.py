@@ -939,3 +939,16 @@ def _cascade_realization(
         d=float(d),
     )
     return ss, [len(ps) for _, ps in sections]
+
+
+__all__ = [
+    "GAIN_RANGE",
+    "MAX_ORDER",
+    "ROOT_RANGE_RAD_S",
+    "S_UNITS",
+    "ActuatorModel",
+    "DiscreteModel",
+    "StateSpace",
+    "as_model",
+    "invariant_zeros",
+]

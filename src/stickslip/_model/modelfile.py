@@ -173,3 +173,13 @@ def save_model(model: ActuatorModel, path: str | os.PathLike[str], *, force: boo
 def paper_model_path() -> Path:
     """Path of the shipped model file of the paper's Table I model."""
     return Path(str(resources.files("stickslip") / "data" / "paper_model.toml"))
+
+
+__all__ = [
+    "load_model",
+    "model_from_dict",
+    "model_to_dict",
+    "model_to_toml",
+    "paper_model_path",
+    "save_model",
+]

@@ -89,3 +89,19 @@ def paper_state_space_model() -> ActuatorModel:
     return ActuatorModel.from_state_space(
         PAPER_A, PAPER_B, PAPER_C, 0.0, s_unit="rad/ms", name="paper Eq. (5)"
     )
+
+
+__all__ = [
+    "PAPER_A",
+    "PAPER_B",
+    "PAPER_C",
+    "PAPER_GAIN",
+    "PAPER_MEASURED_MAX_ERROR_200HZ_UM",
+    "PAPER_POLES",
+    "PAPER_ZEROS",
+    "PHASE_COMPENSATING_POLES",
+    "PHASE_COMPENSATING_ZEROS",
+    "paper_lower_order_model",
+    "paper_model",
+    "paper_state_space_model",
+]

@@ -349,3 +349,16 @@ def paper_device_path() -> Path:
 def paper_speeds_path() -> Path:
     """The paper's reported speeds (Sec. III-C, Fig. 8) as a speed CSV."""
     return Path(str(resources.files("stickslip") / "data" / "paper_speeds.csv"))
+
+
+__all__ = [
+    "device_from_dict",
+    "device_to_dict",
+    "device_to_toml",
+    "drive_from_dict",
+    "drive_to_dict",
+    "load_device",
+    "paper_device_path",
+    "paper_speeds_path",
+    "save_device",
+]

@@ -939,3 +939,23 @@ def reproduce(
 
 def print_progress(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
+
+
+__all__ = [
+    "Analysis",
+    "ReproduceSettings",
+    "TrackingCase",
+    "analysis",
+    "assemble_metrics",
+    "compute_metrics",
+    "identification_section",
+    "positioning_method",
+    "positioning_of",
+    "positioning_section",
+    "print_progress",
+    "reproduce",
+    "speed_section",
+    "steady_state_output",
+    "tracking_case",
+    "tracking_cases",
+]

@@ -394,3 +394,16 @@ def calibrate(
         elapsed_s=time.perf_counter() - t0,
         threshold=threshold,
     )
+
+
+__all__ = [
+    "DEFAULT_FREE",
+    "KINETIC_RATIO",
+    "METHOD_NAMES",
+    "CalibrationResult",
+    "SpeedData",
+    "calibrate",
+    "read_speeds",
+    "speeds_csv",
+    "write_speeds",
+]

@@ -2,3 +2,5 @@
 of motors. ``tasks`` (ids, grids, results), ``folder`` (journal, request record, lock),
 ``engine`` (settings and running; the names of both others too).
 """
+
+__all__: list[str] = []

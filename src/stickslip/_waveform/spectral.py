@@ -110,3 +110,10 @@ def harmonic_count(period_s: float, sample_rate_hz: float) -> int:
     """Largest harmonic index strictly below the Nyquist frequency."""
     k = math.floor(sample_rate_hz * period_s / 2 - 1e-9)
     return max(k, 0)
+
+
+__all__ = [
+    "Spectrum",
+    "harmonic_count",
+    "sample_series",
+]

@@ -843,3 +843,25 @@ def _make(
         waveform=waveform.name,
         settings=settings,
     )
+
+
+__all__ = [
+    "WAVEFORMS",
+    "Cycloidal",
+    "Direction",
+    "FilterKind",
+    "Hybrid",
+    "Parabolic",
+    "Samples",
+    "Sawtooth",
+    "Segment",
+    "Smoothing",
+    "Trajectory",
+    "Waveform",
+    "cycle_transform",
+    "cycle_values",
+    "finite_move",
+    "periodic_trajectory",
+    "required_sample_rate_hz",
+    "segment_transform",
+]
