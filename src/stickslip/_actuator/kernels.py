@@ -294,9 +294,9 @@ def _sections_kernel(m, groups, taps_y, taps_dy, u, pre, post, w, y, dy):
         c1 = min(n, c0 + _CHUNK)
         size = c1 - c0
         base = c0 - lag  # index in u of up[c0]
-        # the chunk's input always goes through buf (a copy of 514 samples, ~3 % of the
-        # kernel's time): one type for the groups' source, so each group compiles once (reading
-        # u directly gave four specializations of each: 8 s more on a cold cache)
+        # the chunk's input always goes through buf (a copy of 514 samples, small next to the
+        # sections' work; bench_actuator's ratio to sosfilt): one type for the groups' source,
+        # so each group compiles once (reading u directly gave four specializations of each)
         if base >= 0 and base + size + _TAPS - 1 <= n:
             for i in range(size + _TAPS - 1):
                 buf[i] = u[base + i]
