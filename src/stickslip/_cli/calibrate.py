@@ -4,14 +4,23 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 from pathlib import Path
 from typing import Any
 
 from .._device.friction import FRICTION_LAWS
-from .._errors import StickslipError
-from .._io import check_new
-from .common import cycles, load_model_arg, positive
+from .common import (
+    check_outputs,
+    cycles,
+    from_stdin,
+    info,
+    input_file,
+    load_model_arg,
+    output_file,
+    positive,
+    progress_printer,
+    write_output,
+    written,
+)
 
 DEFAULT_FREE_CLI = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_m")
 
@@ -39,15 +48,19 @@ def _start_device(path: Path | None, friction: str | None) -> tuple[Any, Any]:
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     c = sub.add_parser("calibrate", help="fit device parameters to a measured speed curve")
     c.add_argument(
-        "speeds", type=Path, help="speed CSV: frequency_hz,method,speed[,weight,relation]"
+        "speeds", type=input_file, help="speed CSV: frequency_hz,method,speed[,weight,relation]"
     )
-    c.add_argument("-o", "--output", required=True, type=Path, help="device file to write (TOML)")
+    c.add_argument(
+        "-o", "--output", required=True, type=output_file, help="device file to write (TOML)"
+    )
     c.add_argument(
         "--device",
-        type=Path,
+        type=input_file,
         help="start device file; default: the paper-like disk with Coulomb friction",
     )
-    c.add_argument("--model", type=Path, help="actuator model file; default: the paper's model")
+    c.add_argument(
+        "--model", type=input_file, help="actuator model file; default: the paper's model"
+    )
     c.add_argument(
         "--friction",
         choices=list(FRICTION_LAWS),
@@ -56,26 +69,26 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_argument(
         "--free",
         default=",".join(DEFAULT_FREE_CLI),
-        help="comma-separated parameters to fit (default %(default)s; also amplitude, "
-        "duty, cutoff_hz)",
+        help="comma-separated parameters to fit (also amplitude, duty, cutoff_hz)",
     )
     c.add_argument(
         "--threshold",
         type=positive("threshold"),
-        help="measurement threshold: |speed| below it was reported as 0 (paper: 0.035)",
+        help="measurement threshold: |speed| below it was reported as 0 (paper: 0.035; "
+        "default: none)",
     )
-    c.add_argument("--max-evaluations", type=cycles, default=400)
+    c.add_argument(
+        "--max-evaluations", type=cycles, default=400, help="most simulations the fit may run"
+    )
     c.add_argument("--force", action="store_true", help="overwrite an existing output")
     return c
 
 
 def run(args: argparse.Namespace) -> int:
-    from .._motor.devicefile import save_device
+    from .._motor.devicefile import device_to_toml
     from .._studies.calibrate import calibrate, read_speeds
 
-    check_new([args.output], force=args.force)
-    if not args.output.absolute().parent.exists():
-        raise StickslipError(f"folder {args.output.parent} does not exist; create it first")
+    check_outputs(args.output, force=args.force)
     data = read_speeds(args.speeds)
     model = load_model_arg(args.model)
     device, drive = _start_device(args.device, args.friction)
@@ -88,26 +101,26 @@ def run(args: argparse.Namespace) -> int:
         free=free,
         threshold=args.threshold,
         max_evaluations=args.max_evaluations,
-        progress=lambda msg: print(f"  {msg}", file=sys.stderr, flush=True),
+        progress=progress_printer(),
     )
     unit = device.speed_unit
-    print(
+    info(
         f"{'frequency_hz':>12} {'method':>8} {'rel':>3} {'measured':>10} {'fitted':>10} "
         f"{'residual':>10}  ({unit})"
     )
     for p in res.points:
-        print(
+        info(
             f"{p['frequency_hz']:12g} {p['method']:>8} {p['relation']:>3} {p['measured']:10.4f} "
             f"{p['fitted']:10.4f} {p['residual']:10.4f}"
         )
-    print(
+    info(
         f"rms residual {res.rms_residual:.4g} {unit} after {res.evaluations} evaluations "
         f"({res.elapsed_s:.1f} s)"
     )
     for k, v in res.fitted.items():
-        print(f"  {k} = {v:.6g} (start {res.initial[k]:.6g})")
+        info(f"  {k} = {v:.6g} (start {res.initial[k]:.6g})")
     calib = {
-        "data": str(args.speeds),
+        "data": "<stdin>" if from_stdin(args.speeds) else str(args.speeds),
         "threshold": args.threshold,
         "free": list(free),
         "rms_residual": res.rms_residual,
@@ -119,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
         "fitted": [p["fitted_raw"] for p in res.points],
         "residual": [p["residual"] for p in res.points],
     }
-    save_device(res.device, args.output, drive=res.drive, calibration=calib, force=args.force)
-    print(f"wrote {args.output}")
+    text = device_to_toml(res.device, drive=res.drive, calibration=calib)
+    write_output(args.output, text, force=args.force)
+    info(f"wrote {written([args.output])}")
     return 0

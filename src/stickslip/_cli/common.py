@@ -1,5 +1,26 @@
 """What the commands share: argument types, option groups, the model, the input limits, the
-sweep engine settings and the output folder."""
+sweep engine settings, the output folder, and the conventions of every command's input and
+output (the console: summaries, ``--quiet``/``--verbose``, ``-`` for stdin and stdout).
+
+The conventions, for every command:
+
+- Options go after the command name (``stickslip fit FRF.csv --quiet ...``), ``--quiet`` and
+  ``--verbose`` too; ``stickslip --help`` lists the commands, ``stickslip COMMAND --help`` every
+  option with its default.
+- A file the command reads (an argument or option of type :func:`input_file`) may be ``-``:
+  standard input, read once before the command starts (one input per run).
+- A CSV (or model/device file) the command writes (an option of type :func:`output_file`) may be
+  ``-``: it goes to standard output, and nothing else does: the summary then goes to stderr.
+  A JSON sidecar that sits next to the file (``invert``, ``excite``, ``export``) is then not
+  written; a note on stderr says so (give a file name to have both).
+- The summary lines (:func:`info`) are printed once the command has finished, so every file is
+  written before anything is printed; ``--quiet`` drops them and the progress, ``--verbose``
+  adds the settings and the time taken on stderr (:func:`detail`). Errors and warnings always
+  go to stderr.
+- A reader that closes the pipe early (``stickslip fit ... | head -3``) ends the command quietly
+  with exit code 141 (128 + SIGPIPE, what a shell reports for a command killed by a broken
+  pipe); the files are written by then.
+"""
 
 from __future__ import annotations
 
@@ -7,8 +28,12 @@ import argparse
 import contextlib
 import json
 import math
+import os
 import re
-from collections.abc import Iterator, Sequence
+import sys
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -16,33 +41,114 @@ from .._errors import StickslipError
 
 __all__ = [
     "NOT_GIVEN",
+    "STDIO",
+    "HelpFormatter",
     "Parser",
     "axis_option",
+    "check_outputs",
+    "console_options",
     "cycles",
+    "detail",
     "device_and_drive",
     "device_options",
+    "display_name",
     "duty",
     "engine_from",
     "engine_options",
+    "from_stdin",
+    "info",
+    "input_file",
     "input_range",
+    "is_stdout",
     "limit_options",
     "limits_from",
     "load_model_arg",
     "method_options",
     "method_settings",
+    "note",
+    "output_file",
     "parse_band",
     "positive",
     "prepare_out",
+    "quiet",
+    "write_output",
 ]
 
 
+#: The file name that means standard input (a file read) or standard output (a file written).
+STDIO = "-"
+
+
+def input_file(text: str) -> Path:
+    """The type of an argument or option naming a file the command reads; ``-`` is stdin."""
+    if text == "":
+        raise argparse.ArgumentTypeError("the file name is empty; give a path, or - for stdin")
+    return Path(text)
+
+
+def output_file(text: str) -> Path:
+    """The type of an option naming a file the command writes; ``-`` is stdout."""
+    if text == "":
+        raise argparse.ArgumentTypeError("the file name is empty; give a path, or - for stdout")
+    return Path(text)
+
+
+def is_stdout(path: Path | None) -> bool:
+    """Whether an output option is ``-`` (standard output)."""
+    return path is not None and str(path) == STDIO
+
+
+def _show(value: Any) -> str:
+    """A default as the command line writes it (``-150:150``, ``0.8``, ``a,b``)."""
+    if isinstance(value, bool):
+        return str(value).lower()
+    if isinstance(value, float):
+        return f"{value:g}"
+    if isinstance(value, tuple) and len(value) == 2 and all(isinstance(v, float) for v in value):
+        return f"{value[0]:g}:{value[1]:g}"
+    if isinstance(value, (list, tuple)):
+        return ",".join(_show(v) for v in value)
+    return str(value)
+
+
+def shown_default(action: argparse.Action) -> str | None:
+    """The default the help shows for ``action`` (None: an option that is off, or whose
+    absence its help describes in words)."""
+    d = action.default
+    if d is None or d is False or d is NOT_GIVEN or d == argparse.SUPPRESS:
+        return None
+    if isinstance(action, (argparse._HelpAction, argparse._VersionAction)):
+        return None
+    return _show(d)
+
+
+class HelpFormatter(argparse.HelpFormatter):
+    """The help of every command: each option's default shown as ``(default: X)``, and
+    ``- for stdin`` / ``- for stdout`` on the files that take it."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if text == argparse.SUPPRESS:
+            return text
+        if action.type is input_file:
+            text += " (- for stdin)"
+        elif action.type is output_file:
+            text += " (- for stdout)"
+        shown = shown_default(action)
+        if shown is not None and "%(default)" not in text:
+            text += " (default: " + shown.replace("%", "%%") + ")"
+        return text
+
+
 class Parser(argparse.ArgumentParser):
-    """An argument parser whose errors say where to look, and that takes values starting with
-    a minus and a digit as values: argparse treats ``-94.248,-94.248`` or ``-150:150`` (a
-    list or a range, not a plain number) as an unknown option, so ``--fixed-zeros
-    -94.248,-94.248`` failed with "expected one argument"."""
+    """An argument parser whose errors say where to look, whose help shows every default
+    (:class:`HelpFormatter`), and that takes values starting with a minus and a digit as
+    values: argparse treats ``-94.248,-94.248`` or ``-150:150`` (a list or a range, not a
+    plain number) as an unknown option, so ``--fixed-zeros -94.248,-94.248`` failed with
+    "expected one argument"."""
 
     def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", HelpFormatter)
         super().__init__(*args, **kwargs)
         # no option of ours starts with a minus and a digit, so such a word is always a value
         self._negative_number_matcher = re.compile(r"^-\.?\d")
@@ -103,13 +209,22 @@ def limit_options(p: argparse.ArgumentParser) -> None:
         "--input-range",
         type=input_range,
         default=(-150.0, 150.0),
-        help="amplifier range LOW:HIGH in the input unit (default -150:150), or none",
+        help="amplifier range LOW:HIGH in the input unit, or none",
     )
     p.add_argument(
         "--slew-rate",
         type=positive("slew rate"),
-        help="amplifier slew-rate limit, input unit per s",
+        help="amplifier slew-rate limit, input unit per s (default: none)",
     )
+
+
+def resumable_limits(p: argparse.ArgumentParser, default: tuple[float, float]) -> None:
+    """Leave ``--input-range`` unset when not given (:data:`NOT_GIVEN`), so that a resume
+    takes the recorded one; its help says so."""
+    p.set_defaults(input_range=NOT_GIVEN)
+    for a in p._actions:
+        if a.dest == "input_range":
+            a.help = f"{a.help} (default: {_show(default)} for a new run; on a resume, as recorded)"
 
 
 def method_options(p: argparse.ArgumentParser, *, skip: tuple[str, ...] = ()) -> None:
@@ -146,9 +261,11 @@ def axis_option(axis: str) -> str:
 
 def device_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
-        "--device", type=Path, help="device file (TOML); default: the calibrated paper device"
+        "--device", type=input_file, help="device file (TOML); default: the calibrated paper device"
     )
-    p.add_argument("--model", type=Path, help="actuator model file; default: the paper's model")
+    p.add_argument(
+        "--model", type=input_file, help="actuator model file; default: the paper's model"
+    )
     limit_options(p)
 
 
@@ -156,7 +273,7 @@ def engine_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scheduler", help="Dask scheduler address, e.g. tcp://HOST:8786")
     p.add_argument("--workers", type=cycles, help="local worker processes (default: all cores)")
     p.add_argument("--serial", action="store_true", help="run in this process, one by one")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (as --quiet)")
 
 
 def load_model_arg(path: Path | None, lower: bool = False) -> Any:
@@ -189,7 +306,7 @@ def engine_from(args: argparse.Namespace) -> Any:
         executor="serial" if args.serial else ("dask" if args.scheduler else "processes"),
         scheduler=args.scheduler,
         workers=args.workers,
-        progress=not args.no_progress,
+        progress=not (args.no_progress or quiet()),
     )
 
 
@@ -265,3 +382,224 @@ def parse_band(text: str | None) -> tuple[float, float] | None:
     if not (math.isfinite(lo) and math.isfinite(hi) and 0 <= lo < hi):
         raise StickslipError(f"band needs 0 <= LOW < HIGH, got {text!r}")
     return lo, hi
+
+
+# ------------------------------------------------------------------------------- the console
+@dataclass
+class _Console:
+    """What one run of a command prints, and where (set up by ``main`` for each run)."""
+
+    prog: str = "stickslip"
+    quiet: bool = False
+    verbose: bool = False
+    #: standard output carries a file (``-o -``): the summary goes to stderr
+    stdout_data: bool = False
+    #: summary lines, printed when the command has finished
+    lines: list[str] = field(default_factory=list)
+    #: the file standard input was copied to (``-`` as an input), and its path as given
+    stdin_copy: Path | None = None
+
+
+_console = _Console()
+
+
+def console_options(p: argparse.ArgumentParser) -> None:
+    """``--quiet`` and ``--verbose``, on every command (after the command name)."""
+    g = p.add_argument_group("messages")
+    x = g.add_mutually_exclusive_group()
+    x.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="print no summary and no progress (errors and warnings still go to stderr)",
+    )
+    x.add_argument(
+        "-v",
+        "--verbose",
+        action="store_true",
+        help="also print the settings and the time taken, on stderr",
+    )
+
+
+def start_console(prog: str, *, quiet: bool = False, verbose: bool = False) -> None:
+    """A fresh console for one run of a command."""
+    global _console
+    _console = _Console(prog=prog, quiet=quiet, verbose=verbose)
+
+
+def quiet() -> bool:
+    """Whether ``--quiet`` was given (no summary, no progress)."""
+    return _console.quiet
+
+
+def info(text: str) -> None:
+    """A summary line: printed when the command has finished (after its files are written), on
+    stdout, or on stderr when stdout carries a file; dropped with ``--quiet``."""
+    _console.lines.append(text)
+
+
+def detail(text: str) -> None:
+    """A line only ``--verbose`` prints (settings, timings), on stderr, now."""
+    if _console.verbose:
+        print(f"{_console.prog}: {text}", file=sys.stderr, flush=True)
+
+
+def note(text: str) -> None:
+    """A notice about the outputs (e.g. a sidecar not written), on stderr, now; dropped with
+    ``--quiet``."""
+    if not _console.quiet:
+        print(f"{_console.prog}: note: {text}", file=sys.stderr, flush=True)
+
+
+def progress_printer() -> Any:
+    """A progress callback printing on stderr, or None with ``--quiet``."""
+    if _console.quiet:
+        return None
+    return lambda msg: print(f"  {msg}", file=sys.stderr, flush=True)
+
+
+def flush_summary() -> None:
+    """Print the summary lines collected by :func:`info` (``main`` calls it at the end)."""
+    lines, _console.lines = _console.lines, []
+    if _console.quiet or not lines:
+        return
+    stream = sys.stderr if _console.stdout_data else sys.stdout
+    stream.write("\n".join(lines) + "\n")
+    stream.flush()
+
+
+def write_output(path: Path, data: bytes | str, *, force: bool) -> None:
+    """Write one output: atomically to a file, or to stdout when ``path`` is ``-``."""
+    write_outputs(path, data, force=force)
+
+
+def check_outputs(path: Path, sidecars: Sequence[Path] = (), *, force: bool) -> None:
+    """Refuse outputs that cannot be written (see :func:`stickslip._io.check_new`) before any
+    work; ``-`` (stdout) is always writable and then has no sidecars."""
+    from .._io import check_new
+
+    check_new([] if is_stdout(path) else [path, *sidecars], force=force)
+
+
+def write_outputs(
+    path: Path,
+    data: bytes | str,
+    sidecars: Mapping[Path, bytes | str] | None = None,
+    *,
+    force: bool,
+) -> list[Path]:
+    """Write a file and its sidecars together (atomically, all or none); with ``path`` ``-``
+    the file goes to stdout and the sidecars are not written (a note says so). Returns the
+    files written (``-`` for stdout)."""
+    from .._io import write_files_atomically
+
+    def raw(d: bytes | str) -> bytes:
+        return d.encode("utf-8") if isinstance(d, str) else d
+
+    sidecars = dict(sidecars or {})
+    if is_stdout(path):
+        if sidecars:
+            names = ", ".join(p.suffix.lstrip(".").upper() or p.name for p in sidecars)
+            note(
+                f"-o - writes the file to stdout only; its {names} sidecar is not written "
+                "(give -o FILE to have both)"
+            )
+        _console.stdout_data = True
+        sys.stdout.flush()
+        sys.stdout.buffer.write(raw(data))
+        sys.stdout.buffer.flush()
+        return [path]
+    files = {path: raw(data), **{p: raw(d) for p, d in sidecars.items()}}
+    write_files_atomically(files, force=force)
+    return list(files)
+
+
+def written(paths: Sequence[Path]) -> str:
+    """The outputs as a summary names them (``stdout`` for ``-``)."""
+    return " and ".join("stdout" if is_stdout(p) else str(p) for p in paths)
+
+
+def from_stdin(path: Path | None) -> bool:
+    """Whether an input came from ``-`` (stdin)."""
+    c = _console.stdin_copy
+    return path is not None and c is not None and Path(path) == c
+
+
+def display_name(path: Path) -> str:
+    """An input's name as a user gave it (``<stdin>`` for ``-``)."""
+    return "<stdin>" if from_stdin(path) else path.name
+
+
+def stdin_inputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[str]:
+    """The destinations of ``args`` whose file (type :func:`input_file`) is ``-``."""
+    found = []
+    for a in parser._actions:
+        if a.type is not input_file:
+            continue
+        value = getattr(args, a.dest, None)
+        values = value if isinstance(value, list) else [value]
+        found += [a.dest for v in values if v is not None and str(v) == STDIO]
+    return found
+
+
+@contextlib.contextmanager
+def stdin_as_file(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Iterator[None]:
+    """Copy standard input to a temporary file for the one input given as ``-`` (the readers
+    take files) and remove it afterwards; two inputs given as ``-`` are refused.
+
+    The copy sits in the current folder (a device file read from stdin names its model files
+    relative to it; a read-only folder falls back to the system's temporary folder), with
+    :mod:`stickslip._io`'s temporary prefix, so that a killed run's copy is cleaned up too.
+    """
+    from .._errors import StickslipError
+    from .._io import TMP_PREFIX
+
+    dests = stdin_inputs(parser, args)
+    if not dests:
+        yield
+        return
+    if len(dests) > 1:
+        names = " and ".join(_flag(parser, d) for d in dests)
+        raise StickslipError(
+            f"only one input can be read from stdin (-), got - for {names}; give a file name "
+            "for all but one"
+        )
+    data = sys.stdin.buffer.read()
+    name = f"{TMP_PREFIX}{os.getpid()}.stdin"
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=name + ".", dir=".")
+    except OSError:
+        fd, tmp = tempfile.mkstemp(prefix=name + ".")
+    copy = Path(os.path.relpath(tmp)) if not os.path.isabs(tmp) else Path(tmp)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+        dest = dests[0]
+        value = getattr(args, dest)
+        if isinstance(value, list):
+            setattr(args, dest, [copy if str(v) == STDIO else v for v in value])
+        else:
+            setattr(args, dest, copy)
+        _console.stdin_copy = copy
+        detail(f"read {len(data)} bytes from stdin for {_flag(parser, dest)}")
+        yield
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+
+
+def stdin_message(message: str) -> str:
+    """An error message with the stdin copy's path shown as ``<stdin>``."""
+    c = _console.stdin_copy
+    if c is None:
+        return message
+    for form in (str(c.absolute()), str(c), c.name):
+        message = message.replace(form, "<stdin>")
+    return message
+
+
+def _flag(parser: argparse.ArgumentParser, dest: str) -> str:
+    for a in parser._actions:
+        if a.dest == dest:
+            return a.option_strings[-1] if a.option_strings else a.dest.upper()
+    return dest

@@ -12,6 +12,7 @@ from .._io import check_output_folder
 from .common import (
     device_and_drive,
     device_options,
+    info,
     limits_from,
     method_options,
     method_settings,
@@ -22,7 +23,11 @@ from .common import (
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     co = sub.add_parser("compare", help="DC-gain, shaping, ZPETC, exact, optimal, iterative")
     device_options(co)
-    co.add_argument("--frequencies-hz", default="50,100,200", help="a list or START:STOP:STEP")
+    co.add_argument(
+        "--frequencies-hz",
+        default="50,100,200",
+        help="driving frequencies: a list or START:STOP:STEP",
+    )
     co.add_argument(
         "--methods",
         default=",".join(COMPARE_METHODS),
@@ -38,7 +43,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     co.add_argument(
         "--out", required=True, type=Path, help="folder for compare.csv, compare.json, compare.png"
     )
-    co.add_argument("--force", action="store_true")
+    co.add_argument(
+        "--force", action="store_true", help="write into an existing --out (replacing only this "
+        "command's files)"
+    )  # fmt: skip
     return co
 
 
@@ -61,13 +69,13 @@ def run(args: argparse.Namespace) -> int:
         optimal_weight=args.optimal_weight,
         settings=method_settings(args),
     )
-    print(
+    info(
         f"{'method':>14} {'Hz':>6} {'max err':>10} {'rms err':>10} {'peak in':>9} "
         f"{'speed':>8}  ({model.output_unit}, {model.input_unit}, {device.speed_unit})"
     )
     for r in rows:
         sp = "-" if r.speed is None else f"{r.speed:.4f}"
-        print(
+        info(
             f"{r.method:>14} {r.frequency_hz:6g} {r.max_error:10.3g} {r.rms_error:10.3g} "
             f"{r.peak_input:9.2f} {sp:>8}"
         )
@@ -92,5 +100,5 @@ def run(args: argparse.Namespace) -> int:
         drawn = not skip_figure("compare.png")
         if drawn:
             plot_compare(rows, str(tmp / "compare.png"))
-    print(f"wrote {args.out / 'compare.csv'}, compare.json" + (", compare.png" if drawn else ""))
+    info(f"wrote {args.out / 'compare.csv'}, compare.json" + (", compare.png" if drawn else ""))
     return 0

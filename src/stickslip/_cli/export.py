@@ -9,8 +9,19 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import StickslipError
-from .._io import check_new
-from .common import limit_options, limits_from, load_model_arg, method_settings, positive
+from .common import (
+    check_outputs,
+    info,
+    is_stdout,
+    limit_options,
+    limits_from,
+    load_model_arg,
+    method_settings,
+    output_file,
+    positive,
+    write_outputs,
+    written,
+)
 from .invert import add_method_options, add_waveform_options, smoothing_from, waveform_from
 
 __all__ = ["DAC_DEFAULTS", "add_dac_options", "add_parser", "dac_from", "format_for", "run"]
@@ -58,25 +69,25 @@ def add_dac_options(p: argparse.ArgumentParser, *, defaults: bool = True) -> Non
         type=dac_range,
         default=DAC_DEFAULTS["dac_range"] if defaults else None,
         metavar="LOW:HIGH",
-        help="the DAC's output range in volts (default -10:10)",
+        help="the DAC's output range in volts",
     )
     g.add_argument(
         "--dac-bits",
         type=dac_bits,
         default=DAC_DEFAULTS["dac_bits"] if defaults else None,
-        help="the DAC's resolution (default 16)",
+        help="the DAC's resolution in bits",
     )
     g.add_argument(
         "--amplifier-gain",
         type=positive("amplifier gain"),
         default=DAC_DEFAULTS["amplifier_gain"] if defaults else None,
-        help="amplifier volts per DAC volt (default 15)",
+        help="amplifier volts per DAC volt",
     )
     g.add_argument(
         "--format",
         choices=["csv", "npy", "wav", "bin"],
         help="csv (time_s,code,input,desired), npy (codes), wav, bin (little-endian codes); "
-        "default: from the output's extension",
+        "default: from the output's extension (csv for -o -)",
     )
     g.add_argument(
         "--wav-sample",
@@ -128,13 +139,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--frequency-tolerance",
         type=float,
         default=1e-3,
-        help="largest relative error of the frequency the loop plays (default 1e-3)",
+        help="largest relative error of the frequency the loop plays",
     )
     ex.add_argument(
         "--ramp-periods",
         type=positive("ramp periods"),
         default=20.0,
-        help="periods the ramp-in (ramp-out) takes to rise (fall) (default 20)",
+        help="periods the ramp-in (ramp-out) takes to rise (fall)",
     )
     ex.add_argument(
         "--dac-lowpass-hz",
@@ -142,15 +153,19 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         help="a known reconstruction low-pass after the DAC (Butterworth, -3 dB here): the "
         "input is computed for it in series with the actuator",
     )
-    ex.add_argument("--dac-lowpass-order", type=int, default=2, help="its order (default 2)")
+    ex.add_argument(
+        "--dac-lowpass-order", type=int, default=2, help="the reconstruction low-pass's order"
+    )
     ex.add_argument(
         "--latency-samples",
         type=int,
         default=0,
-        help="the DAC's output latency in samples, compensated by advancing the data (default 0)",
+        help="the DAC's output latency in samples, compensated by advancing the data",
     )
     add_dac_options(ex)
-    ex.add_argument("-o", "--output", required=True, type=Path, help="FILE (+ FILE.json)")
+    ex.add_argument(
+        "-o", "--output", required=True, type=output_file, help="FILE (+ its sidecar FILE.json)"
+    )
     ex.add_argument("--force", action="store_true", help="overwrite existing outputs")
     return ex
 
@@ -160,16 +175,15 @@ def run(args: argparse.Namespace) -> int:
 
     from .._actuator.simulate import periodic_initial_state, simulate
     from .._feedforward.registry import method_for
-    from .._io import write_files_atomically
     from .._model.modelfile import model_to_toml
     from .._output.dac import quantize
     from .._output.formats import encode, sidecar_dict, sidecar_path
     from .._output.segments import looped_drive
 
     out = args.output
-    fmt = format_for(out, args.format)
+    fmt = (args.format or "csv") if is_stdout(out) else format_for(out, args.format)
     side = sidecar_path(out)
-    check_new([out, side], force=args.force)
+    check_outputs(out, [side], force=args.force)
     if not (math.isfinite(args.frequency_tolerance) and args.frequency_tolerance >= 0):
         raise StickslipError(
             f"--frequency-tolerance must be >= 0, got {args.frequency_tolerance!r}"
@@ -284,9 +298,7 @@ def run(args: argparse.Namespace) -> int:
         desired=np.asarray(drive.desired),
         wav_sample=args.wav_sample,
     )
-    write_files_atomically(
-        {out: data, side: (json.dumps(meta, indent=2) + "\n").encode()}, force=args.force
-    )
+    files = write_outputs(out, data, {side: json.dumps(meta, indent=2) + "\n"}, force=args.force)
     s = drive.segments
     rel = grid.relative_error
     played_txt = (
@@ -294,10 +306,12 @@ def run(args: argparse.Namespace) -> int:
         if rel == 0
         else f"{grid.frequency_hz:.8g} Hz (asked {args.frequency_hz:g}, {rel:+.2e})"
     )
-    print(
-        f"wrote {out} ({q.codes.size} samples: ramp-in {s['ramp_in'][1]}, loop "
+    info(
+        f"wrote {written(files[:1])} ({q.codes.size} samples: ramp-in {s['ramp_in'][1]}, loop "
         f"{grid.samples} = {grid.periods} period{'s' if grid.periods > 1 else ''} at "
-        f"{played_txt}, ramp-out {s['ramp_out'][1] - s['ramp_out'][0]}) and {side}; hold "
+        f"{played_txt}, ramp-out {s['ramp_out'][1] - s['ramp_out'][0]})"
+        + ("" if len(files) < 2 else f" and {side}")
+        + f"; hold "
         f"{hold}; loop tracking error {err_exact:.3g} {model.output_unit}, "
         f"{err_quant:.3g} {model.output_unit} with {dac.bits}-bit codes"
     )

@@ -6,30 +6,45 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from .._io import check_new, check_output_folder
-from .common import cycles, parse_band
+from .._io import check_output_folder
+from .common import (
+    check_outputs,
+    cycles,
+    display_name,
+    info,
+    input_file,
+    output_file,
+    parse_band,
+    write_output,
+    written,
+)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     fi = sub.add_parser("fit", help="fit a model to a measured frequency response")
     fi.add_argument(
         "data",
-        type=Path,
+        type=input_file,
         nargs="+",
         help="frequency-response CSV(s) (analyzer export); several measurements on "
         "one frequency grid are averaged and their spread enters the uncertainty",
     )
     fi.add_argument("--poles", required=True, type=cycles, help="total poles (with fixed ones)")
     fi.add_argument("--zeros", required=True, type=int, help="total zeros (with fixed ones)")
-    fi.add_argument("--band-hz", help="fit only LOW:HIGH")
+    fi.add_argument("--band-hz", help="fit only LOW:HIGH Hz (default: the whole record)")
     fi.add_argument("--fixed-zeros", help="zeros kept fixed, in --s-unit, e.g. -94.248,-94.248")
     fi.add_argument("--fixed-poles", help="poles kept fixed, in --s-unit, e.g. -11.938,-11.938")
-    fi.add_argument("--s-unit", choices=["rad/s", "rad/ms", "rad/us"], default="rad/ms")
+    fi.add_argument(
+        "--s-unit",
+        choices=["rad/s", "rad/ms", "rad/us"],
+        default="rad/ms",
+        help="unit of s for the model file and the fixed roots",
+    )
     fi.add_argument(
         "--method",
         choices=["vf", "sk"],
         default="vf",
-        help="vector fitting (default) or Sanathanan-Koerner iterations",
+        help="vector fitting or Sanathanan-Koerner iterations",
     )
     fi.add_argument(
         "--minimum-phase",
@@ -42,10 +57,14 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         choices=["auto", "noise", "coherence", "none"],
         default="auto",
         help="point weights: the measured relative noise (from estimate's periodic average), "
-        "the coherence, or none; auto (default) takes the first the data have",
+        "the coherence, or none; auto takes the first the data have",
     )
     fi.add_argument("--columns", help="column map, e.g. frequency_hz=Freq,magnitude_db=Mag")
-    fi.add_argument("--phase-unit", choices=["deg", "rad"], help="unit of a plain phase column")
+    fi.add_argument(
+        "--phase-unit",
+        choices=["deg", "rad"],
+        help="unit of a plain phase column (default: from its name, else deg)",
+    )
     fi.add_argument(
         "--skip-rows", type=int, help="lines before the header (analyzer preamble; default: found)"
     )
@@ -58,17 +77,32 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     fi.add_argument(
         "--input-unit",
         default="V",
-        help="unit of the measured input (the model's input unit; default V)",
+        help="unit of the measured input (the model's input unit)",
     )
     fi.add_argument(
         "--output-unit",
         default="um",
-        help="unit of the measured output, e.g. nm if the sensor gives nm (default um)",
+        help="unit of the measured output, e.g. nm if the sensor gives nm",
     )
-    fi.add_argument("-o", "--output", required=True, type=Path, help="model file to write")
+    fi.add_argument("-o", "--output", required=True, type=output_file, help="model file to write")
     fi.add_argument("--report", type=Path, help="folder for fit.json and bode.png")
-    fi.add_argument("--force", action="store_true")
+    fi.add_argument("--force", action="store_true", help="overwrite an existing output")
     return fi
+
+
+def _order_scan(text: str) -> range:
+    """The poles of ``--order-scan P1:P2``."""
+    from .._errors import StickslipError
+
+    try:
+        lo, hi = (int(x) for x in text.split(":"))
+    except ValueError:
+        raise StickslipError(
+            f"--order-scan must be P1:P2 whole numbers of poles (e.g. 2:8), got {text!r}"
+        ) from None
+    if not 1 <= lo <= hi:
+        raise StickslipError(f"--order-scan needs 1 <= P1 <= P2 (e.g. 2:8), got {text!r}")
+    return range(lo, hi + 1)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -76,9 +110,10 @@ def run(args: argparse.Namespace) -> int:
     from .._identify.measure import parse_column_map, read_frequency_response
     from .._identify.workflow import identify, parse_roots, write_report
     from .._io import staged_directory
-    from .._model.modelfile import save_model
+    from .._model.modelfile import model_to_toml
 
-    check_new([args.output], force=args.force)
+    check_outputs(args.output, force=args.force)
+    scan_poles = _order_scan(args.order_scan) if args.order_scan else None
     if args.report is not None:
         check_output_folder(args.report, force=args.force)
     columns = parse_column_map(args.columns) if args.columns else None
@@ -106,57 +141,61 @@ def run(args: argparse.Namespace) -> int:
         method=args.method,
         weight=args.weight,
         minimum_phase=args.minimum_phase,
-        name=f"fit of {args.data[0].name}"
+        name=f"fit of {display_name(args.data[0])}"
         + (f" (+{len(args.data) - 1})" if len(args.data) > 1 else ""),
     )
+    scan = None
+    if scan_poles is not None:
+        scan = order_scan(
+            data.frequency_hz,
+            data.response,
+            poles=scan_poles,
+            band_hz=parse_band(args.band_hz),
+            s_unit=args.s_unit,
+            method=args.method,
+        )
+    # the files first: the summary is printed once they are written
+    write_output(args.output, model_to_toml(ident.model), force=args.force)
+    report = None
+    if args.report is not None:
+        with staged_directory(args.report, force=args.force) as tmp:
+            report = write_report(ident, tmp)
     e = ident.errors
     m = ident.model
-    print(
+    info(
         f"fitted {m.order} poles, {m.zeros.size} zeros over {ident.band_hz[0]:g}-"
         f"{ident.band_hz[1]:g} Hz ({ident.fit.n_points} points); residual "
         f"{ident.fit.residual:.3g}, DC gain {m.dc_gain:.5g} {m.unit}"
     )
-    print(
+    info(
         f"  magnitude error max {e['magnitude_db_max']:.3g} dB, rms {e['magnitude_db_rms']:.3g} "
         f"dB; phase error max {e['phase_deg_max']:.3g} deg, rms {e['phase_deg_rms']:.3g} deg"
     )
     if ident.lower_order_errors is not None:
         lo = ident.lower_order_errors
-        print(
+        info(
             f"  lower-order fit (without the fixed pairs): magnitude max "
             f"{lo['magnitude_db_max']:.3g} dB, phase max {lo['phase_deg_max']:.3g} deg"
         )
     for f, zeta in ident.model.resonances():
-        print(f"  resonance {f:.1f} Hz, damping ratio {zeta:.4f}")
+        info(f"  resonance {f:.1f} Hz, damping ratio {zeta:.4f}")
     u = ident.uncertainty
-    print(
+    info(
         f"  inversion expected to help up to {u.inversion_band_hz[1]:.0f} Hz; "
         f"recommended smoothing cutoff {u.recommended_cutoff_hz:.0f} Hz ({u.reason})"
     )
     for note in ident.fit.notes:
-        print(f"  note: {note}")
+        info(f"  note: {note}")
     if not ident.model.is_minimum_phase and not any(
         "right-half-plane" in n for n in ident.fit.notes
     ):
-        print(
+        info(
             "  note: the fit has right-half-plane zeros; invert it with --method periodic, "
             "noncausal or preview"
         )
-    if args.order_scan:
-        lo_p, hi_p = (int(x) for x in args.order_scan.split(":"))
-        scan = order_scan(
-            data.frequency_hz,
-            data.response,
-            poles=range(lo_p, hi_p + 1),
-            band_hz=parse_band(args.band_hz),
-            s_unit=args.s_unit,
-            method=args.method,
-        )
-        print(scan.table())
-    save_model(ident.model, args.output, force=args.force)
-    print(f"wrote {args.output}")
-    if args.report is not None:
-        with staged_directory(args.report, force=args.force) as tmp:
-            written = write_report(ident, tmp)
-        print(f"wrote {' and '.join(str(args.report / name) for name in written)}")
+    if scan is not None:
+        info(scan.table())
+    info(f"wrote {written([args.output])}")
+    if report is not None:
+        info(f"wrote {' and '.join(str(args.report / name) for name in report)}")
     return 0

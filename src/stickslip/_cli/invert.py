@@ -7,21 +7,26 @@ import io
 import json
 import sys
 import warnings
-from pathlib import Path
 from typing import Any
 
 from .._errors import InputLimitError, StickslipError
 from .._feedforward.registry import DEFAULT_METHOD, METHOD_ENTRIES, NAMES
-from .._io import check_new
 from .common import (
+    check_outputs,
     cycles,
     duty,
+    info,
+    input_file,
+    is_stdout,
     limit_options,
     limits_from,
     load_model_arg,
     method_options,
     method_settings,
+    output_file,
     positive,
+    write_outputs,
+    written,
 )
 
 
@@ -70,16 +75,21 @@ def _with_hysteresis_inverse(
 
 def add_waveform_options(p: argparse.ArgumentParser) -> None:
     """The model and the driving waveform (shared with ``export``)."""
-    p.add_argument("--model", type=Path, help="model file (TOML); default: the paper's model")
+    p.add_argument("--model", type=input_file, help="model file (TOML); default: the paper's model")
     p.add_argument(
-        "--waveform", required=True, choices=["sawtooth", "parabolic", "cycloidal", "hybrid", "csv"]
+        "--waveform",
+        required=True,
+        choices=["sawtooth", "parabolic", "cycloidal", "hybrid", "csv"],
+        help="the driving waveform's shape; csv: one period read from --waveform-file",
     )
     p.add_argument(
         "--waveform-file",
-        type=Path,
+        type=input_file,
         help="with --waveform csv: one period of positions (header row)",
     )
-    p.add_argument("--frequency-hz", required=True, type=positive("frequency"))
+    p.add_argument(
+        "--frequency-hz", required=True, type=positive("frequency"), help="driving frequency, Hz"
+    )
     p.add_argument(
         "--amplitude",
         required=True,
@@ -93,12 +103,17 @@ def add_waveform_options(p: argparse.ArgumentParser) -> None:
         help="ramp fraction of the period, in (0, 1]; 1.0 = instant retrace",
     )
     p.add_argument("--blend", type=float, default=0.5, help="hybrid: parabolic share in [0, 1]")
-    p.add_argument("--direction", choices=["forward", "backward"], default="forward")
+    p.add_argument(
+        "--direction",
+        choices=["forward", "backward"],
+        default="forward",
+        help="the way the ramp moves the body",
+    )
     p.add_argument(
         "--cutoff-hz",
         type=positive("cutoff"),
         default=500.0,
-        help="smoothing cutoff (Remark 2), default 500 Hz",
+        help="smoothing cutoff (Remark 2), Hz",
     )
     p.add_argument(
         "--filter",
@@ -106,8 +121,13 @@ def add_waveform_options(p: argparse.ArgumentParser) -> None:
         default="butterworth",
         help="zero-phase smoothing filter",
     )
-    p.add_argument("--filter-order", type=int, default=4)
-    p.add_argument("--sample-rate-hz", type=positive("sample rate"), default=100_000.0)
+    p.add_argument("--filter-order", type=int, default=4, help="order of the smoothing filter")
+    p.add_argument(
+        "--sample-rate-hz",
+        type=positive("sample rate"),
+        default=100_000.0,
+        help="samples per second of the trajectory and the input",
+    )
 
 
 def add_method_options(p: argparse.ArgumentParser) -> None:
@@ -117,8 +137,7 @@ def add_method_options(p: argparse.ArgumentParser) -> None:
         choices=NAMES,
         default=DEFAULT_METHOD,
         metavar="METHOD",
-        help=f"feedforward method (default {DEFAULT_METHOD}): "
-        + "; ".join(f"{e.name}: {e.summary}" for e in METHOD_ENTRIES),
+        help="feedforward method: " + "; ".join(f"{e.name}: {e.summary}" for e in METHOD_ENTRIES),
     )
     method_options(p)
 
@@ -146,12 +165,12 @@ def smoothing_from(args: argparse.Namespace) -> Any:
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     inv = sub.add_parser("invert", help="compute a feedforward input for a driving waveform")
     add_waveform_options(inv)
-    inv.add_argument("--cycles", type=cycles, default=10)
+    inv.add_argument("--cycles", type=cycles, default=10, help="driving periods")
     inv.add_argument(
         "--start",
         choices=["rest", "periodic"],
         default="rest",
-        help="rest: a finite move from and to rest (default); periodic: periodic steady state",
+        help="rest: a finite move from and to rest; periodic: the periodic steady state",
     )
     add_method_options(inv)
     inv.add_argument(
@@ -167,7 +186,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         action="store_true",
         help="clip an input beyond the limits (with a warning) instead of failing",
     )
-    inv.add_argument("-o", "--output", required=True, type=Path, help="OUT.csv (+ OUT.json)")
+    inv.add_argument(
+        "-o", "--output", required=True, type=output_file, help="OUT.csv (+ its sidecar OUT.json)"
+    )
     inv.add_argument("--force", action="store_true", help="overwrite existing outputs")
     return inv
 
@@ -177,15 +198,14 @@ def run(args: argparse.Namespace) -> int:
 
     from .._actuator.simulate import simulate
     from .._feedforward.core import feedforward
-    from .._io import write_files_atomically
     from .._model.modelfile import model_to_toml
     from .._waveform.waveform import periodic_trajectory
 
     out_csv = args.output
     out_json = out_csv.with_suffix(".json")
-    if out_csv.suffix.lower() != ".csv":
-        raise StickslipError(f"output {out_csv} should end in .csv")
-    check_new([out_csv, out_json], force=args.force)
+    if out_csv.suffix.lower() != ".csv" and not is_stdout(out_csv):
+        raise StickslipError(f"output {out_csv} should end in .csv (or be - for stdout)")
+    check_outputs(out_csv, [out_json], force=args.force)
     model = load_model_arg(args.model)
     wf = waveform_from(args)
     smoothing = smoothing_from(args)
@@ -254,16 +274,15 @@ def run(args: argparse.Namespace) -> int:
             "rms_tracking_error": float(np.sqrt(np.mean(err**2))),
         },
     }
-    write_files_atomically(
-        {
-            out_csv: buf.getvalue().encode(),
-            out_json: (json.dumps(sidecar, indent=2) + "\n").encode(),
-        },
+    files = write_outputs(
+        out_csv,
+        buf.getvalue(),
+        {out_json: json.dumps(sidecar, indent=2) + "\n"},
         force=args.force,
     )
     r = sidecar["results"]
-    print(
-        f"wrote {out_csv} ({traj.n_samples} samples) and {out_json}; max |input| "
+    info(
+        f"wrote {written(files)} ({traj.n_samples} samples); max |input| "
         f"{r['max_abs_input']:.4g} {model.input_unit}, max tracking error ("
         f"{'true actuator, periodic' if args.hysteresis_inverse else 'simulated from rest'}) "
         f"{r['max_tracking_error']:.3g} {model.output_unit}"

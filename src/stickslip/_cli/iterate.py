@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from .._errors import StickslipError
-from .common import duty, limit_options, limits_from, load_model_arg, positive
+from .common import duty, info, input_file, limit_options, limits_from, load_model_arg, positive
 from .export import DAC_DEFAULTS, add_dac_options, dac_from
 
 
@@ -15,28 +15,59 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     it = sub.add_parser("iterate", help="one iteration of inversion-based iterative control")
     it.add_argument("--state", required=True, type=Path, help="folder holding the iteration")
     it.add_argument(
-        "--measured", type=Path, help="CSV time_s,output: the response measured to the last input"
+        "--measured",
+        type=input_file,
+        help="CSV time_s,output: the response measured to the last input",
     )
     it.add_argument(
         "--init", action="store_true", help="start: write input_0.csv for the drive given below"
     )
-    it.add_argument("--model", type=Path, help="model file; default: the paper's model")
     it.add_argument(
-        "--waveform", default="sawtooth", choices=["sawtooth", "parabolic", "cycloidal", "hybrid"]
+        "--model", type=input_file, help="with --init: model file; default: the paper's model"
     )
-    it.add_argument("--frequency-hz", type=positive("frequency"), default=200.0)
-    it.add_argument("--amplitude", type=positive("amplitude"), default=50.0)
-    it.add_argument("--duty", type=duty, default=0.8)
-    it.add_argument("--cutoff-hz", type=positive("cutoff"), default=500.0)
-    it.add_argument("--sample-rate-hz", type=positive("sample rate"), default=100_000.0)
-    it.add_argument("--law", choices=["model", "model-free"], default="model")
+    it.add_argument(
+        "--waveform",
+        default="sawtooth",
+        choices=["sawtooth", "parabolic", "cycloidal", "hybrid"],
+        help="with --init: the driving waveform",
+    )
+    it.add_argument(
+        "--frequency-hz",
+        type=positive("frequency"),
+        default=200.0,
+        help="with --init: driving frequency, Hz",
+    )
+    it.add_argument(
+        "--amplitude",
+        type=positive("amplitude"),
+        default=50.0,
+        help="with --init: peak-to-peak of the ramp (model output unit)",
+    )
+    it.add_argument(
+        "--duty", type=duty, default=0.8, help="with --init: ramp fraction of the period"
+    )
+    it.add_argument(
+        "--cutoff-hz", type=positive("cutoff"), default=500.0, help="with --init: smoothing cutoff"
+    )
+    it.add_argument(
+        "--sample-rate-hz",
+        type=positive("sample rate"),
+        default=100_000.0,
+        help="with --init: samples per second",
+    )
+    it.add_argument(
+        "--law",
+        choices=["model", "model-free"],
+        default="model",
+        help="with --init: the update law (model-based inversion, or model-free)",
+    )
     it.add_argument("--gain", type=positive("gain"), default=1.0, help="learning gain rho")
     it.add_argument(
         "--hold",
         choices=["zoh", "foh", "cubic"],
         help="the reconstruction the input is played with, recorded in the state: zoh (a DAC's "
         "staircase: the held model's response is inverted and updated with), foh, or cubic "
-        "(smooth; the default, as before)",
+        "(smooth; the default: cubic)",
     )
     limit_options(it)
     add_dac_options(it, defaults=False)
@@ -87,5 +118,5 @@ def run(args: argparse.Namespace) -> int:
             code_file = CodeFile(args.format, dac_from(args), args.wav_sample)
         setup = IterationSetup(model, traj, settings, model_text=text, code_file=code_file)
     report = iterate_step(args.state, args.measured, init=setup, force=args.force)
-    print(report.summary())
+    info(report.summary())
     return 0

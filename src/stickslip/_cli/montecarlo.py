@@ -10,13 +10,14 @@ from typing import Any
 
 from .._errors import StickslipError
 from .common import (
-    NOT_GIVEN,
     cycles,
     device_options,
     engine_from,
     engine_options,
+    info,
     load_model_arg,
     prepare_out,
+    resumable_limits,
 )
 
 #: The files the command writes into its folder (besides the engine's journal and record).
@@ -68,7 +69,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "(recorded there; an option given again must be the same)",
     )
     mc.add_argument("--force", action="store_true", help="start afresh in an existing --out")
-    mc.set_defaults(input_range=NOT_GIVEN)  # to tell a resume's options from the defaults
+    resumable_limits(mc, (-150.0, 150.0))  # to tell a resume's options from the defaults
     return mc
 
 
@@ -151,9 +152,9 @@ def run(args: argparse.Namespace) -> int:
             return 130
         for s in res.summary:
             if s["feasible"] == 0:
-                print(f"{s['method']:>8} {s['frequency_hz']:6g} Hz: no feasible sample")
+                info(f"{s['method']:>8} {s['frequency_hz']:6g} Hz: no feasible sample")
                 continue
-            print(
+            info(
                 f"{s['method']:>8} {s['frequency_hz']:6g} Hz: max error median "
                 f"{s['max_error_median']:.3g} um (95 % {s['max_error_p95']:.3g}); speed mean "
                 f"{s['speed_mean']:.4f}, 5 % {s['speed_p05']:.4f} {device.speed_unit}"
@@ -167,5 +168,5 @@ def run(args: argparse.Namespace) -> int:
             + "\n",
             force=True,
         )
-    print(f"wrote {args.out / 'montecarlo.json'}")
+    info(f"wrote {args.out / 'montecarlo.json'}")
     return 0

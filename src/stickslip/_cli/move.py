@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from .common import device_and_drive, device_options, limits_from, positive
+from .common import device_and_drive, device_options, info, limits_from, positive
 
 OUTPUTS = ("trace.csv", "move.json", "move.png")
 COMPARE_FILE = "compare.csv"
@@ -80,15 +80,15 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--tolerance", required=True, type=positive("tolerance"), help="required final |error|"
     )
     mv.add_argument(
-        "--from", dest="start", type=_number("--from"), default=0.0, help="start (default 0)"
+        "--from", dest="start", type=_number("--from"), default=0.0, help="start position"
     )
     mv.add_argument(
         "--method",
         default=DEFAULT_METHOD,
         choices=NAMES,
         metavar="METHOD",
-        help=f"coarse and approach drive, one of {', '.join(NAMES)} (default {DEFAULT_METHOD}; "
-        "with its default settings); the fine moves are inverted exactly",
+        help=f"coarse and approach drive, one of {', '.join(NAMES)} (with its standard "
+        "settings); the fine moves are inverted exactly",
     )
     device_options(mv)
     mv.add_argument(
@@ -99,29 +99,31 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     mv.add_argument(
         "--frequencies-hz",
         default="30:200:10",
-        help="the design's grid START:STOP:STEP or a list (default 30:200:10, where the paper "
-        "device is calibrated)",
+        help="the design's grid START:STOP:STEP or a list (where the paper device is calibrated)",
     )
     mv.add_argument(
         "--sensor-resolution",
         type=_nonnegative("sensor resolution"),
         default=1e-7,
-        help="position per count (default 1e-7; 0: not quantized)",
+        help="position per count (0: not quantized)",
     )
     mv.add_argument(
         "--sensor-noise",
         type=_nonnegative("sensor noise"),
         default=0.0,
-        help="rms sensor noise (default 0)",
+        help="rms sensor noise",
     )
     mv.add_argument(
-        "--sensor-rate-hz", type=positive("sensor rate"), default=20_000.0, help="(default 20k)"
+        "--sensor-rate-hz",
+        type=positive("sensor rate"),
+        default=20_000.0,
+        help="sensor readings per second",
     )
     mv.add_argument(
         "--sensor-latency-s",
         type=_nonnegative("sensor latency"),
         default=1e-4,
-        help="(default 1e-4)",
+        help="delay of a reading, s",
     )
     mv.add_argument(
         "--fine-stroke-um",
@@ -132,17 +134,25 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--approach-steps",
         type=_nonnegative("approach steps"),
         default=1.0,
-        help="the coarse train stops this many steps short (default 1)",
+        help="the coarse train stops this many steps short",
     )
-    mv.add_argument("--travel", type=_travel, help="the body's travel LOW:HIGH (a slider's ends)")
+    mv.add_argument(
+        "--travel",
+        type=_travel,
+        help="the body's travel LOW:HIGH (a slider's ends; default: unlimited)",
+    )
     mv.add_argument("--seed", type=int, default=0, help="sensor noise seed")
     mv.add_argument(
         "--trace-rate-hz",
         type=positive("trace rate"),
         default=10_000.0,
-        help="samples per second in trace.csv (default 10000; at most the drive's rate)",
+        help="samples per second in trace.csv (at most the drive's rate)",
     )
-    mv.add_argument("--max-time-s", type=positive("max time"), help="give up after this long")
+    mv.add_argument(
+        "--max-time-s",
+        type=positive("max time"),
+        help="give up after this long, s (default: 3 times the distance over the speed, plus 2 s)",
+    )
     mv.add_argument(
         "--compare",
         action="store_true",
@@ -254,7 +264,7 @@ def run(args: argparse.Namespace) -> int:
             (tmp / name).write_bytes(data)
     plan = res.settings["plan"]
     ttt = res.time_to_target_s
-    print(
+    info(
         f"move {res.initial_position:g} -> {res.target:g} {unit} with the {res.method} drive at "
         f"{res.frequency_hz:.4g} Hz ({plan['frequency_choice']['how']}): "
         + (f"within {res.tolerance:g} {unit} at {ttt:.4g} s" if ttt is not None else "not there")
@@ -263,14 +273,14 @@ def run(args: argparse.Namespace) -> int:
         f"{res.recenterings} re-centering; max overshoot {res.max_overshoot:.3g} {unit}"
     )
     if args.compare:
-        print(f"{'method':>14} {'Hz':>7} {'to target s':>11} {'coarse s':>9} {'error':>10}")
+        info(f"{'method':>14} {'Hz':>7} {'to target s':>11} {'coarse s':>9} {'error':>10}")
         for r in rows:
             t = "-" if r["time_to_target_s"] is None else f"{r['time_to_target_s']:.4g}"
-            print(
+            info(
                 f"{r['method']:>14} {r['frequency_hz']:7.4g} {t:>11} {r['coarse_time_s']:9.4g} "
                 f"{r['final_error']:10.3g}" + ("" if r["settled"] else f"  ({r['status']})")
             )
-    print(f"wrote {', '.join(str(out / k) for k in files)}")
+    info(f"wrote {', '.join(str(out / k) for k in files)}")
     if not res.settled:
         print(f"stickslip move: the move did not settle: {res.status}", file=sys.stderr)
         return 1

@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from .common import info, quiet
+
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     r = sub.add_parser("reproduce", help="reproduce Sec. II and III-B of the paper into a folder")
@@ -17,9 +19,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from .._report.reproduce import print_progress, reproduce
 
-    metrics = reproduce(args.out, force=args.force, progress=print_progress)
+    progress = None if quiet() else print_progress
+    metrics = reproduce(args.out, force=args.force, progress=progress)
     t = metrics["tracking"]
-    print(
+    info(
         f"200 Hz max tracking error: DC-gain {t['200']['dc_gain']['max_error']:.3g} um, "
         f"inverse {t['200']['inverse']['max_error']:.3g} um; report: {args.out / 'report.html'}"
     )

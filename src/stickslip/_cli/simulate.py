@@ -5,23 +5,30 @@ from __future__ import annotations
 import argparse
 import io
 import math
-from pathlib import Path
 from typing import Any
 
 from .._errors import StickslipError
-from .._io import check_new
-from .common import cycles, load_model_arg
+from .common import (
+    check_outputs,
+    cycles,
+    info,
+    input_file,
+    load_model_arg,
+    output_file,
+    write_output,
+    written,
+)
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     si = sub.add_parser("simulate", help="the model's response to an input CSV (time_s,input)")
-    si.add_argument("input", type=Path, help="CSV with time_s,input (e.g. from excite)")
-    si.add_argument("--model", type=Path, help="model file; default: the paper's model")
+    si.add_argument("input", type=input_file, help="CSV with time_s,input (e.g. from excite)")
+    si.add_argument("--model", type=input_file, help="model file; default: the paper's model")
     si.add_argument(
         "--hold",
         choices=["zoh", "foh", "cubic"],
         default="zoh",
-        help="input between samples (default zoh: what a DAC plays)",
+        help="input between samples (zoh: what a DAC plays)",
     )
     si.add_argument(
         "--true-actuator",
@@ -36,9 +43,11 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         default=0.0,
         help="add Gaussian output noise of this rms (output unit)",
     )
-    si.add_argument("--seed", type=int, default=0)
-    si.add_argument("-o", "--output", required=True, type=Path, help="CSV time_s,input,output")
-    si.add_argument("--force", action="store_true")
+    si.add_argument("--seed", type=int, default=0, help="seed of the noise (and the true actuator)")
+    si.add_argument(
+        "-o", "--output", required=True, type=output_file, help="CSV time_s,input,output"
+    )
+    si.add_argument("--force", action="store_true", help="overwrite an existing output")
     return si
 
 
@@ -47,9 +56,8 @@ def run(args: argparse.Namespace) -> int:
 
     from .._actuator.simulate import simulate
     from .._identify.measure import read_time_records
-    from .._io import atomic_write_text
 
-    check_new([args.output], force=args.force)
+    check_outputs(args.output, force=args.force)
     if not (math.isfinite(args.noise) and args.noise >= 0):
         raise StickslipError(f"--noise must be a non-negative rms, got {args.noise}")
     model = load_model_arg(args.model)
@@ -73,6 +81,6 @@ def run(args: argparse.Namespace) -> int:
     buf = io.StringIO()
     buf.write("time_s,input,output\n")
     np.savetxt(buf, np.column_stack([t, u, y]), delimiter=",", fmt="%.10g")
-    atomic_write_text(args.output, buf.getvalue(), force=args.force)
-    print(f"wrote {args.output}: {y.size} samples, output in {model.output_unit}")
+    write_output(args.output, buf.getvalue(), force=args.force)
+    info(f"wrote {written([args.output])}: {y.size} samples, output in {model.output_unit}")
     return 0

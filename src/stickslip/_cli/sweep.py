@@ -16,9 +16,11 @@ from .common import (
     device_options,
     engine_from,
     engine_options,
+    info,
     load_model_arg,
     positive,
     prepare_out,
+    resumable_limits,
 )
 
 #: The files the command writes into its folder (besides the engine's journal and record).
@@ -65,7 +67,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         )
     engine_options(sw)
     sw.add_argument("--force", action="store_true", help="start afresh in an existing --out")
-    sw.set_defaults(input_range=NOT_GIVEN)  # to tell a resume's options from the defaults
+    resumable_limits(sw, DEFAULT_INPUT_RANGE)  # to tell a resume's options from the defaults
     return sw
 
 
@@ -231,7 +233,7 @@ def run(args: argparse.Namespace) -> int:
             except StickslipError:
                 pass
         atomic_write_text(out / "sweep.json", json.dumps(summary, indent=2) + "\n", force=True)
-    print(
+    info(
         f"{len(rows)} points ({res.n_resumed} resumed) in {res.elapsed_s:.1f} s; wrote "
         f"{out / 'speed.csv'}, "
         + (f"{out / 'speed.png'}, " if drawn else "")
