@@ -18,6 +18,20 @@ class WaveformError(StickslipError):
     """A driving waveform that cannot be built or sampled as asked."""
 
 
+class MoveRestError(StickslipError):
+    """A finite move whose feedforward input does not start or end at rest within its record:
+    too little rest before or after the motion, or a waveform whose smoothed content reaches
+    the sample rate (then more rest does not help; more smoothing does).
+
+    ``diagnosis`` is what was found (the message without its advice), for a caller such as the
+    command line that gives its own advice.
+    """
+
+    def __init__(self, message: str, *, diagnosis: str) -> None:
+        super().__init__(message)
+        self.diagnosis = diagnosis
+
+
 class InputLimitError(StickslipError):
     """A feedforward input that violates the amplifier range or slew-rate limit."""
 

@@ -9,7 +9,7 @@ import sys
 import warnings
 from typing import Any
 
-from .._errors import InputLimitError, StickslipError
+from .._errors import InputLimitError, MoveRestError, StickslipError
 from .._feedforward.registry import DEFAULT_METHOD, METHOD_ENTRIES, NAMES
 from .common import (
     check_outputs,
@@ -47,6 +47,60 @@ def _finite_move_for(method: Any, model: Any, waveform: Any, common: dict[str, A
     rest = method.finite_move_rest(model)
     move = finite_move(waveform, settle_s=rest.after_s + rest.before_s, **common)
     return with_lead_in(move, rest.before_s) if rest.before_s > 0 else move
+
+
+def _trajectory(args: argparse.Namespace, model: Any, method: Any) -> Any:
+    """The desired trajectory of the options: periodic, or a finite move with the rest the
+    method needs."""
+    from .._waveform.waveform import periodic_trajectory
+
+    common: dict[str, Any] = dict(
+        frequency_hz=args.frequency_hz,
+        amplitude=args.amplitude,
+        sample_rate_hz=args.sample_rate_hz,
+        cycles=args.cycles,
+        direction=args.direction,
+        smoothing=smoothing_from(args),
+        derivatives=model.relative_degree + 1,
+        unit=model.output_unit,
+    )
+    wf = waveform_from(args)
+    if args.start == "periodic":
+        return periodic_trajectory(wf, **common)
+    return _finite_move_for(method, model, wf, common)
+
+
+def _rest_refusal(
+    args: argparse.Namespace, model: Any, method: Any, limits: Any, exc: MoveRestError
+) -> StickslipError:
+    """The refusal of a finite move whose input does not start or end at rest although the
+    move has the rest the method asks for (the command sizes it): the smoothed waveform's
+    content reaches the sample rate. Smoother settings are tried, and the first that works is
+    named (or, if none does, the periodic steady state)."""
+    from .._feedforward.core import feedforward
+
+    tries: list[tuple[str, dict[str, Any]]] = []
+    if args.filter != "gaussian":
+        tries.append(("--filter gaussian", {"filter": "gaussian"}))
+    tries.append((f"--cutoff-hz {args.cutoff_hz / 2:g}", {"cutoff_hz": args.cutoff_hz / 2}))
+    if args.waveform in ("sawtooth", "parabolic", "cycloidal", "hybrid") and args.duty == 1.0:
+        tries.append(("--duty 0.9", {"duty": 0.9}))
+    for text, change in tries:
+        trial = argparse.Namespace(**{**vars(args), **change})
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                feedforward(model, _trajectory(trial, model, method), method, limits=limits)
+        except StickslipError:
+            continue
+        return StickslipError(
+            f"{exc.diagnosis}; the move has the rest the method needs, but the smoothed "
+            f"waveform's content reaches the sample rate: smooth it more, {text} works"
+        )
+    return StickslipError(
+        f"{exc.diagnosis}; smoothing more did not help (--filter gaussian, a lower --cutoff-hz): "
+        "drive the periodic steady state instead (--start periodic)"
+    )
 
 
 def _with_hysteresis_inverse(
@@ -199,7 +253,6 @@ def run(args: argparse.Namespace) -> int:
     from .._actuator.simulate import simulate
     from .._feedforward.core import feedforward
     from .._model.modelfile import model_to_toml
-    from .._waveform.waveform import periodic_trajectory
 
     out_csv = args.output
     out_json = out_csv.with_suffix(".json")
@@ -207,23 +260,8 @@ def run(args: argparse.Namespace) -> int:
         raise StickslipError(f"output {out_csv} should end in .csv (or be - for stdout)")
     check_outputs(out_csv, [out_json], force=args.force)
     model = load_model_arg(args.model)
-    wf = waveform_from(args)
-    smoothing = smoothing_from(args)
     method = _invert_method(args, model)
-    common: dict[str, Any] = dict(
-        frequency_hz=args.frequency_hz,
-        amplitude=args.amplitude,
-        sample_rate_hz=args.sample_rate_hz,
-        cycles=args.cycles,
-        direction=args.direction,
-        smoothing=smoothing,
-        derivatives=model.relative_degree + 1,
-        unit=model.output_unit,
-    )
-    if args.start == "periodic":
-        traj = periodic_trajectory(wf, **common)
-    else:
-        traj = _finite_move_for(method, model, wf, common)
+    traj = _trajectory(args, model, method)
     limits = limits_from(args, clip=args.clip)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -231,6 +269,8 @@ def run(args: argparse.Namespace) -> int:
             ff = feedforward(model, traj, method, limits=limits)
         except InputLimitError as exc:
             raise StickslipError(f"{exc}, or clip the input to the limits (--clip)") from None
+        except MoveRestError as exc:
+            raise _rest_refusal(args, model, method, limits, exc) from None
     for w in caught:
         print(f"stickslip: warning: {w.message}", file=sys.stderr)
     u_out = np.asarray(ff.input)

@@ -16,8 +16,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     it.add_argument("--state", required=True, type=Path, help="folder holding the iteration")
     it.add_argument(
         "--measured",
-        type=input_file,
-        help="CSV time_s,output: the response measured to the last input",
+        type=Path,
+        help="CSV time_s,output: the response measured to the last input (a file: the state "
+        "records its path)",
     )
     it.add_argument(
         "--init", action="store_true", help="start: write input_0.csv for the drive given below"

@@ -177,6 +177,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         _stdout_to_devnull()
         return EXIT_BROKEN_PIPE
     except StickslipError as exc:
+        from .._sweep.tasks import SweepInterrupted
+
+        if isinstance(exc, SweepInterrupted):  # Ctrl-C in a sweep a command runs without a
+            # journal (design, compare, move, reproduce; sweep and montecarlo keep theirs)
+            print(f"{prog}: interrupted; nothing was written", file=sys.stderr)
+            return 130
         print(f"{prog}: error: {common.stdin_message(str(exc))}", file=sys.stderr)
         return 2
     except Terminated:

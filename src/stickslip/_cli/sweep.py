@@ -47,12 +47,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         help=f"START:STOP:STEP or a list (default {DEFAULT_FREQUENCIES})",
     )
     sw.add_argument("--methods", help=f"comma-separated methods (default {DEFAULT_METHODS})")
-    sw.add_argument(
+    threshold = sw.add_mutually_exclusive_group()  # one threshold, not one ignored
+    threshold.add_argument(
         "--threshold",
         type=positive("threshold"),
-        help="report |speed| below this as 0 (the paper's practice: 0.035 rad/s)",
+        help="report |speed| below this as 0 (the paper's practice: 0.035 rad/s; default: none)",
     )
-    sw.add_argument(
+    threshold.add_argument(
         "--paper-threshold",
         action="store_true",
         help="the paper's measurement practice: speeds below 0.035 rad/s reported as 0",

@@ -32,7 +32,13 @@ from .base import FeedforwardMethod, SampledMethod, check_trajectory, period_spe
 from .dcgain import DCGain
 from .exact import ExactInverse, exact_inverse_blocks
 from .limits import InputLimits, StickslipWarning, apply_limits
-from .normalform import InversePlan, NormalForm, periodic_internal_state, periodic_state
+from .normalform import (
+    NON_MINIMUM_PHASE,
+    InversePlan,
+    NormalForm,
+    periodic_internal_state,
+    periodic_state,
+)
 from .periodic import PeriodicInverse
 from .registry import METHOD_ENTRIES
 
@@ -202,11 +208,7 @@ def feedforward(
     fs = trajectory.sample_rate_hz
     check_trajectory(model, trajectory, method.derivatives_needed(model))
     if method.minimum_phase_only and not model.is_minimum_phase:
-        raise ModelError(
-            "the model has zeros in the right half plane (non-minimum phase), so its causal "
-            "exact inverse is unbounded; use the periodic inverse (--method periodic) or a "
-            "noncausal stable inverse"
-        )
+        raise ModelError(NON_MINIMUM_PHASE)
     out = method.compute(model, trajectory)
     u = np.asarray(out.input, dtype=float)
     clipped = False

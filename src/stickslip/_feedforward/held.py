@@ -47,7 +47,7 @@ import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from .._actuator.simulate import Hold, _hold_weights, polynomial_hold
-from .._errors import ModelError, StickslipError
+from .._errors import ModelError, MoveRestError, StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.spectral import Spectrum
 from .normalform import periodic_state
@@ -613,15 +613,24 @@ def check_move_edges(
     u0, u1 = y[0] / dc, y[-1] / dc
     peak = max(float(np.max(np.abs(u - u0))), float(np.max(np.abs(u - u1))), 1e-300)
     if abs(u[0] - u0) > tolerance * peak:
-        raise StickslipError(
+        found = (
             f"the {what} for the {hold} hold starts before the record (input {u[0]:.3g} "
-            f"{model.input_unit} at t = 0, not the rest input {u0:.3g}): the zeros of the held "
-            "model outside the unit circle need pre-actuation; give the move more rest before "
-            "the motion (smoothing, or stickslip.with_lead_in(trajectory, lead_in_s))"
+            f"{model.input_unit} at t = 0, not the rest input {u0:.3g})"
+        )
+        raise MoveRestError(
+            f"{found}: the zeros of the held model outside the unit circle need pre-actuation; "
+            "give the move more rest before the motion (smoothing, or "
+            "stickslip.with_lead_in(trajectory, lead_in_s))",
+            diagnosis=found,
         )
     if post and abs(u[-1] - u1) > tolerance * peak:
-        raise StickslipError(
+        found = (
             f"the {what} for the {hold} hold has not settled at the end of the record (input "
-            f"{u[-1]:.3g} {model.input_unit}, rest {u1:.3g}); add rest after the motion: "
-            f"finite_move(..., settle_s >= {14 * model.internal_time_constant_s():.3g})"
+            f"{u[-1]:.3g} {model.input_unit}, rest {u1:.3g})"
+        )
+        raise MoveRestError(
+            f"{found}; add rest after the motion (finite_move(..., settle_s >= "
+            f"{14 * model.internal_time_constant_s():.3g})) or, if more rest leaves it, smooth "
+            "the waveform more (Smoothing('gaussian', cutoff_hz))",
+            diagnosis=found,
         )

@@ -52,6 +52,14 @@ class InputLimits:
             raise StickslipError(f"slew-rate limit must be positive, got {self.slew_per_s!r}")
 
 
+def _outward(v: float, *, up: bool) -> float:
+    """``v`` rounded away from the inside of a range (up, or down) to two significant digits."""
+    if v == 0 or not math.isfinite(v):
+        return v
+    step = 10.0 ** (math.floor(math.log10(abs(v))) - 1)
+    return (math.ceil(v / step) if up else math.floor(v / step)) * step
+
+
 def apply_limits(
     u: NDArray[np.float64], sample_rate_hz: float, limits: InputLimits
 ) -> tuple[NDArray[np.float64], bool]:
@@ -65,8 +73,12 @@ def apply_limits(
             f"range [{limits.low:g}, {limits.high:g}] by {over[k]:.4g}"
         )
         if not limits.clip:
+            # a range that holds this input: the limits widened to it, rounded outwards
+            lo = min(limits.low, _outward(float(np.min(u)), up=False))
+            hi = max(limits.high, _outward(float(np.max(u)), up=True))
             raise InputLimitError(
-                msg + "; lower the amplitude or raise the amplifier range (--input-range)",
+                msg + "; lower the amplitude or raise the amplifier range (--input-range "
+                f"{lo:g}:{hi:g} holds this input)",
                 size=float(over[k]),
                 time_s=k / sample_rate_hz,
             )

@@ -28,11 +28,20 @@ from .._summary import summary_repr
 from .._waveform.spectral import Spectrum
 
 __all__ = [
+    "NON_MINIMUM_PHASE",
     "InversePlan",
     "NormalForm",
     "periodic_internal_state",
     "periodic_state",
 ]
+
+#: The refusal of a causal exact inverse of a model with right-half-plane zeros: what to use
+#: instead, on the command line and in Python.
+NON_MINIMUM_PHASE = (
+    "the model has zeros in the right half plane (non-minimum phase), so its causal exact "
+    "inverse is unbounded; choose a stable inverse: --method noncausal (or periodic, preview; "
+    "for compare, design and sweep: --methods dc-gain,noncausal), in Python NoncausalInverse()"
+)
 
 
 @dataclass(frozen=True)
@@ -158,11 +167,7 @@ class InversePlan:
     @classmethod
     def build(cls, model: ActuatorModel, sample_rate_hz: float) -> InversePlan:
         if not model.is_minimum_phase:
-            raise ModelError(
-                "the model has zeros in the right half plane (non-minimum phase), so its causal "
-                "exact inverse is unbounded; use the periodic inverse (--method periodic) or a "
-                "noncausal stable inverse"
-            )
+            raise ModelError(NON_MINIMUM_PHASE)
         per_model = _DISCRETIZED.setdefault(model, {})
         key = float(sample_rate_hz)
         if key not in per_model:

@@ -41,7 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._actuator.simulate import Hold
-from .._errors import ModelError, StickslipError
+from .._errors import ModelError, MoveRestError, StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.spectral import sample_series
 from .._waveform.waveform import Trajectory
@@ -223,10 +223,14 @@ def _spectral_result(
         if edge > tolerance * max(float(np.max(np.abs(u))), 1e-300):
             times = actuation_times(model, tolerance)
             rest = times.pre_s + times.post_s
-            raise StickslipError(
+            found = (
                 f"the finite move is too short for the {name} inverse to settle (input "
-                f"{edge:.3g} {model.input_unit} at the ends); add rest: finite_move(..., "
-                f"settle_s >= {math.ceil(max(rest, 1e-4) * 1e4) / 1e4:g})"
+                f"{edge:.3g} {model.input_unit} at the ends)"
+            )
+            raise MoveRestError(
+                f"{found}; add rest: finite_move(..., "
+                f"settle_s >= {math.ceil(max(rest, 1e-4) * 1e4) / 1e4:g})",
+                diagnosis=found,
             )
     return _result(trajectory, u, x0, spec, name)
 

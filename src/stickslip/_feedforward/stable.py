@@ -61,7 +61,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from .._actuator.simulate import Hold, polynomial_hold, quintic_hermite_weights, simulate
-from .._errors import ModelError, StickslipError
+from .._errors import ModelError, MoveRestError, StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.spectral import Spectrum, sample_series
 from .._waveform.waveform import Trajectory
@@ -538,21 +538,51 @@ def _refuse_short_record(
     peak = max(float(np.max(np.abs(u))), 1e-300)
     before, after = _rest_s(trajectory)
     times = actuation_times(model, tolerance)
+    fs = trajectory.sample_rate_hz
     if abs(u_u[0]) > tolerance * peak or abs(u[0] - u_s[0] - u_u[0]) > tolerance * peak:
         need = times.pre_s if pre_needed_s is None else pre_needed_s
-        raise StickslipError(
+        if need <= before + 1.0 / fs:
+            # the rest is there: the desired motion itself is not at rest at t = 0 to the
+            # tolerance (its smoothed content reaches the sample rate: a floor more rest leaves)
+            found = (
+                f"the {what} does not start at rest (input {u[0]:.3g} {model.input_unit} at "
+                f"t = 0, {abs(u[0]) / peak:.2g} of its peak, above the tolerance {tolerance:g}) "
+                f"with {before:.3g} s of rest before the motion, more than the {need:.3g} s of "
+                "pre-actuation the model needs"
+            )
+            raise MoveRestError(
+                f"{found}: the smoothed waveform's content reaches the sample rate; smooth it "
+                "more (Smoothing('gaussian', cutoff_hz), a lower cutoff, or a duty below 1)",
+                diagnosis=found,
+            )
+        found = (
             f"the {what} needs about {need:.3g} s of pre-actuation before the motion (input "
             f"{u[0]:.3g} {model.input_unit} at t = 0) but the record has {before:.3g} s of rest "
-            f"before it; lengthen the pre-roll: add {math.ceil(need * 1e4) / 1e4:g} s to "
+            "before it"
+        )
+        add = math.ceil(need * 1e4) / 1e4
+        raise MoveRestError(
+            f"{found}; lengthen the pre-roll: add {add:g} s to "
             f"stickslip.finite_move(..., settle_s=...) and move that rest ahead with "
-            f"stickslip.with_lead_in(trajectory, {math.ceil(need * 1e4) / 1e4:g})"
+            f"stickslip.with_lead_in(trajectory, {add:g})",
+            diagnosis=found,
         )
     if abs(u_s[-1]) > tolerance * peak:
-        raise StickslipError(
+        found = (
             f"the {what} needs about {times.post_s:.3g} s of post-actuation after the motion "
             f"(input {u[-1]:.3g} {model.input_unit} at the end) but the record has {after:.3g} s "
-            f"of rest after it; add rest: finite_move(..., settle_s >= "
-            f"{math.ceil(times.post_s * 1e4) / 1e4:g})"
+            "of rest after it"
+        )
+        if times.post_s <= after:
+            raise MoveRestError(
+                f"{found}: the smoothed waveform's content reaches the sample rate; smooth it "
+                "more (Smoothing('gaussian', cutoff_hz), a lower cutoff, or a duty below 1)",
+                diagnosis=found,
+            )
+        raise MoveRestError(
+            f"{found}; add rest: finite_move(..., settle_s >= "
+            f"{math.ceil(times.post_s * 1e4) / 1e4:g})",
+            diagnosis=found,
         )
 
 

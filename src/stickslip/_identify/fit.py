@@ -954,8 +954,8 @@ def _refinement_notes(
             notes.append(
                 f"the data call for a non-minimum-phase model: right-half-plane zero(s) at "
                 f"{hz(rhp)}; the best minimum-phase fit has residual {other:.3g} vs {res:.3g}. "
-                "Invert it with a method for non-minimum-phase models (periodic, noncausal, "
-                "preview)"
+                "Invert it with a method for non-minimum-phase models (--method noncausal, "
+                "periodic or preview; NoncausalInverse() in Python)"
             )
     return notes
 

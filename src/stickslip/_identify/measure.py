@@ -594,7 +594,7 @@ def frequency_response_csv(
         if np.any(h == 0):
             raise StickslipError(
                 "a response of exactly 0 has no magnitude in dB; write layout='real_imag' or "
-                "'magnitude'"
+                "'magnitude' (stickslip estimate --layout real-imag)"
             )
         names, a, b = ["magnitude_db", ph_name], 20 * np.log10(np.abs(h)), ph_vals
     cols = ["frequency_hz", *names]

@@ -86,9 +86,9 @@ def sample_series(
         return out
     if 2 * k_max / spec.period_s >= sample_rate_hz:
         raise WaveformError(
-            f"the signal has content up to {k_max / spec.period_s:.6g} Hz, above the Nyquist "
-            f"frequency of sample rate {sample_rate_hz:.6g} Hz; raise the sample rate above "
-            f"{2 * k_max / spec.period_s:.6g} Hz"
+            f"the signal has content up to {k_max / spec.period_s:.10g} Hz, above the Nyquist "
+            f"frequency of sample rate {sample_rate_hz:.10g} Hz; raise the sample rate above "
+            f"{2 * k_max / spec.period_s:.10g} Hz"
         )
     # No short common grid: the series at t_k = k / fs is a chirp-z transform of the coefficients
     # (z = exp(i w_1 / fs)); in blocks of _CZT_BLOCK samples, each started by rotating the

@@ -610,10 +610,12 @@ def _sample_rate_check(
             if smoothing.kind != "none"
             else "the waveform"
         )
+        # shown to 10 digits: a rate just below a round number (99999.9) is not shown as it
+        advice = math.ceil(need / 1000) * 1000
         raise WaveformError(
-            f"sample rate {sample_rate_hz:g} Hz is too low for a {frequency_hz:g} Hz "
-            f"{waveform.name} with {why}; raise the sample rate to at least "
-            f"{math.ceil(need / 1000) * 1000:g} Hz"
+            f"sample rate {sample_rate_hz:.10g} Hz is too low for a {frequency_hz:g} Hz "
+            f"{waveform.name} with {why}; raise the sample rate to at least {advice:.10g} Hz "
+            "(--sample-rate-hz; sample_rate_hz in a device file's [drive])"
         )
 
 
