@@ -16,9 +16,11 @@ from .common import (
     device_options,
     engine_from,
     engine_options,
+    info,
     load_model_arg,
     positive,
     prepare_out,
+    resumable_limits,
 )
 
 #: The files the command writes into its folder (besides the engine's journal and record).
@@ -45,12 +47,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         help=f"START:STOP:STEP or a list (default {DEFAULT_FREQUENCIES})",
     )
     sw.add_argument("--methods", help=f"comma-separated methods (default {DEFAULT_METHODS})")
-    sw.add_argument(
+    threshold = sw.add_mutually_exclusive_group()  # one threshold, not one ignored
+    threshold.add_argument(
         "--threshold",
         type=positive("threshold"),
-        help="report |speed| below this as 0 (the paper's practice: 0.035 rad/s)",
+        help="report |speed| below this as 0 (the paper's practice: 0.035 rad/s; default: none)",
     )
-    sw.add_argument(
+    threshold.add_argument(
         "--paper-threshold",
         action="store_true",
         help="the paper's measurement practice: speeds below 0.035 rad/s reported as 0",
@@ -65,7 +68,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         )
     engine_options(sw)
     sw.add_argument("--force", action="store_true", help="start afresh in an existing --out")
-    sw.set_defaults(input_range=NOT_GIVEN)  # to tell a resume's options from the defaults
+    resumable_limits(sw, DEFAULT_INPUT_RANGE)  # to tell a resume's options from the defaults
     return sw
 
 
@@ -231,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
             except StickslipError:
                 pass
         atomic_write_text(out / "sweep.json", json.dumps(summary, indent=2) + "\n", force=True)
-    print(
+    info(
         f"{len(rows)} points ({res.n_resumed} resumed) in {res.elapsed_s:.1f} s; wrote "
         f"{out / 'speed.csv'}, "
         + (f"{out / 'speed.png'}, " if drawn else "")
