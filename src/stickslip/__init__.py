@@ -121,6 +121,8 @@ _EXPORTS: dict[str, str] = {
     "LinearSlider": "._device.bodies",
     "RotaryDisk": "._device.bodies",
     "simulate_device": "._device.simulate",
+    "VerticalCoupling": "._device.vertical",
+    "modal_pairs": "._device.vertical",
     "InputLimitError": "._errors",
     "ModelError": "._errors",
     "StickslipError": "._errors",
@@ -267,6 +269,7 @@ if TYPE_CHECKING:
     from ._device.friction import Coulomb, LuGre
     from ._device.result import DeviceResult
     from ._device.simulate import simulate_device
+    from ._device.vertical import VerticalCoupling, modal_pairs
     from ._errors import InputLimitError, ModelError, StickslipError, WaveformError
     from ._feedforward.base import FeedforwardMethod, MethodOutput, SampledMethod
     from ._feedforward.core import Feedforward, feedforward
@@ -445,6 +448,7 @@ __all__ = [
     "Trajectory",
     "Transition",
     "TrueActuator",
+    "VerticalCoupling",
     "WaveformError",
     "actuation_times",
     "band_limited_noise",
@@ -472,6 +476,7 @@ __all__ = [
     "load_model",
     "loop_grid",
     "looped_drive",
+    "modal_pairs",
     "model_uncertainty",
     "monte_carlo",
     "motor_speed",

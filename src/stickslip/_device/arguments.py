@@ -5,9 +5,8 @@ Every kernel takes the same first groups, then its friction law and its own work
     kernel(tips, body, start, record, law, work)
 
 * :class:`Tips` -- what is imposed at each contact, sampled: the tip position and velocity
-  (``(n_contacts, n_samples)``) and the sample interval. Per-contact inputs that vary in time
-  belong here (issue 14's normal force ``N_i(t)`` would be one more ``(n_contacts, n_samples)``
-  field).
+  (``(n_contacts, n_samples)``), the sample interval, and the normal force at each contact
+  relative to its static load (``(n_contacts, n_samples)``, or ``(n_contacts, 0)``: constant).
 * :class:`BodyConstants` -- the body in contact coordinates: effective mass and lever.
 * :class:`Start` -- the body's initial position and velocity (contact coordinates).
 * :class:`Record` -- the output arrays the kernel fills, one entry per sample, and the
@@ -35,11 +34,15 @@ class Tips(NamedTuple):
     """The imposed motion at each contact: samples at ``k * sample_interval_s``.
 
     Between samples the tip motion is the cubic Hermite interpolant of position and velocity.
+    ``normal_ratio`` is ``N_i(t) / N0_i`` at the samples, not clipped (the kernels take
+    ``max(0, .)`` of its linear interpolant, so a zero crossing inside an interval is a
+    lift-off or touchdown there); with no columns the normal force is the static ``N0_i``.
     """
 
     position_m: NDArray[np.float64]  # (n_contacts, n_samples), C-contiguous
     velocity_m_per_s: NDArray[np.float64]  # (n_contacts, n_samples), C-contiguous
     sample_interval_s: float
+    normal_ratio: NDArray[np.float64] = np.empty((1, 0))  # (n_contacts, n_samples), or no columns
 
 
 class BodyConstants(NamedTuple):

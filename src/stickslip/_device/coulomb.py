@@ -30,7 +30,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .arguments import BodyConstants, Record, Start, Tips
-from .numerics import hermite
+from .numerics import hermite, normal_piece, normal_ratio_at
 
 __all__ = ["CoulombLaw", "StepWork", "coulomb_event_kernel", "coulomb_step_kernel"]
 
@@ -53,10 +53,12 @@ class StepWork(NamedTuple):
     tip_c2: NDArray[np.float64]
     tip_c3: NDArray[np.float64]
     tip_velocity_end: NDArray[np.float64]  # at the end of the substep
+    f_static_n: NDArray[np.float64]  # mu_s N_i at the end of the substep
+    f_kinetic_n: NDArray[np.float64]  # mu_k N_i at the end of the substep
 
     @classmethod
     def empty(cls, n_contacts: int) -> StepWork:
-        return cls(*(np.empty(n_contacts) for _ in range(4)))
+        return cls(*(np.empty(n_contacts) for _ in range(6)))
 
 
 @numba.njit(cache=True)
@@ -167,8 +169,16 @@ def coulomb_event_kernel(
     tips: Tips, body: BodyConstants, start: Start, law: CoulombLaw, record: Record
 ) -> int:
     """Exact stick/slip for identical tips (one contact, ``law`` in the totals over the
-    actuators); returns the number of transitions (may exceed the record's capacity)."""
+    actuators); returns the number of transitions (may exceed the record's capacity).
+
+    A varying normal force (``tips.normal_ratio``) scales both friction levels; it is linear
+    in time between samples and clipped at 0, so on each piece of it the stick limit and the
+    slip force stay linear in time and every phase keeps its closed form; a zero crossing of
+    the normal force (lift-off, touchdown) ends a piece.
+    """
     p, vt, h = tips.position_m[0], tips.velocity_m_per_s[0], tips.sample_interval_s
+    nr = tips.normal_ratio
+    varying = nr.shape[1] > 0
     m = body.effective_mass_kg
     fk, c = law.f_kinetic_n, law.viscous_n_s_per_m
     out_s, out_v, out_f, out_stick = (
@@ -191,13 +201,14 @@ def coulomb_event_kernel(
         c2, c3 = hermite(p[0], vt[0], p[1], vt[1], h)
     else:
         c2, c3 = 0.0, 0.0
+    n_start = normal_ratio_at(nr, 0, 0, 0.0)
     u0 = v - vt[0]
     d = 0.0
     sig = 1.0
     if u0 != 0.0:
         stuck = False
         sig = 1.0 if u0 > 0.0 else -1.0
-    elif abs(2.0 * c2) <= a_s * (1.0 + tol):
+    elif abs(2.0 * c2) <= a_s * n_start * (1.0 + tol):
         stuck = True
         d = s - p[0]
     else:
@@ -206,7 +217,9 @@ def coulomb_event_kernel(
     out_s[0] = s
     out_v[0] = v
     out_stick[0] = stuck
-    out_f[0] = m * 2.0 * c2 if stuck else -sig * fk - c * u0
+    out_f[0] = m * 2.0 * c2 if stuck else -sig * fk * n_start - c * u0
+    na, ns, pend = 1.0, 0.0, h  # the normal-force ratio na + ns tau on [.., pend]
+    n0 = n1 = n_end = 1.0
     for k in range(n - 1):
         pk = p[k]
         vk = vt[k]
@@ -214,21 +227,32 @@ def coulomb_event_kernel(
         jk = 6.0 * c3
         tau = 0.0
         nev = 0
+        if varying:
+            n0, n1 = nr[0, k], nr[0, k + 1]
+            na, ns, pend = normal_piece(n0, n1, h, 0.0)
+            n_end = n1 if n1 > 0.0 else 0.0
         while True:
             if stuck:
                 a_now = 2.0 * c2 + jk * tau
-                if abs(a_now) > a_s * (1.0 + tol):
+                lim = a_s * (na + ns * tau)
+                if abs(a_now) > lim * (1.0 + tol):
                     tb = tau
-                elif jk > 0.0:
-                    tb = max(tau, (a_s - 2.0 * c2) / jk)
-                elif jk < 0.0:
-                    tb = max(tau, (-a_s - 2.0 * c2) / jk)
                 else:
                     tb = 2.0 * h
-                if tb >= h or nev >= _MAX_EVENTS_PER_INTERVAL:
+                    du = jk - a_s * ns  # slope of a_tip - limit
+                    if du > 0.0:
+                        tb = max(tau, (a_s * na - 2.0 * c2) / du)
+                    dl = jk + a_s * ns  # slope of a_tip + limit
+                    if dl < 0.0:
+                        tb = min(tb, max(tau, (-a_s * na - 2.0 * c2) / dl))
+                if nev >= _MAX_EVENTS_PER_INTERVAL or (tb >= pend and pend >= h):
                     s = p[k + 1] + d
                     v = vt[k + 1]
                     break
+                if tb >= pend:  # the next piece of the normal force, still stuck
+                    tau = pend
+                    na, ns, pend = normal_piece(n0, n1, h, tau)
+                    continue
                 tau = tb
                 s = pk + tau * (vk + tau * (c2 + tau * c3)) + d
                 v = vk + tau * (2.0 * c2 + 3.0 * c3 * tau)
@@ -245,26 +269,35 @@ def coulomb_event_kernel(
                 vtip = vk + tau * (2.0 * c2 + 3.0 * c3 * tau)
                 ua = v - vtip
                 aa = 2.0 * c2 + jk * tau
-                b = sig * a_k + aa
-                rmax = h - tau
+                b = sig * a_k * (na + ns * tau) + aa
+                jb = jk + sig * a_k * ns
+                rmax = pend - tau
                 if nev >= _MAX_EVENTS_PER_INTERVAL:
                     r = -1.0
                 else:
-                    r = _first_crossing(ua, b, jk, lam, sig, rmax)
+                    r = _first_crossing(ua, b, jb, lam, sig, rmax)
                 xa = pk + tau * (vk + tau * (c2 + tau * c3))
                 if r < 0.0:
-                    u, _, _, iu = _seg(rmax, ua, b, jk, lam)
-                    s = s + (p[k + 1] - xa) + iu
-                    v = vt[k + 1] + u
-                    break
-                _, _, _, iu = _seg(r, ua, b, jk, lam)
+                    u, _, _, iu = _seg(rmax, ua, b, jb, lam)
+                    if pend >= h:
+                        s = s + (p[k + 1] - xa) + iu
+                        v = vt[k + 1] + u
+                        break
+                    # the next piece of the normal force, still slipping
+                    tau = pend
+                    xb = pk + tau * (vk + tau * (c2 + tau * c3))
+                    s = s + (xb - xa) + iu
+                    v = vk + tau * (2.0 * c2 + 3.0 * c3 * tau) + u
+                    na, ns, pend = normal_piece(n0, n1, h, tau)
+                    continue
+                _, _, _, iu = _seg(r, ua, b, jb, lam)
                 tau = tau + r
                 xb = pk + tau * (vk + tau * (c2 + tau * c3))
                 s = s + (xb - xa) + iu
                 v = vk + tau * (2.0 * c2 + 3.0 * c3 * tau)
                 nev += 1
                 aa = 2.0 * c2 + jk * tau
-                if abs(aa) <= a_s * (1.0 + tol):
+                if abs(aa) <= a_s * (na + ns * tau) * (1.0 + tol):
                     stuck = True
                     d = s - xb
                     if nrec < cap:
@@ -279,7 +312,7 @@ def coulomb_event_kernel(
         if stuck:
             out_f[k + 1] = m * (2.0 * c2 + jk * h)
         else:
-            out_f[k + 1] = -sig * fk - c * (v - vt[k + 1])
+            out_f[k + 1] = -sig * fk * n_end - c * (v - vt[k + 1])
     return nrec
 
 
@@ -294,10 +327,15 @@ def coulomb_step_kernel(
     work: StepWork,
 ) -> int:
     """Moreau-Jean time-stepping for Coulomb contacts with tips ``p[i, :]`` (``law`` per
-    contact); returns the number of transitions (may exceed the record's capacity)."""
+    contact); returns the number of transitions (may exceed the record's capacity).
+
+    A varying normal force (``tips.normal_ratio``) scales each contact's friction levels at the
+    end of each substep, where the implicit step takes its forces."""
     p, vt, h_sample = tips.position_m, tips.velocity_m_per_s, tips.sample_interval_s
+    nr = tips.normal_ratio
+    varying = nr.shape[1] > 0
     m = body.effective_mass_kg
-    f_static, fk, c = law.f_static_n, law.f_kinetic_n, law.viscous_n_s_per_m
+    c = law.viscous_n_s_per_m
     out_s, out_v, out_f, out_stick = (
         record.position,
         record.velocity,
@@ -306,7 +344,12 @@ def coulomb_step_kernel(
     )
     ev_t, ev_stick = record.transition_t_s, record.transition_to_stick
     cc1, cc2, cc3, bt = work.tip_velocity, work.tip_c2, work.tip_c3, work.tip_velocity_end
+    fsa, fka = work.f_static_n, work.f_kinetic_n
     nc, n = p.shape
+    for i in range(nc):
+        r0 = normal_ratio_at(nr, i, 0, 0.0)
+        fsa[i] = law.f_static_n * r0
+        fka[i] = law.f_kinetic_n * r0
     h = h_sample / substeps
     mh = m / h
     cap = ev_t.size
@@ -324,7 +367,7 @@ def coulomb_step_kernel(
     for i in range(nc):
         w = v - vt[i, 0]
         if w != 0.0:
-            f -= fk * (1.0 if w > 0.0 else -1.0) + c * w
+            f -= fka[i] * (1.0 if w > 0.0 else -1.0) + c * w
     out_f[0] = f
     for k in range(n - 1):
         for i in range(nc):
@@ -339,6 +382,10 @@ def coulomb_step_kernel(
                     bt[i] = vt[i, k + 1]
                 else:
                     bt[i] = cc1[i] + tau * (2.0 * cc2[i] + 3.0 * cc3[i] * tau)  # COUPLING
+                if varying:
+                    ri = normal_ratio_at(nr, i, k, tau / h_sample)
+                    fsa[i] = law.f_static_n * ri
+                    fka[i] = law.f_kinetic_n * ri
             # stick solutions: v+ = bt[j] with the set-valued force of the contacts at bt[j]
             best = 0.0
             bestdist = math.inf
@@ -349,11 +396,11 @@ def coulomb_step_kernel(
                 for i in range(nc):
                     dd = bj - bt[i]
                     if dd > 0.0:
-                        phi += fk + c * dd
+                        phi += fka[i] + c * dd
                     elif dd < 0.0:
-                        phi += -fk + c * dd
+                        phi += -fka[i] + c * dd
                     else:
-                        lsum += f_static
+                        lsum += fsa[i]
                 if -lsum <= phi <= lsum:
                     dist = abs(bj - v)
                     if dist < bestdist:
@@ -372,11 +419,11 @@ def coulomb_step_kernel(
                     for i in range(nc):
                         dd = bj - bt[i]
                         if dd > 0.0:
-                            phi += fk + c * dd
+                            phi += fka[i] + c * dd
                         elif dd < 0.0:
-                            phi += -fk + c * dd
+                            phi += -fka[i] + c * dd
                     sj = 1.0 if phi < 0.0 else -1.0  # v+ > bj if Phi(bj) < 0
-                    num += -fk * sj + c * bj
+                    num += -fka[j] * sj + c * bj
                     den += c
                 vnew = num / den
                 now_stuck = False

@@ -10,6 +10,7 @@ from .._model.model import ActuatorModel
 from .._summary import summary_repr
 from .bodies import LinearSlider, RotaryDisk
 from .friction import Coulomb, FrictionModel
+from .vertical import VerticalCoupling
 
 __all__ = ["Device"]
 
@@ -22,6 +23,8 @@ class Device:
     (V -> um), when they differ from the model the drive is computed from; ``actuator_gains``
     scales each actuator's tip motion. By default both are None: identical actuators, each the
     drive's model. The friction reaction on the actuators is neglected, as in the paper.
+    ``vertical`` is the vertical motion of the actuator tips (:class:`VerticalCoupling`), which
+    modulates the normal force at the contacts; None (default): the static load.
     """
 
     body: RotaryDisk | LinearSlider
@@ -29,8 +32,13 @@ class Device:
     actuator_gains: tuple[float, ...] | None = None
     name: str = ""
     actuators: tuple[ActuatorModel, ...] | None = None
+    vertical: VerticalCoupling | None = None
 
     def __post_init__(self) -> None:
+        if self.vertical is not None and not isinstance(self.vertical, VerticalCoupling):
+            raise StickslipError(
+                f"vertical must be a VerticalCoupling or None, got {type(self.vertical).__name__}"
+            )
         if self.actuators is not None:
             a = tuple(self.actuators)
             if len(a) != self.body.n_actuators or not all(isinstance(m, ActuatorModel) for m in a):

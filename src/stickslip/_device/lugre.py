@@ -50,7 +50,14 @@ from .arguments import BodyConstants, Record, Start, Tips
 from .bodies import Body
 from .checks import count
 from .friction import LuGre
-from .numerics import DBL_MAX, hermite, safeguard, time_and_body_units_at, tip_midpoint
+from .numerics import (
+    DBL_MAX,
+    hermite,
+    normal_ratio_at,
+    safeguard,
+    time_and_body_units_at,
+    tip_midpoint,
+)
 
 __all__ = [
     "EXPMID_CONTACT",
@@ -100,14 +107,18 @@ class SdirkWork(NamedTuple):
     stage_tip_velocity: NDArray[np.float64]
     stage_base: NDArray[np.float64]
     stage_bristle_m: NDArray[np.float64]
+    f_kinetic_n: NDArray[np.float64]  # F_C and F_S of each contact at the stage's time
+    f_static_n: NDArray[np.float64]
 
     @classmethod
     def empty(cls, bristle_m: NDArray[np.float64]) -> SdirkWork:
         nc = bristle_m.size
-        tip_velocity, tip_c2, tip_c3, stage_tip, stage_base, stage_bristle = (
-            np.empty(nc) for _ in range(6)
+        tip_velocity, tip_c2, tip_c3, stage_tip, stage_base, stage_bristle, fk, fs = (
+            np.empty(nc) for _ in range(8)
         )
-        return cls(bristle_m, tip_velocity, tip_c2, tip_c3, stage_tip, stage_base, stage_bristle)
+        return cls(
+            bristle_m, tip_velocity, tip_c2, tip_c3, stage_tip, stage_base, stage_bristle, fk, fs
+        )
 
 
 EXPMID_CONTACT = np.dtype(
@@ -128,6 +139,8 @@ EXPMID_CONTACT = np.dtype(
         ("flow_c1", np.float64),
         ("flow_d0", np.float64),
         ("flow_d1", np.float64),
+        ("f_kinetic_n", np.float64),  # F_C and F_S - F_C at the substep's midpoint (a varying
+        ("f_stribeck_n", np.float64),  # normal force only)
     ]
 )
 """The per-contact state and scratch of the ``"expmid"`` kernels: one record per contact, so
@@ -194,15 +207,18 @@ def _lugre_stage(
     m: float,
     law: LuGreLaw,
     zout: NDArray[np.float64],
+    f_kin: NDArray[np.float64],
+    f_sta: NDArray[np.float64],
 ) -> float:
     """Solve ``v = bv + gh f_v``, ``z_i = bz_i + gh f_z,i`` at tip velocities ``bt``.
 
     For a given ``v`` every ``z_i`` follows in closed form (the stage equation is linear in
     ``z_i``), leaving one increasing scalar equation ``r(v) = 0`` with kinks at ``v = bt_i``.
     Newton with one-sided derivatives at the kinks, never stepping over a kink, safeguarded by
-    the Illinois false-position method on the bracket found so far.
+    the Illinois false-position method on the bracket found so far. ``f_kin``, ``f_sta``: each
+    contact's friction levels at the stage's time.
     """
-    f_kin, f_sta, vs = law.f_kinetic_n, law.f_static_n, law.stribeck_velocity_m_per_s
+    vs = law.stribeck_velocity_m_per_s
     sigma0, sigma1, sigma2 = law.sigma0_n_per_m, law.sigma1_n_s_per_m, law.sigma2_n_s_per_m
     nc = bt.size
     v = vguess
@@ -218,7 +234,7 @@ def _lugre_stage(
         kink = 0.0
         for i in range(nc):
             w = v - bt[i]
-            lam, dlam = lugre_rate(w, f_kin, f_sta, sigma0, vs)
+            lam, dlam = lugre_rate(w, f_kin[i], f_sta[i], sigma0, vs)
             den = 1.0 + gh * lam
             zi = (bz[i] + gh * w) / den
             dzi = gh * (1.0 - zi * dlam) / den
@@ -249,7 +265,7 @@ def _lugre_stage(
         v = vn
     for i in range(nc):
         w = v - bt[i]
-        lam, _ = lugre_rate(w, f_kin, f_sta, sigma0, vs)
+        lam, _ = lugre_rate(w, f_kin[i], f_sta[i], sigma0, vs)
         zout[i] = (bz[i] + gh * w) / (1.0 + gh * lam)
     return v
 
@@ -266,9 +282,12 @@ def sdirk2_kernel(
 ) -> int:
     """SDIRK2 (L-stable, order 2) for ``(v, z_i)`` with trapezoid-consistent position update.
 
-    Returns the number of stick/slip transitions (may exceed the record's capacity).
+    Returns the number of stick/slip transitions (may exceed the record's capacity). A varying
+    normal force (``tips.normal_ratio``) scales each contact's friction levels at each stage's
+    time.
     """
     p, vt, h_sample = tips.position_m, tips.velocity_m_per_s, tips.sample_interval_s
+    nr = tips.normal_ratio
     m = body.effective_mass_kg
     f_kin, f_sta, vs = law.f_kinetic_n, law.f_static_n, law.stribeck_velocity_m_per_s
     sigma0, sigma1, sigma2 = law.sigma0_n_per_m, law.sigma1_n_s_per_m, law.sigma2_n_s_per_m
@@ -281,6 +300,7 @@ def sdirk2_kernel(
     ev_t, ev_stick = record.transition_t_s, record.transition_to_stick
     z, cc1, cc2, cc3 = work.bristle_m, work.tip_velocity, work.tip_c2, work.tip_c3
     bt, bz, z1 = work.stage_tip_velocity, work.stage_base, work.stage_bristle_m
+    fka, fsa = work.f_kinetic_n, work.f_static_n
     nc, n = p.shape
     h = h_sample / substeps
     gam = 1.0 - 1.0 / math.sqrt(2.0)
@@ -297,7 +317,8 @@ def sdirk2_kernel(
         w = v - vt[i, 0]
         if abs(w) >= vtol:
             stuck = False
-        lam, _ = lugre_rate(w, f_kin, f_sta, sigma0, vs)
+        ri = normal_ratio_at(nr, i, 0, 0.0)
+        lam, _ = lugre_rate(w, f_kin * ri, f_sta * ri, sigma0, vs)
         f -= sigma0 * z[i] + sigma1 * (w - lam * z[i]) + sigma2 * w
     out_s[0] = s
     out_v[0] = v
@@ -313,7 +334,10 @@ def sdirk2_kernel(
             t1 = q * h + gh
             for i in range(nc):
                 bt[i] = cc1[i] + t1 * (2.0 * cc2[i] + 3.0 * cc3[i] * t1)  # COUPLING
-            v1 = _lugre_stage(v, z, bt, gh, v, m, law, z1)
+                ri = normal_ratio_at(nr, i, k, t1 / h_sample)
+                fka[i] = f_kin * ri
+                fsa[i] = f_sta * ri
+            v1 = _lugre_stage(v, z, bt, gh, v, m, law, z1, fka, fsa)
             # stage-2 base: Y_n + (1 - gam) h k1 with k1 = (Y1 - Y_n) / (gam h)
             ratio = (1.0 - gam) / gam
             bv = v + ratio * (v1 - v)
@@ -325,7 +349,10 @@ def sdirk2_kernel(
                     bt[i] = vt[i, k + 1]
                 else:
                     bt[i] = cc1[i] + t2 * (2.0 * cc2[i] + 3.0 * cc3[i] * t2)
-            v2 = _lugre_stage(bv, bz, bt, gh, v + (v1 - v) / gam, m, law, z)
+                ri = normal_ratio_at(nr, i, k, t2 / h_sample)
+                fka[i] = f_kin * ri
+                fsa[i] = f_sta * ri
+            v2 = _lugre_stage(bv, bz, bt, gh, v + (v1 - v) / gam, m, law, z, fka, fsa)
             s += h * ((1.0 - gam) * v1 + gam * v2)
             v = v2
             now_stuck = True
@@ -341,7 +368,7 @@ def sdirk2_kernel(
         f = 0.0
         for i in range(nc):
             w = v - vt[i, k + 1]
-            lam, _ = lugre_rate(w, f_kin, f_sta, sigma0, vs)
+            lam, _ = lugre_rate(w, fka[i], fsa[i], sigma0, vs)
             f -= sigma0 * z[i] + sigma1 * (w - lam * z[i]) + sigma2 * w
         out_s[k + 1] = s
         out_v[k + 1] = v
@@ -403,6 +430,19 @@ def _bristle_constants(law: LuGreLaw) -> _Bristle:
         law.sigma1_n_s_per_m,
         law.sigma2_n_s_per_m,
         1.0 / law.stribeck_velocity_m_per_s,
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _scaled(br: _Bristle, ratio: float) -> _Bristle:
+    """The bristle constants under ``ratio`` times the static normal force."""
+    return _Bristle(
+        br.f_kinetic_n * ratio,
+        br.f_stribeck_n * ratio,
+        br.sigma0,
+        br.sigma1,
+        br.sigma2,
+        br.inv_stribeck_velocity,
     )
 
 
@@ -541,6 +581,8 @@ def _make_expmid_kernel(single: bool) -> Any:
         from the recorded bristle states, the sample times, the body units.
         """
         p, vt, h_sample = tips.position_m, tips.velocity_m_per_s, tips.sample_interval_s
+        nrat = tips.normal_ratio
+        varying = nrat.shape[1] > 0  # a varying normal force scales F_C, F_S - F_C per contact
         nc = 1 if single else p.shape[0]
         n = p.shape[1]
         m = body.effective_mass_kg
@@ -593,7 +635,8 @@ def _make_expmid_kernel(single: bool) -> Any:
                     n_bt = tip_midpoint(p[i, k + 1], p[i, k + 2], vt[i, k + 1], vt[i, k + 2], ih)
                     if n_vm == n_bt:  # on the kink of |w|: no guess
                         n_ready = False
-                    a0, a1, b0, b1, c0, c1, d0, d1 = _bristle_affine(n_vm - n_bt, h_sample, br)
+                    bri = _scaled(br, normal_ratio_at(nrat, i, k + 1, 0.5)) if varying else br
+                    a0, a1, b0, b1, c0, c1, d0, d1 = _bristle_affine(n_vm - n_bt, h_sample, bri)
                     c = cs[i]
                     c.flow_a0, c.flow_a1, c.flow_b0, c.flow_b1 = a0, a1, b0, b1
                     c.flow_c0, c.flow_c1, c.flow_d0, c.flow_d1 = c0, c1, d0, d1
@@ -694,6 +737,10 @@ def _make_expmid_kernel(single: bool) -> Any:
                             )
                         else:
                             c.tip_midpoint = vt[i, k] + tm * (c.tip_c2 + c.tip_c3 * tm)  # COUPLING
+                        if varying:
+                            ri = normal_ratio_at(nrat, i, k, tm * ih)
+                            c.f_kinetic_n = br.f_kinetic_n * ri
+                            c.f_stribeck_n = br.f_stribeck_n * ri
                     # --- solve r(vm) = vm - v + imp(vm) / (2 m) = 0
                     vm = go_vm if go_on else v + 0.5 * acc * hh
                     lo = go_lo
@@ -712,7 +759,17 @@ def _make_expmid_kernel(single: bool) -> Any:
                             c = cs[i]
                             w = vm - c.tip_midpoint
                             zi = c.bristle_m
-                            a0, a1, b0, b1, c0, c1, d0, d1 = _bristle_affine(w, hh, br)
+                            bri = br
+                            if varying:
+                                bri = _Bristle(
+                                    c.f_kinetic_n,
+                                    c.f_stribeck_n,
+                                    br.sigma0,
+                                    br.sigma1,
+                                    br.sigma2,
+                                    br.inv_stribeck_velocity,
+                                )
+                            a0, a1, b0, b1, c0, c1, d0, d1 = _bristle_affine(w, hh, bri)
                             c.trial_bristle_m = a0 + a1 * zi
                             c.trial_dbristle_s = c0 + c1 * zi
                             if i == 0:
@@ -724,7 +781,7 @@ def _make_expmid_kernel(single: bool) -> Any:
                             if w == 0.0:  # the derivative for w -> 0- exceeds this one by
                                 kink += (
                                     2.0 * br.sigma0 * zi * hh * (0.5 * br.sigma0 * hh + br.sigma1)
-                                ) / (br.f_kinetic_n + br.f_stribeck_n)
+                                ) / (bri.f_kinetic_n + bri.f_stribeck_n)
                         r = (vm - v) + hm * imp
                         dr = 1.0 + hm * dimp
                         nev += 1
@@ -816,7 +873,8 @@ def _make_expmid_kernel(single: bool) -> Any:
             for i in range(nc):
                 finite_p &= abs(p[i, k]) <= DBL_MAX
                 finite_v &= abs(vt[i, k]) <= DBL_MAX
-                fi = _friction_force(out_v[k] - vt[i, k], zrec[i, k], br)
+                bri = _scaled(br, normal_ratio_at(nrat, i, k, 0.0)) if varying else br
+                fi = _friction_force(out_v[k] - vt[i, k], zrec[i, k], bri)
                 f = fi if i == 0 else f + fi
             out_f[k] = f
             time_and_body_units_at(k, h_sample, lever, out_t, out_s, out_v)

@@ -12,6 +12,8 @@ from numpy.typing import NDArray
 __all__ = [
     "DBL_MAX",
     "hermite",
+    "normal_piece",
+    "normal_ratio_at",
     "safeguard",
     "time_and_body_units_at",
     "times_and_body_units",
@@ -28,6 +30,35 @@ def hermite(p0: float, v0: float, p1: float, v1: float, h: float) -> tuple[float
     c2 = (3.0 * d - 2.0 * v0 - v1) / h
     c3 = (v0 + v1 - 2.0 * d) / (h * h)
     return c2, c3
+
+
+@numba.njit(cache=True, inline="always")
+def normal_ratio_at(nr: NDArray[np.float64], i: int, k: int, frac: float) -> float:
+    """``max(0, .)`` of the normal-force ratio of contact ``i`` interpolated linearly at
+    ``frac`` (0..1) of sample interval ``k``; 1 when ``nr`` has no columns (static load)."""
+    if nr.shape[1] == 0:
+        return 1.0
+    x = nr[i, k] + frac * (nr[i, k + 1] - nr[i, k]) if frac != 0.0 else nr[i, k]
+    return x if x > 0.0 else 0.0
+
+
+@numba.njit(cache=True, inline="always")
+def normal_piece(n0: float, n1: float, h: float, tau: float) -> tuple[float, float, float]:
+    """The linear piece of ``max(0, n(t))`` containing ``tau``, ``n`` linear on ``[0, h]`` from
+    ``n0`` to ``n1``: ``(na, ns, end)`` with ``max(0, n) = na + ns t`` up to ``t = end``
+    (the zero crossing of ``n``, a lift-off or touchdown, or ``h``)."""
+    if n0 >= 0.0 and n1 >= 0.0:
+        return n0, (n1 - n0) / h, h
+    if n0 <= 0.0 and n1 <= 0.0:
+        return 0.0, 0.0, h
+    tz = n0 / (n0 - n1) * h
+    if tau < tz:
+        if n0 > 0.0:
+            return n0, (n1 - n0) / h, tz
+        return 0.0, 0.0, tz
+    if n1 > 0.0:
+        return n0, (n1 - n0) / h, h
+    return 0.0, 0.0, h
 
 
 @numba.njit(cache=True, inline="always")

@@ -11,7 +11,10 @@ Two devices are modelled:
       J theta'' = R * sum_i F_i,      v_rel,i = R theta' - x_tip,i'(t),
 
   where ``F_i`` is the friction force on the disk at contact ``i`` (opposing ``v_rel,i``). The
-  normal force per contact is ``N_i = (m g + preload_n) / n_actuators`` with ``g = 9.81 m/s²``.
+  static normal force per contact is ``N0_i = (m g + preload_n) / n_actuators`` with
+  ``g = 9.81 m/s²``; ``normal_force_n`` gives a varying ``N_i(t)`` instead (the benders' tips
+  also move vertically: ``N_i = max(0, N0_i + m_i z_i''(t))``, see
+  :class:`~stickslip.VerticalCoupling`), which scales both friction levels of every scheme.
 * :class:`LinearSlider` -- a mass ``m`` (kg) on one or more actuators: ``m x'' = sum_i F_i``
   with ``v_rel,i = x' - x_tip,i'(t)``.
 
@@ -59,6 +62,8 @@ from .result import DeviceResult, cycle_metrics, frozen
 
 __all__ = ["simulate_device"]
 
+_LUGRE_MIN_NORMAL = 1e-6  # LuGre: the normal force kept at lift-off, relative to the static load
+
 
 def _as_tips(a: ArrayLike, name: str, n_act: int) -> NDArray[np.float64]:
     """The tip samples as a C-contiguous ``(rows, n_samples)`` array (NaN/inf not checked:
@@ -96,6 +101,7 @@ def simulate_device(
     initial_position: float = 0.0,
     initial_velocity: float = 0.0,
     scheme: str = "auto",
+    normal_force_n: ArrayLike | None = None,
 ) -> DeviceResult:
     """Simulate the body of a stick-slip device driven by sampled actuator-tip motion.
 
@@ -141,6 +147,14 @@ def simulate_device(
         ``"auto"`` (``"event"`` for Coulomb with identical tips, ``"timestep"`` for
         Coulomb with differing tips, ``"expmid"`` for LuGre), one of those names, or
         ``"sdirk2"`` (LuGre, L-stable SDIRK; slower than ``"expmid"``).
+    normal_force_n
+        the normal force at each contact (N) at the tip samples, same shape as the tips;
+        None (default): the static load ``device.normal_force_n / n_actuators`` at every
+        contact. Between samples it is linear in time; negative values are a lift-off: the
+        force used is ``max(0, N_i(t))`` (the ``"event"`` scheme locates its zero crossings
+        exactly; LuGre keeps at least 1e-6 of the static load, its ``g(v)`` must stay
+        positive). Both friction levels scale with it (``mu_s N_i(t)``, ``mu_k N_i(t)``);
+        the viscous term and LuGre's bristle stiffness and damping do not.
 
     Returns
     -------
@@ -176,7 +190,20 @@ def simulate_device(
             f"tip_position_m {p.shape} and tip_velocity_m_per_s {vt.shape} differ in shape; "
             "give both the same shape"
         )
-    identical = p.shape[0] == 1 or (bool(np.all(p == p[:1])) and bool(np.all(vt == vt[:1])))
+    nf = None
+    if normal_force_n is not None:
+        nf = _as_tips(normal_force_n, "normal_force_n", n_act)
+        if nf.shape != p.shape:
+            raise StickslipError(
+                f"normal_force_n has shape {nf.shape}, the tips {p.shape}; give it the tips' shape"
+            )
+        if not np.isfinite(nf).all():
+            raise StickslipError("normal_force_n contains NaN or inf; pass finite forces in N")
+    identical = p.shape[0] == 1 or (
+        bool(np.all(p == p[:1]))
+        and bool(np.all(vt == vt[:1]))
+        and (nf is None or bool(np.all(nf == nf[:1])))
+    )
     # NaN/inf in the tips: refused here, before any other argument, except on the path of the
     # single-contact "expmid" kernel, which checks them in its last pass (one pass less over
     # the record; it stops integrating where the state turns NaN, and the error is the same)
@@ -229,11 +256,18 @@ def simulate_device(
         v_start = float(vt[j_near, 0])
     # identical tips collapse into one contact carrying the totals
     nc = 1 if identical else n_act
-    tips = Tips(p[:nc] if identical else p, vt[:nc] if identical else vt, h)
+    n_i = n_tot / nc  # normal force per contact
+    if nf is None:
+        ratio = np.empty((nc, 0))
+    else:
+        # the contact's force relative to its static load (n_tot / n_act per actuator)
+        ratio = np.ascontiguousarray(nf[:nc] * (n_act / n_tot))
+        if isinstance(friction, LuGre):
+            ratio = np.maximum(ratio, _LUGRE_MIN_NORMAL)
+    tips = Tips(p[:nc] if identical else p, vt[:nc] if identical else vt, h, ratio)
     body = BodyConstants(device.effective_mass_kg, lever)
     start = Start(s_start, v_start)
     record = Record.empty(n)
-    n_i = n_tot / nc  # normal force per contact
     scale = n_act / nc  # actuators per contact
 
     if isinstance(friction, Coulomb):
@@ -303,9 +337,10 @@ def _initial_bristles(law: LuGreLaw, v_start: float, tips: Tips) -> NDArray[np.f
     ``z = sign(w) g(w) / sigma0``."""
     vc = tips.velocity_m_per_s
     z = np.zeros(vc.shape[0])
-    f_kin, f_sta = law.f_kinetic_n, law.f_static_n
     for i in range(z.size):
         w0 = v_start - float(vc[i, 0])
+        r = float(tips.normal_ratio[i, 0]) if tips.normal_ratio.shape[1] else 1.0
+        f_kin, f_sta = law.f_kinetic_n * r, law.f_static_n * r
         if w0 != 0.0:
             r0 = w0 / law.stribeck_velocity_m_per_s
             g0 = f_kin + (f_sta - f_kin) * math.exp(-(r0 * r0))  # not **: no OverflowError

@@ -24,6 +24,7 @@ from .._actuator.simulate import periodic_initial_state, simulate
 from .._device.device import Device
 from .._device.result import DeviceResult
 from .._device.simulate import simulate_device
+from .._device.vertical import VerticalCoupling, modal_pairs
 from .._errors import StickslipError
 from .._feedforward.base import FeedforwardMethod
 from .._feedforward.core import feedforward
@@ -34,6 +35,7 @@ from .._feedforward.registry import method_for
 from .._model.model import ActuatorModel, as_model
 from .._motor.steady import block_cycles, periodic_orbit
 from .._summary import summary_repr
+from .._waveform.spectral import Spectrum
 from .._waveform.waveform import Sawtooth, Smoothing, Waveform, periodic_trajectory
 
 UM = 1e-6  # m per um
@@ -151,11 +153,13 @@ def tip_motions(
     *,
     limits: InputLimits | None = None,
     actuators: Sequence[ActuatorModel | None] = (None,),
+    vertical: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], float, float]:
     """:func:`tip_motion` of several actuators driven by the same input, computed once.
 
     Returns (y, dy) of shape ``(len(actuators), n)`` (None: the model itself), the peak
-    |input| and the largest tracking error of them.
+    |input| and the largest tracking error of them. ``vertical``: also the vertical
+    accelerations of :func:`vertical_basis` (a fifth item).
     """
     traj = periodic_trajectory(
         drive.waveform,
@@ -187,7 +191,84 @@ def tip_motions(
         err = max(err, float(np.max(np.abs(resp.y - traj.y))))
         ys.append(resp.y)
         dys.append(resp.dy)
-    return np.array(ys), np.array(dys), float(np.max(np.abs(ff.input))), err
+    out = np.array(ys), np.array(dys), float(np.max(np.abs(ff.input))), err
+    if vertical:
+        if spec is None and ff.hold == "cubic":  # the exact inverse: the periodic one's
+            spec = feedforward(model, traj, PeriodicInverse()).spectrum
+        if spec is None or ff.hold != "cubic":
+            raise StickslipError(
+                f"the vertical tip motion needs a drive with a periodic input spectrum and the "
+                f"cubic hold; method {method.name!r} gives hold {ff.hold!r}: use a continuous "
+                "method (dc-gain, inverse) or no vertical coupling"
+            )
+        plants = [model if a is None else a for a in actuators]
+        basis = vertical_basis(plants, spec, traj.spectrum, drive.sample_rate_hz, out[0].shape[1])
+        return (*out, basis)  # type: ignore[return-value]
+    return out
+
+
+def vertical_basis(
+    plants: Sequence[ActuatorModel],
+    input_spectrum: Spectrum,
+    desired_spectrum: Spectrum,
+    sample_rate_hz: float,
+    n_samples: int,
+) -> NDArray[np.float64]:
+    """The vertical tip accelerations of each term of a
+    :class:`~stickslip._device.vertical.VerticalCoupling`, each at unit coefficient.
+
+    Shape ``(n_modes + 2, len(plants), n_samples)`` in output unit/s²: the modal terms of the
+    lightly damped pairs (lowest first; a plant with fewer modes has zero rows), then the tilt
+    term (the tip acceleration), then the tracking-error term. Exact at the samples: the
+    second derivative of the periodic series ``G_k(j w) U``, ``G(j w) U`` and ``G U - Y_d``.
+    """
+    pairs = [modal_pairs(p) for p in plants]
+    n_modes = max(len(pr) for pr in pairs)
+    out = np.zeros((n_modes + 2, len(plants), n_samples))
+    f = input_spectrum.frequencies_hz
+    for i, (plant, pr) in enumerate(zip(plants, pairs, strict=True)):
+        s = 1j * 2 * np.pi * f / plant.s_scale
+        for k, (p, r) in enumerate(pr):
+            term = input_spectrum.scaled(r / (s - p) + np.conj(r) / (s - np.conj(p)))
+            out[k, i] = term.sample(sample_rate_hz, n_samples, (2,))[0]
+        tip = input_spectrum.scaled(plant.frequency_response(f))
+        out[n_modes, i] = tip.sample(sample_rate_hz, n_samples, (2,))[0]
+        c_tip, c_des = tip.coefficients, desired_spectrum.coefficients
+        size = max(c_tip.size, c_des.size)
+        c_err = np.zeros(size, dtype=complex)
+        c_err[: c_tip.size] += c_tip
+        c_err[: c_des.size] -= c_des
+        err = Spectrum(tip.period_s, c_err)
+        out[n_modes + 1, i] = err.sample(sample_rate_hz, n_samples, (2,))[0]
+    return out
+
+
+def vertical_coefficients(coupling: VerticalCoupling, n_modes: int) -> NDArray[np.float64]:
+    """The coefficients of :func:`vertical_basis`'s terms for ``coupling``."""
+    if len(coupling.participations) > n_modes:
+        raise StickslipError(
+            f"the vertical coupling gives {len(coupling.participations)} participations, the "
+            f"actuator model has {n_modes} lightly damped mode(s); give at most {n_modes}"
+        )
+    c = [coupling.participation(k) for k in range(n_modes)]
+    return np.array([*c, coupling.tilt, coupling.tracking])
+
+
+def normal_forces(device: Device, basis: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+    """The normal force at each actuator's contact (N), ``N0_i + m_i z_i''`` (not clipped),
+    from the vertical accelerations of :func:`vertical_basis` (output unit um/s²); None when
+    the device has no vertical coupling (the static load)."""
+    if device.vertical is None or device.vertical.is_zero or basis is None:
+        return None
+    coef = vertical_coefficients(device.vertical, basis.shape[0] - 2)
+    z_dd = np.tensordot(coef, basis, axes=1) * UM  # (rows, n), m/s²
+    if device.actuator_gains is not None:  # one row for identical actuators: one per gain
+        z_dd = np.asarray(device.actuator_gains)[:, None] * z_dd
+    body = device.body
+    n_act = body.n_actuators
+    n0 = body.normal_force_n / n_act
+    m_i = body.mass_kg / n_act
+    return n0 + m_i * z_dd
 
 
 @dataclass(frozen=True)
@@ -210,6 +291,7 @@ class MotorTips:
     block_samples: int = 0
     measured_blocks: int = 0
     repeats: bool = True
+    vertical_basis: NDArray[np.float64] | None = None
 
     def __repr__(self) -> str:
         return summary_repr(self)
@@ -225,7 +307,11 @@ def motor_tips(
     limits: InputLimits | None = None,
     actuator: ActuatorModel | None = None,
 ) -> MotorTips:
-    """The tip motion of :func:`simulate_motor` (uses the device's actuators and gains only)."""
+    """The tip motion of :func:`simulate_motor` (uses the device's actuators and gains only).
+
+    With a vertical coupling on the device (``device.vertical``, even all zero) the vertical
+    accelerations of each of its terms come too (:func:`vertical_basis`), so that a fit of the
+    coupling, the body or the friction reuses them."""
     drive = Drive() if drive is None else drive
     model = as_model(model)
     meth = method_for(method, model) if isinstance(method, str) else method
@@ -242,11 +328,15 @@ def motor_tips(
     )
     n_block = blocks = 0
     repeats = True
+    basis = None
+    want = device.vertical is not None
     if drive.steady_state == "periodic":
         c, n_block, blocks, record = periodic_record(drive, frequency_hz)
-        y, dy, peak, err = tip_motions(
-            model, frequency_hz, meth, record, limits=limits, actuators=plants
+        got = tip_motions(
+            model, frequency_hz, meth, record, limits=limits, actuators=plants, vertical=want
         )
+        y, dy, peak, err = got[:4]
+        basis = got[4] if want else None  # type: ignore[misc]
         if not _repeats(dy, n_block):
             # a sampled drive (a DAC at a period of no whole samples) starts the actuator off
             # its steady state: let that transient die out over a few blocks first
@@ -258,9 +348,11 @@ def motor_tips(
             y, dy = y[:, lead:], dy[:, lead:]
             repeats = _repeats(dy, n_block)
     else:
-        y, dy, peak, err = tip_motions(
-            model, frequency_hz, meth, drive, limits=limits, actuators=plants
+        got = tip_motions(
+            model, frequency_hz, meth, drive, limits=limits, actuators=plants, vertical=want
         )
+        y, dy, peak, err = got[:4]
+        basis = got[4] if want else None  # type: ignore[misc]
     # one row per actuator, or one row for identical actuators
     pos, vel = y * UM, dy * UM
     if device.actuator_gains is not None:
@@ -269,7 +361,7 @@ def motor_tips(
     if pos.shape[0] == 1:
         pos, vel = pos[0], vel[0]
     return MotorTips(
-        float(frequency_hz), meth.name, drive, pos, vel, peak, err, n_block, blocks, repeats
+        float(frequency_hz), meth.name, drive, pos, vel, peak, err, n_block, blocks, repeats, basis
     )
 
 
@@ -315,6 +407,16 @@ def simulate_motor(
                 "motor_tips for this frequency, method and drive"
             )
     pos, vel = tips.pos_m, tips.vel_m_per_s
+    if device.vertical is not None and tips.vertical_basis is None:
+        raise StickslipError(
+            "these tips were computed without the vertical motion; compute them with "
+            "motor_tips for this device (it has a vertical coupling)"
+        )
+    normal = normal_forces(device, tips.vertical_basis)
+    if normal is not None and pos.ndim == 1 and normal.shape[0] > 1:
+        pos, vel = np.tile(pos, (normal.shape[0], 1)), np.tile(vel, (normal.shape[0], 1))
+    if normal is not None and pos.ndim == 1:
+        normal = normal[0]
     if drive.steady_state == "periodic":
         orbit = periodic_orbit(
             device.body,
@@ -326,6 +428,7 @@ def simulate_motor(
             measured_blocks=tips.measured_blocks,
             friction=device.friction,
             substeps=drive.substeps,
+            normal_force_n=normal,
         )
         res, k, speed = orbit.record, orbit.measured_cycles, orbit.speed
         drift, settled = orbit.drift, orbit.settled and tips.repeats
@@ -338,6 +441,7 @@ def simulate_motor(
             friction=device.friction,
             period_s=1.0 / frequency_hz,
             substeps=drive.substeps,
+            normal_force_n=normal,
         )
         k = min(drive.steady_cycles, res.n_cycles)
         speed = res.mean_speed(k)
@@ -443,4 +547,5 @@ __all__ = [
     "simulate_motor",
     "tip_motion",
     "tip_motions",
+    "vertical_basis",
 ]

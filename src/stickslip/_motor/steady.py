@@ -131,6 +131,7 @@ def periodic_orbit(
     measured_blocks: int = 1,
     friction: FrictionModel = Coulomb(),  # noqa: B008 (frozen, immutable default)
     rtol: float = ORBIT_RTOL,
+    normal_force_n: ArrayLike | None = None,
     **simulate_options: Any,
 ) -> PeriodicOrbit:
     """Find the body's periodic orbit under a periodic tip motion and simulate it.
@@ -155,6 +156,9 @@ def periodic_orbit(
         the contact law.
     rtol
         fixed-point tolerance on the contact velocity, relative to the largest tip speed.
+    normal_force_n
+        the normal force at each contact (N) at the tip samples, as for
+        :func:`~stickslip._device.simulate_device`; None: the static load.
     simulate_options
         passed on to :func:`~stickslip._device.simulate_device` (``scheme``,
         ``substeps``).
@@ -180,8 +184,14 @@ def periodic_orbit(
             f"the tip motion needs {need} samples of position and velocity for "
             f"{measured_blocks} measured block(s) of {n} samples, got {p.shape} and {v.shape}"
         )
+    nf = None if normal_force_n is None else np.asarray(normal_force_n, dtype=float)
+    if nf is not None and nf.shape != p.shape:
+        raise StickslipError(
+            f"normal_force_n has shape {nf.shape}, the tips {p.shape}; give it the tips' shape"
+        )
     lever = body.lever_m
     block_p, block_v = p[..., : n + 1], v[..., : n + 1]
+    block_n = None if nf is None else nf[..., : n + 1]
     lo, hi = float(np.min(block_v)), float(np.max(block_v))
     tol = max(rtol * max(abs(lo), abs(hi)), 1e-15)
     values: dict[float, float] = {}
@@ -197,6 +207,7 @@ def periodic_orbit(
                 sample_rate_hz,
                 friction=friction,
                 initial_velocity=x / lever,
+                normal_force_n=block_n,
                 **simulate_options,
             )
             values[x] = float(r.velocity[-1]) * lever - x
@@ -237,6 +248,7 @@ def periodic_orbit(
         friction=friction,
         period_s=period_s,
         initial_velocity=x_star / lever,
+        normal_force_n=None if nf is None else nf[..., : (1 + m) * n + 1],
         **simulate_options,
     )
     h = 1.0 / sample_rate_hz
