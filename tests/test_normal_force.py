@@ -193,3 +193,57 @@ def test_vertical_basis_is_the_tip_acceleration(paper):
     assert abs(p2.speed - p0.speed) > 0.02
     with pytest.raises(StickslipError, match="at most 2"):
         normal_forces(replace(dev, vertical=ss.VerticalCoupling((0.1, 0.1, 0.1))), basis)
+
+
+def test_vertical_table_round_trips_and_bad_tables_are_refused(tmp_path, paper):
+    from stickslip._motor.devicefile import device_from_dict, device_to_dict
+
+    dev, drv, _ = paper
+    d = replace(dev, vertical=ss.VerticalCoupling((-0.04, 0.01), tilt=0.002, tracking=-0.03))
+    path = tmp_path / "d.toml"
+    ss.save_device(d, path, drive=drv)
+    assert "[vertical]" in path.read_text()
+    assert ss.load_device(path)[0] == d
+    assert "vertical" not in device_to_dict(dev)  # no table without a coupling
+    data = device_to_dict(d)
+    for bad, msg in (
+        ({"participations": "x"}, "participations must be an array"),
+        ({"tilt": "x"}, "tilt in \\[vertical\\] must be a finite number"),
+        ({"spin": 1.0}, "spin"),
+    ):
+        with pytest.raises(StickslipError, match=msg):
+            device_from_dict({**data, "vertical": bad}, source="d.toml")
+
+
+def test_vertical_parameters_are_sweep_axes_and_free_names(paper):
+    from stickslip._motor.parameters import (
+        FREE_PARAMETERS,
+        MOTOR_AXES,
+        SIGNED_PARAMETERS,
+        get_parameter,
+        set_parameters,
+    )
+
+    dev, drv, _ = paper
+    names = ("participation_1", "participation_2", "tilt", "tracking")
+    assert set(names) <= set(MOTOR_AXES) and set(names) <= set(FREE_PARAMETERS)
+    assert set(names) == SIGNED_PARAMETERS
+    assert get_parameter(dev, drv, "participation_2") == 0.0  # no coupling: all zero
+    d, _ = set_parameters(dev, drv, {"participation_2": -0.05, "tracking": 0.01})
+    assert d.vertical == ss.VerticalCoupling((0.0, -0.05), tracking=0.01)
+    assert get_parameter(d, drv, "participation_2") == -0.05
+    assert d.friction == dev.friction and d.body == dev.body
+
+
+def test_calibrate_fits_a_signed_participation(paper):
+    dev, drv, model = paper
+    truth = replace(dev, vertical=ss.VerticalCoupling((-0.03,)))
+    f, m = 110.0, "dc-gain"
+    speed = ss.motor_speed(truth, model, f, m, drv).speed
+    data = ss.SpeedData(np.array([f]), (m,), np.array([speed]), np.array([1.0]))
+    cal = ss.calibrate(
+        data, model, dev, drv, free=("participation_1",), max_evaluations=24, n_global=8
+    )
+    fitted = cal.device.vertical.participations[0]
+    assert fitted < 0  # the sign the speed asks for, from a start at 0
+    assert abs(cal.points[0]["fitted"] - speed) < 0.01

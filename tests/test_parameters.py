@@ -39,6 +39,10 @@ def test_axes_and_free_parameters_are_those_of_before():
         "frequency_scale",
         "damping_scale",
         "gain_scale",
+        "participation_1",
+        "participation_2",
+        "tilt",
+        "tracking",
     )
     assert list(FREE_PARAMETERS.items()) == [
         ("mu_static", (0.1, 1.0)),
@@ -48,6 +52,10 @@ def test_axes_and_free_parameters_are_those_of_before():
         ("amplitude", (1.0, 500.0)),
         ("duty", (0.5, 1.0)),
         ("cutoff_hz", (50.0, 5000.0)),
+        ("participation_1", (-0.2, 0.2)),
+        ("participation_2", (-0.2, 0.2)),
+        ("tilt", (-0.05, 0.05)),
+        ("tracking", (-0.2, 0.2)),
     ]
 
 
@@ -56,6 +64,7 @@ def test_groups():
     assert axes_in("friction") == ("mu_static", "mu_kinetic")
     assert axes_in("body") == ("inertia_kg_m2", "contact_radius_m")
     assert axes_in("actuator") == ("frequency_scale", "damping_scale", "gain_scale")
+    assert axes_in("vertical") == ("participation_1", "participation_2", "tilt", "tracking")
     assert set(GROUPS) == {p.group for p in PARAMETERS}
     assert TIP_GROUPS == {"drive", "actuator"}
     with pytest.raises(ss.StickslipError, match="unknown parameter group"):

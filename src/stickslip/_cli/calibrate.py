@@ -57,7 +57,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--free",
         default=",".join(DEFAULT_FREE_CLI),
         help="comma-separated parameters to fit (default %(default)s; also amplitude, "
-        "duty, cutoff_hz)",
+        "duty, cutoff_hz, and the vertical coupling's participation_1, participation_2, tilt, "
+        "tracking)",
     )
     c.add_argument(
         "--threshold",

@@ -19,6 +19,11 @@ Layout::
     viscous_n_s_per_m = 0.0        # coulomb; lugre has sigma0_n_per_m, sigma1_n_s_per_m,
                                    # sigma2_n_s_per_m, stribeck_velocity_m_per_s
 
+    [vertical]                     # optional: the tips' vertical motion (normal-force modulation)
+    participations = [-0.04, 0.0]  # per lightly damped mode of the actuator model, lowest first
+    tilt = 0.0                     # vertical per tangential tip motion (rad)
+    tracking = 0.0                 # vertical per tracking error y_tip - y_d
+
     [drive]                        # optional: the drive the speeds refer to
     waveform = "sawtooth"
     duty = 0.8
@@ -60,6 +65,7 @@ from typing import Any
 from .. import _toml as toml
 from .._device.bodies import Body, RotaryDisk, body_kind
 from .._device.friction import Coulomb, friction_law
+from .._device.vertical import VerticalCoupling
 from .._errors import StickslipError
 from .._io import atomic_write_text
 from .._model.model import ActuatorModel
@@ -132,6 +138,30 @@ def _actuators(
     return tuple(models)
 
 
+def _vertical(data: dict[str, Any], source: str) -> VerticalCoupling | None:
+    """The optional ``[vertical]`` table: the tips' vertical coupling."""
+    t = _table(data, "vertical", source, required=False)
+    if not t:
+        return None
+    _check_keys(t, {"participations", "tilt", "tracking"}, source, "vertical")
+    parts = t.get("participations", [])
+    if not isinstance(parts, list) or not all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) for x in parts
+    ):
+        raise StickslipError(
+            f"{source}: [vertical] participations must be an array of numbers, one per lightly "
+            "damped mode of the actuator model (lowest frequency first)"
+        )
+    try:
+        return VerticalCoupling(
+            tuple(float(x) for x in parts),
+            _number(t, "tilt", source, "vertical") if "tilt" in t else 0.0,
+            _number(t, "tracking", source, "vertical") if "tracking" in t else 0.0,
+        )
+    except StickslipError as exc:
+        raise StickslipError(f"{source}: [vertical] {exc}") from None
+
+
 def device_from_dict(
     data: dict[str, Any], *, source: str = "device", base_dir: Path | None = None
 ) -> Device:
@@ -169,6 +199,7 @@ def device_from_dict(
     if gains is not None and not isinstance(gains, list):
         raise StickslipError(f"{source}: actuator_gains must be an array of numbers")
     actuators = _actuators(data, source, base_dir)
+    vertical = _vertical(data, source)
     try:
         return Device(
             body,
@@ -176,6 +207,7 @@ def device_from_dict(
             None if gains is None else tuple(gains),
             str(d.get("name", "")),
             actuators,
+            vertical,
         )
     except StickslipError as exc:
         raise StickslipError(f"{source}: {exc}") from None
@@ -292,6 +324,13 @@ def device_to_dict(device: Device) -> dict[str, Any]:
     out: dict[str, Any] = {"device": d, "friction": {"model": device.friction.name, **fr}}
     if device.actuators is not None:
         out["actuator"] = [model_to_dict(m) for m in device.actuators]
+    if device.vertical is not None:
+        v = device.vertical
+        out["vertical"] = {
+            "participations": list(v.participations),
+            "tilt": v.tilt,
+            "tracking": v.tracking,
+        }
     return out
 
 
@@ -306,6 +345,8 @@ def device_to_toml(
     ]
     if data.get("actuator"):
         tables.append(("actuator", data["actuator"], None))
+    if "vertical" in data:
+        tables.append(("vertical", data["vertical"], None))
     if drive is not None:
         tables.append(("drive", drive_to_dict(drive), None))
     if calibration:

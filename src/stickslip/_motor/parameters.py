@@ -12,6 +12,10 @@ Groups:
   it changes the tip motion.
 * ``"friction"``: a number of the device's friction law.
 * ``"body"``: a number of the device's body (disk or slider).
+* ``"vertical"``: a term of the device's vertical tip coupling
+  (:class:`~stickslip._device.vertical.VerticalCoupling`: ``participation_k`` of the ``k``-th
+  lightly damped mode, ``tilt``, ``tracking``); setting one gives a device without a coupling
+  an all-zero one first. Signed numbers: a fit searches them linearly within their bounds.
 * ``"actuator"``: a relative perturbation of the driven actuator (model error): a keyword of
   :meth:`~stickslip._model.model.ActuatorModel.perturbed`, 1.0 = none; it changes the tip motion.
 """
@@ -32,6 +36,7 @@ __all__ = [
     "GROUPS",
     "MOTOR_AXES",
     "PARAMETERS",
+    "SIGNED_PARAMETERS",
     "TIP_GROUPS",
     "Parameter",
     "apply_threshold",
@@ -41,10 +46,11 @@ __all__ = [
     "set_parameters",
 ]
 
-Group = Literal["drive", "friction", "body", "actuator"]
+Group = Literal["drive", "friction", "body", "actuator", "vertical"]
 
-#: The groups, in the order sweep axes list them.
-GROUPS: tuple[Group, ...] = ("drive", "friction", "body", "actuator")
+#: The groups, in the order sweep axes list them (the vertical coupling last: the axes of before
+#: keep their places in the CLI and in speed.csv's columns).
+GROUPS: tuple[Group, ...] = ("drive", "friction", "body", "actuator", "vertical")
 #: Groups whose values change the actuator-tip motion (the others change only the body's
 #: response to it, so points that differ only in those share one tip motion).
 TIP_GROUPS: frozenset[Group] = frozenset({"drive", "actuator"})
@@ -73,6 +79,9 @@ class Parameter:
     missing
         its value where the object has no such attribute (a waveform without a duty
         counts as duty 1); None = such an object is refused.
+    signed
+        a number of either sign (``bounds`` required): a fit maps it linearly, not in log
+        space.
     """
 
     name: str
@@ -82,6 +91,7 @@ class Parameter:
     bounds: tuple[float, float] | None = None
     fittable: bool = True
     missing: float | None = None
+    signed: bool = False
 
 
 #: Every parameter by group, in :data:`GROUPS` order.
@@ -96,6 +106,10 @@ PARAMETERS: tuple[Parameter, ...] = (
     Parameter("frequency_scale", "actuator", "frequency_scale", fittable=False),
     Parameter("damping_scale", "actuator", "damping_scale", fittable=False),
     Parameter("gain_scale", "actuator", "gain_scale", fittable=False),
+    Parameter("participation_1", "vertical", "participations.0", "", (-0.2, 0.2), signed=True),
+    Parameter("participation_2", "vertical", "participations.1", "", (-0.2, 0.2), signed=True),
+    Parameter("tilt", "vertical", "tilt", "rad", (-0.05, 0.05), signed=True),
+    Parameter("tracking", "vertical", "tracking", "", (-0.2, 0.2), signed=True),
 )
 
 _BY_NAME = {p.name: p for p in PARAMETERS}
@@ -111,10 +125,12 @@ MOTOR_AXES: tuple[str, ...] = tuple(p.name for p in PARAMETERS)
 #: Friction first, then the body, then the drive.
 FREE_PARAMETERS: dict[str, tuple[float, float] | None] = {
     p.name: p.bounds
-    for g in ("friction", "body", "drive")
+    for g in ("friction", "body", "drive", "vertical")
     for p in PARAMETERS
     if p.group == g and p.fittable
 }
+#: The free parameters a fit searches linearly (either sign).
+SIGNED_PARAMETERS: frozenset[str] = frozenset(p.name for p in PARAMETERS if p.signed)
 
 
 def parameter(name: str) -> Parameter:
@@ -141,7 +157,16 @@ def apply_threshold(speed: float, threshold: float | None) -> float:
 
 
 def _root(device: Device, drive: Drive, group: Group) -> Any:
+    if group == "vertical":
+        from .._device.vertical import VerticalCoupling
+
+        return device.vertical if device.vertical is not None else VerticalCoupling()
     return {"drive": drive, "friction": device.friction, "body": device.body}[group]
+
+
+def _mode(part: str) -> int | None:
+    """The index of a ``participations.<k>`` path part, else None."""
+    return int(part) if part.isdigit() else None
 
 
 def get_parameter(device: Device, drive: Drive, name: str) -> float:
@@ -153,6 +178,9 @@ def get_parameter(device: Device, drive: Drive, name: str) -> float:
         )
     obj = _root(device, drive, p.group)
     for part in p.attr.split("."):
+        k = _mode(part)
+        if k is not None:  # a participation: 0 beyond those given
+            return float(obj[k]) if k < len(obj) else 0.0
         if not hasattr(obj, part):
             if p.missing is not None:
                 return p.missing
@@ -170,6 +198,13 @@ def _lacks(p: Parameter, device: Device) -> str:
 
 def _replaced(obj: Any, path: list[str], value: float, p: Parameter, device: Device) -> Any:
     head = path[0]
+    if len(path) == 2 and _mode(path[1]) is not None:  # participations.<k>
+        k = _mode(path[1])
+        assert k is not None
+        parts = list(getattr(obj, head))
+        parts += [0.0] * (k + 1 - len(parts))
+        parts[k] = value
+        return replace(obj, **{head: tuple(parts)})
     if not hasattr(obj, head):
         raise StickslipError(_lacks(p, device))
     if len(path) > 1:
@@ -189,10 +224,11 @@ def set_parameters(device: Device, drive: Drive, values: dict[str, float]) -> tu
             raise StickslipError(f"{name} must be a finite number, got {value!r}")
         obj = roots.get(p.group, _root(device, drive, p.group))
         roots[p.group] = _replaced(obj, p.attr.split("."), value, p, device)
-    if "friction" in roots or "body" in roots:
+    if "friction" in roots or "body" in roots or "vertical" in roots:
         device = replace(
             device,
             friction=roots.get("friction", device.friction),
             body=roots.get("body", device.body),
+            vertical=roots.get("vertical", device.vertical),
         )
     return device, roots.get("drive", drive)

@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 #: Axes that set a number of the device or the drive (the actuator group perturbs the model).
-_SETTABLE_AXES = axes_in("drive", "friction", "body")
+_SETTABLE_AXES = axes_in("drive", "friction", "body", "vertical")
 _ACTUATOR_AXES = axes_in("actuator")
 _TIP_AXES = axes_in(*sorted(TIP_GROUPS))
 _TASK_KEYS = frozenset({"frequency_hz", "method", "context", "sample", _ID_KEY, *MOTOR_AXES})
@@ -212,7 +212,7 @@ def motor_task(task: Mapping[str, Any]) -> dict[str, Any]:
             actuator = perturb(model)
     f, method = float(task["frequency_hz"]), task["method"]
     # the tip motion does not depend on the body or the friction: a grid over those reuses it
-    key = (*ctx.key, drive, f, method, tuple(scales.values()))
+    key = (*ctx.key, drive, f, method, tuple(scales.values()), device.vertical is not None)
     try:
         tips = _TIPS_MEMO.pop(key, None)
         if tips is None:

@@ -18,7 +18,7 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,7 @@ import scipy.optimize
 import scipy.stats
 from numpy.typing import NDArray
 
+from .._device.vertical import VerticalCoupling
 from .._errors import InputLimitError, StickslipError
 from .._feedforward.registry import METHOD_ENTRIES
 from .._io import atomic_write_text
@@ -34,8 +35,10 @@ from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive, MotorTips, motor_speed, motor_tips
 from .._motor.parameters import (
     FREE_PARAMETERS,
+    SIGNED_PARAMETERS,
     apply_threshold,
     get_parameter,
+    parameter,
     set_parameters,
 )
 from .._summary import summary_repr
@@ -213,7 +216,8 @@ def calibrate(
 ) -> CalibrationResult:
     """Fit the ``free`` parameters so the simulated speeds match ``data`` (least squares).
 
-    Parameters are searched in log space within physical bounds (mu_kinetic / mu_static is kept
+    Parameters are searched in log space (signed ones, the vertical coupling's, linearly)
+    within physical bounds (mu_kinetic / mu_static is kept
     in ``KINETIC_RATIO`` by fitting the ratio): ``n_global`` points of a Sobol sample of the box
     (and the start), then Nelder-Mead from the ``n_local`` best, within ``max_evaluations``
     evaluations in all. A derivative-free search, because the speed is a non-smooth function of
@@ -236,6 +240,8 @@ def calibrate(
         raise StickslipError(
             f"max_evaluations must be a whole number >= 1, got {max_evaluations!r}"
         )
+    if start.vertical is None and any(parameter(k).group == "vertical" for k in free):
+        start = replace(start, vertical=VerticalCoupling())  # its terms start at 0
     initial = {k: get_parameter(start, drive, k) for k in free}
     bounds = {}
     for k, b in FREE_PARAMETERS.items():
@@ -253,7 +259,10 @@ def calibrate(
             if ratio_mode and k == "mu_kinetic":
                 continue
             s = 1 / (1 + math.exp(-t))
-            vals[k] = math.exp(math.log(lo) + s * (math.log(hi) - math.log(lo)))
+            if k in SIGNED_PARAMETERS:
+                vals[k] = lo + s * (hi - lo)
+            else:
+                vals[k] = math.exp(math.log(lo) + s * (math.log(hi) - math.log(lo)))
         if ratio_mode:
             t = theta[names.index("mu_kinetic")]
             lo_r, hi_r = KINETIC_RATIO
@@ -270,7 +279,10 @@ def calibrate(
                 out.append(math.log(r / (1 - r)))
                 continue
             lo, hi = bounds[k]
-            s = (math.log(vals[k]) - math.log(lo)) / (math.log(hi) - math.log(lo))
+            if k in SIGNED_PARAMETERS:
+                s = (vals[k] - lo) / (hi - lo)
+            else:
+                s = (math.log(vals[k]) - math.log(lo)) / (math.log(hi) - math.log(lo))
             s = min(max(s, 1e-6), 1 - 1e-6)
             out.append(math.log(s / (1 - s)))
         return np.array(out)
