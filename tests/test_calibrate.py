@@ -56,3 +56,31 @@ def test_binary_speed_file_is_one_line(tmp_path):
     path.write_bytes(b"\x89PNG\r\n\x1a\n\x00\xff")
     with pytest.raises(ss.StickslipError, match="is not UTF-8 text"):
         read_speeds(path)
+
+
+def test_bounds_replace_the_registry_bounds(tmp_path, capsys):
+    data = SpeedData(np.array([180.0]), ("inverse",), np.array([0.3]), np.ones(1))
+    start = Device(RotaryDisk.paper_like(), Coulomb())
+    res = calibrate(
+        data,
+        ss.paper_model(),
+        start,
+        FAST,
+        free=("contact_radius_m",),
+        max_evaluations=6,
+        bounds={"contact_radius_m": (0.010, 0.012)},
+    )
+    assert 0.010 <= res.fitted["contact_radius_m"] <= 0.012  # the start, 0.02, moved inside
+    for bad, msg in (
+        ({"mu_static": (0.1, 0.9)}, "not free"),
+        ({"contact_radius_m": (0.02, 0.01)}, "lower < upper"),
+        ({"contact_radius_m": (-1.0, 0.01)}, "must be positive"),
+    ):
+        with pytest.raises(ss.StickslipError, match=msg):
+            calibrate(data, ss.paper_model(), start, FAST, free=("contact_radius_m",), bounds=bad)
+    speeds = tmp_path / "s.csv"
+    speeds.write_text("frequency_hz,method,speed\n180,inverse,0.3\n")
+    out = tmp_path / "dev.toml"
+    code, _, err = run(["calibrate", str(speeds), "-o", str(out), "--bound", "tilt=1"], capsys)
+    assert code == 2 and err.count("\n") == 1 and "NAME=LO,HI" in err
+    assert not out.exists()

@@ -66,8 +66,32 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         help="measurement threshold: |speed| below it was reported as 0 (paper: 0.035)",
     )
     c.add_argument("--max-evaluations", type=cycles, default=400)
+    c.add_argument(
+        "--bound",
+        action="append",
+        default=[],
+        metavar="NAME=LO,HI",
+        help="search a free parameter within LO..HI instead of its default bounds "
+        "(repeatable), e.g. inertia_kg_m2=4e-7,6e-5",
+    )
     c.add_argument("--force", action="store_true", help="overwrite an existing output")
     return c
+
+
+def _bounds(items: list[str]) -> dict[str, tuple[float, float]]:
+    """``--bound NAME=LO,HI`` options as a dict (refused with the expected form)."""
+    out = {}
+    for item in items:
+        name, _, rest = item.partition("=")
+        parts = rest.split(",")
+        try:
+            lo, hi = (float(x) for x in parts)
+        except ValueError:
+            raise StickslipError(
+                f"--bound {item!r} is not NAME=LO,HI; give e.g. --bound inertia_kg_m2=4e-7,6e-5"
+            ) from None
+        out[name.strip()] = (lo, hi)
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -81,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
     model = load_model_arg(args.model)
     device, drive = _start_device(args.device, args.friction)
     free = tuple(x.strip() for x in args.free.split(",") if x.strip())
+    bounds = _bounds(args.bound)
     res = calibrate(
         data,
         model,
@@ -90,6 +115,7 @@ def run(args: argparse.Namespace) -> int:
         threshold=args.threshold,
         max_evaluations=args.max_evaluations,
         progress=lambda msg: print(f"  {msg}", file=sys.stderr, flush=True),
+        bounds=bounds,
     )
     unit = device.speed_unit
     print(
@@ -111,6 +137,7 @@ def run(args: argparse.Namespace) -> int:
         "data": str(args.speeds),
         "threshold": args.threshold,
         "free": list(free),
+        **({"bounds": {k: list(v) for k, v in bounds.items()}} if bounds else {}),
         "rms_residual": res.rms_residual,
         "evaluations": res.evaluations,
         "frequency_hz": [p["frequency_hz"] for p in res.points],

@@ -213,6 +213,7 @@ def calibrate(
     n_global: int = 32,
     n_local: int = 2,
     progress: Callable[[str], None] | None = None,
+    bounds: dict[str, tuple[float, float]] | None = None,
 ) -> CalibrationResult:
     """Fit the ``free`` parameters so the simulated speeds match ``data`` (least squares).
 
@@ -221,7 +222,9 @@ def calibrate(
     in ``KINETIC_RATIO`` by fitting the ratio): ``n_global`` points of a Sobol sample of the box
     (and the start), then Nelder-Mead from the ``n_local`` best, within ``max_evaluations``
     evaluations in all. A derivative-free search, because the speed is a non-smooth function of
-    the parameters (stick-slip events come and go).
+    the parameters (stick-slip events come and go). ``bounds`` replaces the registry's bounds
+    of some free parameters (``{"inertia_kg_m2": (4e-7, 6e-5)}``: e.g. the disks a device can
+    have); a start outside them is moved inside.
     """
     if not free:
         raise StickslipError("nothing to fit; free at least one parameter")
@@ -242,10 +245,21 @@ def calibrate(
         )
     if start.vertical is None and any(parameter(k).group == "vertical" for k in free):
         start = replace(start, vertical=VerticalCoupling())  # its terms start at 0
+    given = dict(bounds or {})
+    for k, (lo, hi) in given.items():
+        if k not in free:
+            raise StickslipError(f"bounds given for {k!r}, which is not free; free it or drop it")
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise StickslipError(f"bounds of {k} must be finite with lower < upper, got {lo}, {hi}")
+        if k not in SIGNED_PARAMETERS and lo <= 0:
+            raise StickslipError(
+                f"bounds of {k} must be positive (searched in log space), got {lo}"
+            )
     initial = {k: get_parameter(start, drive, k) for k in free}
     bounds = {}
     for k, b in FREE_PARAMETERS.items():
         if k in free:
+            b = given.get(k, b)
             bounds[k] = b if b is not None else (initial[k] / 100, initial[k] * 100)
             lo, hi = bounds[k]
             initial[k] = min(max(initial[k], lo), hi)
