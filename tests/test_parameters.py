@@ -160,3 +160,10 @@ def test_check_motor_result():
     ):
         with pytest.raises(ValueError, match=problem):
             check_motor_result(bad)
+
+
+def test_friction_numbers_are_set_together():
+    # one at a time, mu_static 0.1 would meet the old mu_kinetic 0.3 and be refused
+    dev = Device(RotaryDisk.paper_like(), Coulomb(0.5, 0.3))
+    d, _ = set_parameters(dev, Drive(), {"mu_static": 0.1, "mu_kinetic": 0.09})
+    assert (d.friction.mu_static, d.friction.mu_kinetic) == (0.1, 0.09)

@@ -216,14 +216,24 @@ def set_parameters(device: Device, drive: Drive, values: dict[str, float]) -> tu
     """The device and drive with the named drive, friction and body parameters set (actuator
     perturbations are not set here: see :func:`stickslip._motor.tasks.motor_task`)."""
     roots: dict[Group, Any] = {}
+    # the plain attributes of a group are set together: a law checks its numbers against each
+    # other (mu_static >= mu_kinetic), which one at a time could refuse on the way
+    flat: dict[Group, dict[str, float]] = {}
     for name, value in values.items():
         p = parameter(name)
         if p.group == "actuator":
             raise StickslipError(f"{name} perturbs the actuator; it is not a device parameter")
         if not math.isfinite(value):
             raise StickslipError(f"{name} must be a finite number, got {value!r}")
+        if "." not in p.attr:
+            if not hasattr(_root(device, drive, p.group), p.attr):
+                raise StickslipError(_lacks(p, device))
+            flat.setdefault(p.group, {})[p.attr] = value
+            continue
         obj = roots.get(p.group, _root(device, drive, p.group))
         roots[p.group] = _replaced(obj, p.attr.split("."), value, p, device)
+    for group, attrs in flat.items():
+        roots[group] = replace(roots.get(group, _root(device, drive, group)), **attrs)
     if "friction" in roots or "body" in roots or "vertical" in roots:
         device = replace(
             device,
