@@ -181,18 +181,20 @@ def test_vertical_basis_is_the_tip_acceleration(paper):
     # the tip is the sum of its modal terms and the rest: the modes carry the ringing
     assert np.max(np.abs(basis[0, 0])) > 0.1 * scale
     # all-zero coupling: the static load, the same speed as no coupling
-    assert normal_forces(d, basis) is None
+    assert normal_forces(d, tips) is None
     _, p0 = ss.simulate_motor(dev, model, 120.0, "dc-gain", drv)
     _, p1 = ss.simulate_motor(d, model, 120.0, "dc-gain", drv, tips=tips)
     assert p1.speed == p0.speed
     # a participation of the 454 Hz mode moves the normal force and the speed
     d2 = replace(dev, vertical=ss.VerticalCoupling(participations=(-0.04,)))
-    nf = normal_forces(d2, basis)
+    nf = normal_forces(d2, tips)
     assert nf is not None and np.ptp(nf) > 0.1 * dev.body.normal_force_n / 3
     _, p2 = ss.simulate_motor(d2, model, 120.0, "dc-gain", drv, tips=tips)
     assert abs(p2.speed - p0.speed) > 0.02
     with pytest.raises(StickslipError, match="at most 2"):
-        normal_forces(replace(dev, vertical=ss.VerticalCoupling((0.1, 0.1, 0.1))), basis)
+        normal_forces(replace(dev, vertical=ss.VerticalCoupling((0.1, 0.1, 0.1))), tips)
+    with pytest.raises(StickslipError, match="without the vertical motion"):
+        normal_forces(d2, motor_tips(dev, model, 120.0, "dc-gain", drv))
 
 
 def test_vertical_table_round_trips_and_bad_tables_are_refused(tmp_path, paper):

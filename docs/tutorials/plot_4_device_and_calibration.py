@@ -51,6 +51,32 @@ axes[1].set_xlabel("time (ms)")
 fig.tight_layout()
 
 # %%
+# The tips also move vertically
+# -----------------------------
+# Bimorph benders do not move their tips along the tangent only: the ringing of a drive also
+# lifts and lowers them, which loads and unloads the disk, and the friction limit follows the
+# normal force. ``Device.vertical`` (:class:`~stickslip.VerticalCoupling`, a ``[vertical]``
+# table in a device file) gives each mode of the actuator model a signed participation in the
+# vertical tip motion (``ss.modal_pairs(model)`` lists the modes: 454 and 508 Hz here), and
+# ``normal_forces`` the resulting force at each contact, ``max(0, N0 + m z'')`` in the
+# simulation. At 120 Hz the DC-gain drive rings and its normal force swings; the inverse drive
+# does not ring.
+
+print([f"{abs(p) * model.s_scale / (2 * np.pi):.0f} Hz" for p, _ in ss.modal_pairs(model)])
+shaken = device if device.vertical else dataclasses.replace(
+    device, vertical=ss.VerticalCoupling(participations=(-0.04,))
+)  # fmt: skip
+n0 = shaken.body.normal_force_n / shaken.body.n_actuators
+for method in ("dc-gain", "inverse"):
+    tips = ss.motor_tips(shaken, model, 120.0, method, drive)
+    force = ss.normal_forces(shaken, tips)
+    _, point = ss.simulate_motor(shaken, model, 120.0, method, drive, tips=tips)
+    print(
+        f"{method:8s}: normal force {force.min() / n0:.2f} to {force.max() / n0:.2f} times the "
+        f"static load, speed {point.speed:+.3f} rad/s"
+    )
+
+# %%
 # Calibrating the device to measured speeds
 # -----------------------------------------
 # The friction coefficients, inertia and contact radius of a real device are rarely known

@@ -198,6 +198,7 @@ _EXPORTS: dict[str, str] = {
     "SpeedPoint": "._motor.motor",
     "motor_speed": "._motor.motor",
     "motor_tips": "._motor.motor",
+    "normal_forces": "._motor.motor",
     "simulate_motor": "._motor.motor",
     "PeriodicOrbit": "._motor.steady",
     "block_cycles": "._motor.steady",
@@ -322,6 +323,7 @@ if TYPE_CHECKING:
         SpeedPoint,
         motor_speed,
         motor_tips,
+        normal_forces,
         simulate_motor,
     )
     from ._motor.steady import PeriodicOrbit, block_cycles, periodic_orbit
@@ -482,6 +484,7 @@ __all__ = [
     "motor_speed",
     "motor_tips",
     "multisine",
+    "normal_forces",
     "order_scan",
     "paper_device_path",
     "paper_lower_order_model",

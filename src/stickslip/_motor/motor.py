@@ -254,12 +254,24 @@ def vertical_coefficients(coupling: VerticalCoupling, n_modes: int) -> NDArray[n
     return np.array([*c, coupling.tilt, coupling.tracking])
 
 
-def normal_forces(device: Device, basis: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
-    """The normal force at each actuator's contact (N), ``N0_i + m_i z_i''`` (not clipped),
-    from the vertical accelerations of :func:`vertical_basis` (output unit um/s²); None when
-    the device has no vertical coupling (the static load)."""
-    if device.vertical is None or device.vertical.is_zero or basis is None:
+def normal_forces(device: Device, tips: MotorTips) -> NDArray[np.float64] | None:
+    """The normal force at each actuator's contact on these tips (N), not clipped.
+
+    ``N0_i + m_i z_i''`` with ``N0_i`` the static load per contact, ``m_i`` the body's mass over
+    the contacts and ``z_i''`` the vertical tip acceleration of ``device.vertical``
+    (:class:`~stickslip.VerticalCoupling`) from the terms of :func:`vertical_basis` carried by
+    the tips; shape ``(rows, n_samples)`` like ``tips.pos_m`` (one row for identical
+    actuators). None when the device has no coupling or every term is 0: the static load.
+    The simulation uses ``max(0, N_i)``; a negative value is a lift-off.
+    """
+    basis = tips.vertical_basis
+    if device.vertical is None or device.vertical.is_zero:
         return None
+    if basis is None:
+        raise StickslipError(
+            "these tips were computed without the vertical motion; compute them with "
+            "motor_tips for this device (it has a vertical coupling)"
+        )
     coef = vertical_coefficients(device.vertical, basis.shape[0] - 2)
     z_dd = np.tensordot(coef, basis, axes=1) * UM  # (rows, n), m/s²
     if device.actuator_gains is not None:  # one row for identical actuators: one per gain
@@ -412,7 +424,7 @@ def simulate_motor(
             "these tips were computed without the vertical motion; compute them with "
             "motor_tips for this device (it has a vertical coupling)"
         )
-    normal = normal_forces(device, tips.vertical_basis)
+    normal = normal_forces(device, tips)
     if normal is not None and pos.ndim == 1 and normal.shape[0] > 1:
         pos, vel = np.tile(pos, (normal.shape[0], 1)), np.tile(vel, (normal.shape[0], 1))
     if normal is not None and pos.ndim == 1:
@@ -544,6 +556,7 @@ __all__ = [
     "SpeedPoint",
     "motor_speed",
     "motor_tips",
+    "normal_forces",
     "simulate_motor",
     "tip_motion",
     "tip_motions",
