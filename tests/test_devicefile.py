@@ -76,11 +76,16 @@ def test_bad_device_files(tmp_path, text, message):
 def test_shipped_files_load():
     device, drive = load_device(paper_device_path())
     assert isinstance(device.body, RotaryDisk)
-    assert drive is not None and drive.amplitude == 50.0
-    assert drive.smoothing.cutoff_hz == 500.0 and drive.steady_state == "periodic"
-    # the reproduction's drive except for the ramp fraction, which the calibration freed
+    assert drive is not None and drive.smoothing.cutoff_hz == 500.0
+    assert drive.steady_state == "periodic"
+    # the reproduction's drive except for the ramp fraction and amplitude, which the calibration
+    # freed within the range of the paper's 17.4 um DC-gain error at 200 Hz (scripts/
+    # calibrate_paper.sh), and the 454 Hz mode's vertical participation (issue 14)
     free = tomllib.loads(paper_device_path().read_text())["calibration"]["free"]
-    assert "duty" in free and 0.8 < getattr(drive.waveform, "duty", 0.0) < 1.0
+    assert "duty" in free and 0.8 <= getattr(drive.waveform, "duty", 0.0) <= 0.86
+    assert "amplitude" in free and 42.0 <= drive.amplitude <= 48.0
+    assert "participation_1" in free and device.vertical is not None
+    assert device.vertical.participations[0] < 0
     data = read_speeds(paper_speeds_path())
     assert len(data) >= 3 and data.speed[list(data.method).index("inverse")] == 0.42
 

@@ -128,7 +128,7 @@ def test_a_resume_with_another_device_names_the_parameter(small_sweep, tmp_path,
     device, drive = load_device(paper_device_path())
     from dataclasses import replace
 
-    other = replace(device, friction=replace(device.friction, mu_kinetic=0.25))
+    other = replace(device, friction=replace(device.friction, mu_kinetic=0.12))
     path = tmp_path / "other.toml"
     save_device(other, path, drive=drive)
     code, _, err = run(["sweep", "--resume", str(out), "--device", str(path), *QUIET], capsys)
@@ -176,10 +176,15 @@ def test_montecarlo_bare_resume_and_changed_request(tmp_path, capsys):
 # --- journals written before request records (main at 9c5962a) --------------------------------
 
 
+# the journals were written with the paper device shipped then (before issue 14's recalibration)
+OLD_DEVICE = ["--device", str(DATA / "paper_device.toml")]
+
+
 def test_a_journal_of_main_resumes(tmp_path, capsys):
     out = copy_of(DATA / "sweep", tmp_path)
     old_csv = (out / "speed.csv").read_text()
     args = ["--frequencies-hz", "80,160", "--methods", "inverse,dc-gain", "--mu-static", "0.5,0.6"]
+    args += OLD_DEVICE
     code, stdout, err = run(["sweep", "--resume", str(out), *args, *QUIET], capsys)
     assert code == 0, err
     assert "8 points (8 resumed)" in stdout
@@ -202,7 +207,7 @@ def test_a_journal_of_main_resumed_with_other_options_is_refused(tmp_path, capsy
 def test_a_montecarlo_journal_of_main_resumes(tmp_path, capsys):
     out = copy_of(DATA / "montecarlo", tmp_path)
     old = json.loads((out / "montecarlo.json").read_text())
-    args = ["--samples", "2", "--frequencies-hz", "200"]
+    args = ["--samples", "2", "--frequencies-hz", "200", *OLD_DEVICE]
     code, _, err = run(["montecarlo", "--out", str(out), "--resume", *args, *QUIET], capsys)
     assert code == 0, err
     assert json.loads((out / "montecarlo.json").read_text()) == old

@@ -213,6 +213,10 @@ def _extend(last4: NDArray[np.float64], count: int) -> NDArray[np.float64]:
 class DevicePlant:
     """The simulated device (actuators and body) played block by block.
 
+    The device's vertical coupling (``Device.vertical``, normal-force modulation) is not
+    simulated here: the blocks of an arbitrary input have no periodic spectrum to take the
+    vertical acceleration from, so the contacts keep their static load.
+
     Parameters
     ----------
     device : Device

@@ -278,8 +278,8 @@ def load_device(path: str | os.PathLike[str]) -> tuple[Device, Drive | None]:
     --------
     >>> import stickslip as ss
     >>> device, drive = ss.load_device(ss.paper_device_path())
-    >>> device.name, device.speed_unit, drive.waveform.name, drive.amplitude
-    ('paper-like disk', 'rad/s', 'sawtooth', 50.0)
+    >>> device.name, device.speed_unit, drive.waveform.name, round(drive.amplitude, 2)
+    ('paper-like disk', 'rad/s', 'sawtooth', 45.25)
     """
     p = Path(path)
     if not p.is_file():

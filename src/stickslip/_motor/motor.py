@@ -159,7 +159,9 @@ def tip_motions(
 
     Returns (y, dy) of shape ``(len(actuators), n)`` (None: the model itself), the peak
     |input| and the largest tracking error of them. ``vertical``: also the vertical
-    accelerations of :func:`vertical_basis` (a fifth item).
+    accelerations of :func:`vertical_basis` (a fifth item): exact for a continuous (cubic-hold)
+    input; for a sampled drive (zoh, foh) those of the band-limited input through the same
+    samples (the hold's steps are not seen by the normal force).
     """
     traj = periodic_trajectory(
         drive.waveform,
@@ -195,11 +197,11 @@ def tip_motions(
     if vertical:
         if spec is None and ff.hold == "cubic":  # the exact inverse: the periodic one's
             spec = feedforward(model, traj, PeriodicInverse()).spectrum
-        if spec is None or ff.hold != "cubic":
+        if spec is None:
             raise StickslipError(
-                f"the vertical tip motion needs a drive with a periodic input spectrum and the "
-                f"cubic hold; method {method.name!r} gives hold {ff.hold!r}: use a continuous "
-                "method (dc-gain, inverse) or no vertical coupling"
+                f"the vertical tip motion needs a periodic input spectrum; method "
+                f"{method.name!r} at {frequency_hz:g} Hz gives none (a sampled drive needs whole "
+                "samples per period): choose another frequency or method, or no vertical coupling"
             )
         plants = [model if a is None else a for a in actuators]
         basis = vertical_basis(plants, spec, traj.spectrum, drive.sample_rate_hz, out[0].shape[1])
@@ -542,7 +544,7 @@ def motor_speed(
     >>> device, drive = ss.load_device(ss.paper_device_path())
     >>> point = ss.motor_speed(device, ss.paper_model(), 180.0, "inverse", drive)
     >>> f"{point.speed:.3f} {point.unit}", point.settled
-    ('0.394 rad/s', True)
+    ('0.412 rad/s', True)
     """
     return simulate_motor(
         device, model, frequency_hz, method, drive, limits=limits, actuator=actuator, tips=tips
