@@ -169,6 +169,7 @@ def paper():
 
 def test_vertical_basis_is_the_tip_acceleration(paper):
     dev, drv, model = paper
+    dev = replace(dev, vertical=None)  # the shipped device's coupling off: the static load
     d = replace(dev, vertical=ss.VerticalCoupling())
     tips = motor_tips(d, model, 120.0, "dc-gain", drv)
     basis = tips.vertical_basis
@@ -201,6 +202,7 @@ def test_vertical_table_round_trips_and_bad_tables_are_refused(tmp_path, paper):
     from stickslip._motor.devicefile import device_from_dict, device_to_dict
 
     dev, drv, _ = paper
+    dev = replace(dev, vertical=None)
     d = replace(dev, vertical=ss.VerticalCoupling((-0.04, 0.01), tilt=0.002, tracking=-0.03))
     path = tmp_path / "d.toml"
     ss.save_device(d, path, drive=drv)
@@ -227,6 +229,7 @@ def test_vertical_parameters_are_sweep_axes_and_free_names(paper):
     )
 
     dev, drv, _ = paper
+    dev = replace(dev, vertical=None)
     names = ("participation_1", "participation_2", "tilt", "tracking")
     assert set(names) <= set(MOTOR_AXES) and set(names) <= set(FREE_PARAMETERS)
     assert set(names) == SIGNED_PARAMETERS
@@ -239,6 +242,7 @@ def test_vertical_parameters_are_sweep_axes_and_free_names(paper):
 
 def test_calibrate_fits_a_signed_participation(paper):
     dev, drv, model = paper
+    dev = replace(dev, vertical=None)
     truth = replace(dev, vertical=ss.VerticalCoupling((-0.03,)))
     f, m = 110.0, "dc-gain"
     speed = ss.motor_speed(truth, model, f, m, drv).speed
