@@ -121,6 +121,8 @@ _EXPORTS: dict[str, str] = {
     "LinearSlider": "._device.bodies",
     "RotaryDisk": "._device.bodies",
     "simulate_device": "._device.simulate",
+    "VerticalCoupling": "._device.vertical",
+    "modal_pairs": "._device.vertical",
     "InputLimitError": "._errors",
     "ModelError": "._errors",
     "StickslipError": "._errors",
@@ -196,6 +198,7 @@ _EXPORTS: dict[str, str] = {
     "SpeedPoint": "._motor.motor",
     "motor_speed": "._motor.motor",
     "motor_tips": "._motor.motor",
+    "normal_forces": "._motor.motor",
     "simulate_motor": "._motor.motor",
     "PeriodicOrbit": "._motor.steady",
     "block_cycles": "._motor.steady",
@@ -267,6 +270,7 @@ if TYPE_CHECKING:
     from ._device.friction import Coulomb, LuGre
     from ._device.result import DeviceResult
     from ._device.simulate import simulate_device
+    from ._device.vertical import VerticalCoupling, modal_pairs
     from ._errors import InputLimitError, ModelError, StickslipError, WaveformError
     from ._feedforward.base import FeedforwardMethod, MethodOutput, SampledMethod
     from ._feedforward.core import Feedforward, feedforward
@@ -319,6 +323,7 @@ if TYPE_CHECKING:
         SpeedPoint,
         motor_speed,
         motor_tips,
+        normal_forces,
         simulate_motor,
     )
     from ._motor.steady import PeriodicOrbit, block_cycles, periodic_orbit
@@ -445,6 +450,7 @@ __all__ = [
     "Trajectory",
     "Transition",
     "TrueActuator",
+    "VerticalCoupling",
     "WaveformError",
     "actuation_times",
     "band_limited_noise",
@@ -472,11 +478,13 @@ __all__ = [
     "load_model",
     "loop_grid",
     "looped_drive",
+    "modal_pairs",
     "model_uncertainty",
     "monte_carlo",
     "motor_speed",
     "motor_tips",
     "multisine",
+    "normal_forces",
     "order_scan",
     "paper_device_path",
     "paper_lower_order_model",

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 from pathlib import Path
 from typing import Any
 
 from .._device.friction import FRICTION_LAWS
+from .._errors import StickslipError
 from .common import (
     check_outputs,
     cycles,
@@ -69,7 +71,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_argument(
         "--free",
         default=",".join(DEFAULT_FREE_CLI),
-        help="comma-separated parameters to fit (also amplitude, duty, cutoff_hz)",
+        help="comma-separated parameters to fit (also amplitude, duty, cutoff_hz, and the "
+        "vertical coupling's participation_1, participation_2, tilt, tracking)",
     )
     c.add_argument(
         "--threshold",
@@ -80,8 +83,34 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_argument(
         "--max-evaluations", type=cycles, default=400, help="most simulations the fit may run"
     )
+    c.add_argument(
+        "--bound",
+        action="append",
+        metavar="NAME=LO,HI",
+        help="search a free parameter within LO..HI instead of its built-in bounds "
+        "(repeatable), e.g. inertia_kg_m2=4e-7,6e-5",
+    )
     c.add_argument("--force", action="store_true", help="overwrite an existing output")
     return c
+
+
+def _bounds(items: list[str]) -> dict[str, tuple[float, float]]:
+    """``--bound NAME=LO,HI`` options as a dict (refused with the expected form)."""
+    out = {}
+    for item in items:
+        name, _, rest = item.partition("=")
+        parts = rest.split(",")
+        try:
+            lo, hi = (float(x) for x in parts)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError
+        except ValueError:
+            raise StickslipError(
+                f"--bound {item!r} is not NAME=LO,HI with finite LO < HI; "
+                "give e.g. --bound inertia_kg_m2=4e-7,6e-5"
+            ) from None
+        out[name.strip()] = (lo, hi)
+    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -93,6 +122,7 @@ def run(args: argparse.Namespace) -> int:
     model = load_model_arg(args.model)
     device, drive = _start_device(args.device, args.friction)
     free = tuple(x.strip() for x in args.free.split(",") if x.strip())
+    bounds = _bounds(args.bound or [])
     res = calibrate(
         data,
         model,
@@ -102,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
         threshold=args.threshold,
         max_evaluations=args.max_evaluations,
         progress=progress_printer(),
+        bounds=bounds,
     )
     unit = device.speed_unit
     info(
@@ -123,6 +154,7 @@ def run(args: argparse.Namespace) -> int:
         "data": "<stdin>" if from_stdin(args.speeds) else str(args.speeds),
         "threshold": args.threshold,
         "free": list(free),
+        **({"bounds": {k: list(v) for k, v in bounds.items()}} if bounds else {}),
         "rms_residual": res.rms_residual,
         "evaluations": res.evaluations,
         "frequency_hz": [p["frequency_hz"] for p in res.points],
