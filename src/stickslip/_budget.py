@@ -19,10 +19,13 @@ import resource
 
 from ._errors import StickslipError
 
-__all__ = ["ENV_VAR", "budget_bytes", "check_size", "human_bytes"]
+__all__ = ["ENV_VAR", "TASK_BYTES", "budget_bytes", "check_size", "human_bytes"]
 
 #: The environment variable that sets the budget.
 ENV_VAR = "STICKSLIP_MEMORY_BUDGET"
+#: What one task of a sweep or a study holds while it waits and runs (its description, its
+#: result, its journal line), in bytes: a rough upper figure for sizing a grid.
+TASK_BYTES = 4096
 _UNITS = {"": 1, "K": 2**10, "M": 2**20, "G": 2**30, "T": 2**40}
 
 

@@ -34,6 +34,7 @@ from .._actuator.hysteresis import (
     periodic_hysteresis,
     periodic_hysteresis_inverse,
 )
+from .._budget import check_size
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
 
@@ -154,6 +155,8 @@ class TrueActuator:
         if isinstance(periods, bool) or int(periods) != periods or periods < 1:
             raise StickslipError(f"periods must be a positive integer, got {periods!r}")
         n = x.size
+        # the response, its time, the creep term and noise, and the caller's CSV text
+        check_size(float(periods) * n, 8.0 * 12, what="this response needs", fix="lower --periods")
         v = self.hysteresis_output(x)
         spec = np.fft.rfft(v)
         f = np.arange(spec.size) * sample_rate_hz / n

@@ -24,6 +24,7 @@ __all__ = [
     "duty",
     "engine_from",
     "engine_options",
+    "finite",
     "input_range",
     "limit_options",
     "limits_from",
@@ -33,6 +34,7 @@ __all__ = [
     "parse_band",
     "positive",
     "prepare_out",
+    "whole",
 ]
 
 
@@ -62,6 +64,35 @@ def positive(name: str) -> Any:
         return v
 
     return parse
+
+
+def finite(name: str, *, minimum: float | None = None) -> Any:
+    """A finite number (at least ``minimum`` when given): the type of an option where only a
+    finite number makes sense (``nan``, ``inf`` and ``1e400`` are refused by the parser)."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not math.isfinite(v):
+            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
+        if minimum is not None and v < minimum:
+            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum:g}, got {text!r}")
+        return v
+
+    return parse
+
+
+def whole(text: str) -> int:
+    """A whole number >= 0 (e.g. ``--zeros``)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return v
 
 
 def duty(text: str) -> float:

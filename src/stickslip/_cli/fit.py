@@ -7,7 +7,20 @@ from pathlib import Path
 from typing import Any
 
 from .._io import check_new, check_output_folder
-from .common import cycles, parse_band
+from .common import cycles, parse_band, whole
+
+
+def order_range(text: str) -> tuple[int, int]:
+    """``P1:P2`` whole numbers of poles, 1 <= P1 <= P2; the type of ``--order-scan``."""
+    try:
+        lo, hi = (int(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"order scan must be P1:P2 whole numbers of poles (e.g. 2:8), got {text!r}"
+        ) from None
+    if not 1 <= lo <= hi:
+        raise argparse.ArgumentTypeError(f"order scan needs 1 <= P1 <= P2, got {text!r}")
+    return lo, hi
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -20,7 +33,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "one frequency grid are averaged and their spread enters the uncertainty",
     )
     fi.add_argument("--poles", required=True, type=cycles, help="total poles (with fixed ones)")
-    fi.add_argument("--zeros", required=True, type=int, help="total zeros (with fixed ones)")
+    fi.add_argument("--zeros", required=True, type=whole, help="total zeros (with fixed ones)")
     fi.add_argument("--band-hz", help="fit only LOW:HIGH")
     fi.add_argument("--fixed-zeros", help="zeros kept fixed, in --s-unit, e.g. -94.248,-94.248")
     fi.add_argument("--fixed-poles", help="poles kept fixed, in --s-unit, e.g. -11.938,-11.938")
@@ -53,6 +66,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     fi.add_argument(
         "--order-scan",
         metavar="P1:P2",
+        type=order_range,
         help="also print the residual against orders from P1 to P2 poles",
     )
     fi.add_argument(
@@ -143,7 +157,7 @@ def run(args: argparse.Namespace) -> int:
             "noncausal or preview"
         )
     if args.order_scan:
-        lo_p, hi_p = (int(x) for x in args.order_scan.split(":"))
+        lo_p, hi_p = args.order_scan
         scan = order_scan(
             data.frequency_hz,
             data.response,

@@ -182,9 +182,9 @@ def run(args: argparse.Namespace) -> int:
     from .._waveform.waveform import periodic_trajectory
 
     out_csv = args.output
-    out_json = out_csv.with_suffix(".json")
     if out_csv.suffix.lower() != ".csv":
-        raise StickslipError(f"output {out_csv} should end in .csv")
+        raise StickslipError(f"output {str(out_csv)!r} should end in .csv")
+    out_json = out_csv.with_suffix(".json")
     check_new([out_csv, out_json], force=args.force)
     model = load_model_arg(args.model)
     wf = waveform_from(args)

@@ -70,6 +70,11 @@ def run(args: argparse.Namespace) -> int:
         u = rec.input
     if args.noise > 0:
         y = y + np.random.default_rng(args.seed).normal(0.0, args.noise, y.size)
+    if not np.all(np.isfinite(y)):
+        raise StickslipError(
+            "the simulated output overflows (not finite)"
+            + (f"; lower --noise ({args.noise:g})" if args.noise > 0 else "; check the input")
+        )
     buf = io.StringIO()
     buf.write("time_s,input,output\n")
     np.savetxt(buf, np.column_stack([t, u, y]), delimiter=",", fmt="%.10g")

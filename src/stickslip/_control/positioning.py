@@ -61,6 +61,7 @@ from numpy.polynomial import Polynomial
 from numpy.typing import ArrayLike, NDArray
 
 from .._actuator.simulate import Hold, simulate
+from .._budget import check_size
 from .._control.plant import UM, DevicePlant
 from .._device.device import Device
 from .._device.friction import Coulomb
@@ -1522,6 +1523,18 @@ def simulate_move(
     rate = min(fs, 20_000.0) if trace_rate_hz is None else float(trace_rate_hz)
     if not (math.isfinite(rate) and 0 < rate <= fs):
         raise StickslipError(f"trace_rate_hz must be in (0, {fs:g}], got {trace_rate_hz!r}")
+    if sensor.sample_rate_hz > fs:
+        raise StickslipError(
+            f"the sensor reads at {sensor.sample_rate_hz:g} Hz, faster than the drive's "
+            f"{fs:g} Hz samples; lower the sensor rate (--sensor-rate-hz) to at most {fs:g} Hz"
+        )
+    # the trace (time, position, input, phase) and the sensor's readings over the whole run
+    check_size(
+        max_time_s * (rate + sensor.sample_rate_hz),
+        8.0 * 6,
+        what="this move's trace needs",
+        fix="lower --max-time-s (or --trace-rate-hz), or move a shorter distance",
+    )
     every = max(1, round(fs / rate))
     if plant is None:
         plant = _DeviceRun(

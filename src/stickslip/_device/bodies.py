@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from typing import ClassVar
 
 from .._errors import StickslipError
-from .checks import count, nonnegative, one_of, positive
+from .checks import MAX_ACTUATORS, count, one_of, physical
 from .friction import Coulomb, FrictionModel
 
 __all__ = ["BODIES", "G_M_PER_S2", "Body", "LinearSlider", "RotaryDisk", "body_kind"]
@@ -54,11 +54,15 @@ class RotaryDisk:
     n_actuators: int = 3
 
     def __post_init__(self) -> None:
-        positive("inertia_kg_m2", self.inertia_kg_m2, "give J in kg m^2, e.g. 2.5e-5")
-        positive("contact_radius_m", self.contact_radius_m, "give R in metres, e.g. 0.02")
-        positive("mass_kg", self.mass_kg, "give the disk mass in kg, e.g. 0.034")
-        nonnegative("preload_n", self.preload_n, "use 0 for a disk resting under its weight")
-        count("n_actuators", self.n_actuators, "use 3 for the paper's device")
+        physical("inertia_kg_m2", self.inertia_kg_m2, "give J in kg m^2, e.g. 2.5e-5")
+        physical("contact_radius_m", self.contact_radius_m, "give R in metres, e.g. 0.02")
+        physical("mass_kg", self.mass_kg, "give the disk mass in kg, e.g. 0.034")
+        physical(
+            "preload_n", self.preload_n, "use 0 for a disk resting under its weight", zero=True
+        )
+        count(
+            "n_actuators", self.n_actuators, "use 3 for the paper's device", maximum=MAX_ACTUATORS
+        )
 
     @classmethod
     def paper_like(cls) -> RotaryDisk:
@@ -134,9 +138,16 @@ class LinearSlider:
     preload_n: float = 0.0
 
     def __post_init__(self) -> None:
-        positive("mass_kg", self.mass_kg, "give the slider mass in kg, e.g. 0.01")
-        count("n_actuators", self.n_actuators, "use 1 for a slider on one actuator")
-        nonnegative("preload_n", self.preload_n, "use 0 for a slider resting under its weight")
+        physical("mass_kg", self.mass_kg, "give the slider mass in kg, e.g. 0.01")
+        count(
+            "n_actuators",
+            self.n_actuators,
+            "use 1 for a slider on one actuator",
+            maximum=MAX_ACTUATORS,
+        )
+        physical(
+            "preload_n", self.preload_n, "use 0 for a slider resting under its weight", zero=True
+        )
 
     @property
     def lever_m(self) -> float:

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from typing import ClassVar, Protocol, runtime_checkable
 
 from .._errors import StickslipError
-from .checks import one_of
+from .checks import PHYSICAL_RANGE, one_of
 
 __all__ = ["FRICTION_LAWS", "Coulomb", "FrictionModel", "LuGre", "friction_law"]
 
@@ -64,6 +64,11 @@ def _check_finite(name: str, value: float, *, positive: bool, fix: str) -> float
     if not math.isfinite(x) or (x <= 0.0 if positive else x < 0.0):
         bound = "> 0" if positive else ">= 0"
         raise StickslipError(f"{name} must be finite and {bound}, got {value!r}; {fix}")
+    if x > PHYSICAL_RANGE[1]:
+        raise StickslipError(
+            f"{name} = {value!r} is more than the {PHYSICAL_RANGE[1]:g} (SI units) the "
+            f"simulation handles; {fix}"
+        )
     return x
 
 

@@ -61,6 +61,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from .._actuator.simulate import Hold, polynomial_hold, quintic_hermite_weights, simulate
+from .._budget import check_size
 from .._errors import ModelError, StickslipError
 from .._model.model import ActuatorModel
 from .._waveform.spectral import Spectrum, sample_series
@@ -574,8 +575,15 @@ def preview_inverse(
     model: ActuatorModel, trajectory: Trajectory, method: PreviewInverse
 ) -> InverseInput:
     """Preview-based stable inverse (backward integral truncated to the preview window)."""
+    fs = trajectory.sample_rate_hz
+    if method.preview_s is not None:  # the record and the preview window past it
+        check_size(
+            trajectory.n_samples + method.preview_s * fs,
+            8.0 * 4 * (model.relative_degree + 2),
+            what="this preview inverse needs",
+            fix="lower --preview-s",
+        )
     if method.hold != "cubic":
-        fs = trajectory.sample_rate_hz
         t = (
             held_preview_needed_s(model, fs, method.hold, 1e-6)
             if method.preview_s is None

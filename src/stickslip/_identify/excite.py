@@ -33,6 +33,7 @@ import numpy as np
 import scipy.signal
 from numpy.typing import NDArray
 
+from .._budget import check_size
 from .._errors import StickslipError
 from .._feedforward.core import StickslipWarning
 from .._io import atomic_write_text, write_files_atomically
@@ -133,6 +134,7 @@ def _check_band(
 
 def _n_samples(duration_s: float, fs: float, name: str = "duration_s") -> int:
     d = _positive(name, duration_s, "give the length of the signal in s")
+    _check_excitation_size(d * fs, "lower --duration-s or --sample-rate-hz")
     n = round(d * fs)
     if n < MIN_SAMPLES:
         raise StickslipError(
@@ -140,6 +142,11 @@ def _n_samples(duration_s: float, fs: float, name: str = "duration_s") -> int:
             f"{MIN_SAMPLES / fs:g} s"
         )
     return int(n)
+
+
+def _check_excitation_size(n: float, fix: str) -> None:
+    # the signal, its time, the filter's work arrays and the CSV text (about 40 bytes a row)
+    check_size(n, 8.0 * 12, what="this excitation needs", fix=fix)
 
 
 def _check_range(input_range: tuple[float, float], margin: float) -> tuple[float, float]:
@@ -386,6 +393,7 @@ def multisine(
     lo, hi, fs = _check_band(f_lo_hz, f_hi_hz, sample_rate_hz, allow_zero=False)
     T = _positive("period_s", period_s, "give the multisine period (1 / frequency resolution)")
     n_exact = T * fs
+    _check_excitation_size(n_exact, "lower --duration-s or --sample-rate-hz")
     n = round(n_exact)
     if abs(n - n_exact) > 1e-6 * max(1.0, n_exact):
         raise StickslipError(
@@ -396,6 +404,7 @@ def multisine(
         raise StickslipError(f"period_s = {T:g} s gives only {n} samples; make it longer")
     if isinstance(periods, bool) or not isinstance(periods, int | np.integer) or periods < 1:
         raise StickslipError(f"periods must be a whole number >= 1, got {periods!r}")
+    _check_excitation_size(n * float(periods), "lower --periods, --duration-s or --sample-rate-hz")
     if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 0:
         raise StickslipError(f"iterations must be a whole number >= 0, got {iterations!r}")
     if crest_factor is not None and not (math.isfinite(crest_factor) and crest_factor >= 1.0):

@@ -47,7 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._errors import ModelError, StickslipError
 from .._io import atomic_write_bytes
-from .._model.model import S_UNITS, ActuatorModel
+from .._model.model import MAX_ORDER, S_UNITS, ActuatorModel
 from .._summary import summary_repr
 from .refine import RefinedFit, refine_fit
 
@@ -56,6 +56,11 @@ Target = Literal["response", "magnitude"]
 
 #: Largest condition number accepted for the final least-squares problem.
 MAX_CONDITION = 1e12
+#: Most points a fit takes (in the band, with positive weight): a fit's time grows with the
+#: points (about a second per thousand), and an analyzer export has a few thousand.
+MAX_FIT_POINTS = 20_000
+#: Most fits an order scan runs (each combination of poles and zeros is one fit).
+MAX_SCAN_FITS = 100
 #: A minimum-phase fit counts as "as good" as an unconstrained one while its residual is at
 #: most this factor above it.
 NMP_FACTOR = 1.05
@@ -736,6 +741,10 @@ def fit_model(
             raise StickslipError(f"{label} must be a non-negative integer, got {val!r}")
     if n_poles < 1:
         raise StickslipError("n_poles must be at least 1; an actuator model needs a pole")
+    if n_poles > MAX_ORDER:
+        raise StickslipError(
+            f"n_poles = {n_poles} is more than the {MAX_ORDER} poles a model may have; lower it"
+        )
     if n_zeros > n_poles:
         raise StickslipError(
             f"{n_zeros} zeros but only {n_poles} poles: the model would be improper; "
@@ -759,6 +768,12 @@ def fit_model(
         )
     f, h, w, band, band_notes = _prepare(frequency_hz, response, weight, band_hz)
     n_unknown = n + m + 1
+    if f.size > MAX_FIT_POINTS:
+        raise StickslipError(
+            f"{f.size} points in the band {band[0]:g}-{band[1]:g} Hz, more than the "
+            f"{MAX_FIT_POINTS} a fit takes; narrow the band (--band-hz) or keep every "
+            f"{math.ceil(f.size / MAX_FIT_POINTS)}th point of the file"
+        )
     if f.size < n_unknown:
         raise StickslipError(
             f"only {f.size} points with positive weight in the band {band[0]:g}-{band[1]:g} Hz "
@@ -987,10 +1002,26 @@ def order_scan(
     if not p_list:
         raise StickslipError("poles must list at least one number of poles")
     z_list = tuple(int(z) for z in zeros) if zeros is not None else tuple(range(max(p_list) + 1))
+    if min(p_list) < 1 or (z_list and min(z_list) < 0):
+        raise StickslipError("an order scan needs at least 1 pole and at least 0 zeros")
     res = np.full((len(p_list), len(z_list)), np.nan)
     messages: dict[tuple[int, int], str] = {}
     # Check the data once so that bad data fail loudly instead of filling the table with NaN.
-    _prepare(frequency_hz, response, weight, band_hz)
+    f = _prepare(frequency_hz, response, weight, band_hz)[0]
+    # a fit of p poles and z zeros has p + z + 1 unknowns, so the data bound the orders
+    top = min(MAX_ORDER, (f.size - 1) // 2)
+    if max(p_list) > top:
+        raise StickslipError(
+            f"an order scan up to {max(p_list)} poles needs more than the {f.size} points in the "
+            f"band (a fit of p poles and p zeros has 2p + 1 unknowns; at most {MAX_ORDER} "
+            f"poles); scan up to {top} poles"
+        )
+    n_fits = sum(1 for p in p_list for z in z_list if z <= p)
+    if n_fits > MAX_SCAN_FITS:
+        raise StickslipError(
+            f"this order scan is {n_fits} fits, more than {MAX_SCAN_FITS}; scan fewer orders "
+            "(e.g. --order-scan 2:12)"
+        )
     for i, p in enumerate(p_list):
         for j, z in enumerate(z_list):
             if z > p:

@@ -45,6 +45,9 @@ from .._summary import summary_repr
 PhaseUnit = Literal["deg", "rad"]
 Layout = Literal["magnitude_db", "magnitude", "real_imag"]
 
+#: Most lines of a frequency response file (an analyzer exports a few thousand points; a fit
+#: takes at most 20 000, see ``stickslip._identify.fit.MAX_FIT_POINTS``).
+MAX_RESPONSE_ROWS = 200_000
 #: Names a frequency response file's columns may be mapped to.
 FREQUENCY_RESPONSE_COLUMNS = (
     "frequency_hz",
@@ -274,6 +277,7 @@ def _rows(
     names: Iterable[str] = (),
     skip_rows: int | None = None,
     delimiter: str | None = None,
+    max_rows: int | None = None,
 ) -> tuple[list[tuple[int, list[str]]], int, list[str]]:
     """(data rows with line numbers, header line, header) of a CSV.
 
@@ -290,6 +294,13 @@ def _rows(
         text = p.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError:
         raise StickslipError(f"{kind} file {p} is not UTF-8 text; export it as CSV") from None
+    if max_rows is not None:  # before the rows are parsed (seconds per million)
+        lines = text.count("\n")
+        if lines > max_rows:
+            raise StickslipError(
+                f"{kind} file {p} has {lines} lines, more than the {max_rows} stickslip reads; "
+                f"keep every {math.ceil(lines / max_rows)}th row, or export a narrower band"
+            )
     if skip_rows is not None and (
         isinstance(skip_rows, bool) or not isinstance(skip_rows, int) or skip_rows < 0
     ):
@@ -466,7 +477,9 @@ def read_frequency_response(
     p = Path(path)
     kind = "frequency response"
     names = [*FREQUENCY_RESPONSE_COLUMNS, *(columns or {}).values()]
-    body, hline, header = _rows(p, kind, names=names, skip_rows=skip_rows, delimiter=delimiter)
+    body, hline, header = _rows(
+        p, kind, names=names, skip_rows=skip_rows, delimiter=delimiter, max_rows=MAX_RESPONSE_ROWS
+    )
     ix = _resolve(header, columns, FREQUENCY_RESPONSE_COLUMNS, p, hline, kind)
     if phase_unit not in (None, "deg", "rad"):
         raise StickslipError(f"phase_unit must be 'deg' or 'rad', got {phase_unit!r}")

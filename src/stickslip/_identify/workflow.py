@@ -117,7 +117,6 @@ def identify(
     if not records:
         raise StickslipError("give at least one measurement")
     data = records[0]
-    stack = np.array([r.response for r in records])
     for r in records[1:]:
         if r.frequency_hz.shape != data.frequency_hz.shape or not np.allclose(
             r.frequency_hz, data.frequency_hz, rtol=1e-9
@@ -126,6 +125,7 @@ def identify(
                 f"measurement {r.source or '?'} has other frequencies than {data.source or '?'}; "
                 "several measurements must share one frequency grid"
             )
+    stack = np.array([r.response for r in records])
     if len(records) > 1:
         cohs = [r.coherence for r in records if r.coherence is not None]
         coh = np.mean(cohs, axis=0) if len(cohs) == len(records) else None

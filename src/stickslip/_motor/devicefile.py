@@ -147,7 +147,8 @@ def device_from_dict(
     kw: dict[str, Any] = {}
     for key in keys:
         if key in d:
-            kw[key] = int(d[key]) if key == "n_actuators" else _number(d, key, source, "device")
+            # n_actuators as written (2.5 is refused by the body, not truncated to 2)
+            kw[key] = d[key] if key == "n_actuators" else _number(d, key, source, "device")
     try:
         body: Body = body_cls(**kw)
     except TypeError as exc:
@@ -216,11 +217,11 @@ def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | 
             smoothing=Smoothing(
                 float(t.get("cutoff_hz", 500.0)),
                 t.get("filter", "butterworth"),
-                int(t.get("filter_order", 4)),
+                t.get("filter_order", 4),
             ),
             sample_rate_hz=float(t.get("sample_rate_hz", 100_000.0)),
-            cycles=int(t.get("cycles", 24)),
-            steady_cycles=int(t.get("steady_cycles", 12)),
+            cycles=t.get("cycles", 24),
+            steady_cycles=t.get("steady_cycles", 12),
             direction=str(t.get("direction", "forward")),
             steady_state=str(t.get("steady_state", "periodic")),
             substeps=t.get("substeps"),

@@ -37,6 +37,8 @@ from .._summary import summary_repr
 from .._waveform.waveform import Sawtooth, Smoothing, Waveform, periodic_trajectory
 
 UM = 1e-6  # m per um
+#: Most integration substeps per tip sample (the default is 16; 256 is a reference run).
+MAX_SUBSTEPS = 4096
 #: How the body's steady state is reached (see :class:`Drive`).
 STEADY_STATES = ("periodic", "from-rest")
 
@@ -70,18 +72,21 @@ class Drive:
             if not (
                 isinstance(self.substeps, numbers.Integral)
                 and not isinstance(self.substeps, bool)
-                and self.substeps >= 1
+                and 1 <= self.substeps <= MAX_SUBSTEPS
             ):
                 raise StickslipError(
-                    f"substeps must be a whole number >= 1, got {self.substeps!r}; or None (left "
-                    "out of a device file) for the scheme's default"
+                    f"substeps must be a whole number from 1 to {MAX_SUBSTEPS}, got "
+                    f"{self.substeps!r}; or None (left out of a device file) for the scheme's "
+                    "default"
                 )
             object.__setattr__(self, "substeps", int(self.substeps))
         if self.steady_state not in STEADY_STATES:
             raise StickslipError(
                 f"steady_state must be one of {', '.join(STEADY_STATES)}, got {self.steady_state!r}"
             )
-        if not (isinstance(self.cycles, int) and self.cycles >= 1):
+        if not (
+            isinstance(self.cycles, int) and not isinstance(self.cycles, bool) and self.cycles >= 1
+        ):
             raise StickslipError(f"cycles must be a whole number >= 1, got {self.cycles!r}")
         if not (isinstance(self.steady_cycles, int) and self.steady_cycles >= 1):
             raise StickslipError(

@@ -164,6 +164,16 @@ def compare(
         One row per method and frequency, methods in the order given.
     """
     settings = {} if settings is None else settings
+    methods = list(methods)
+    if not methods:
+        raise StickslipError(
+            f"no method to compare; name one or more of {', '.join(NAMES)}, {ITERATIVE}"
+        )
+    unknown = [m for m in methods if m != ITERATIVE and m not in NAMES]
+    if unknown:
+        raise StickslipError(
+            f"unknown method {unknown[0]!r}; use any of {', '.join(NAMES)}, {ITERATIVE}"
+        )
     rows = []
     for name in methods:
         for f in frequencies_hz:

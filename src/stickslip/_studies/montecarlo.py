@@ -17,6 +17,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._budget import TASK_BYTES, check_size
 from .._errors import StickslipError
 from .._feedforward.limits import InputLimits
 from .._model.model import ActuatorModel
@@ -88,6 +89,13 @@ def plan_monte_carlo(
     check_frequencies(frequencies_hz, drive)
     if len({float(f) for f in frequencies_hz}) != len(frequencies_hz):
         raise StickslipError(f"frequencies repeat in {list(frequencies_hz)}; give each once")
+    check_size(
+        float(samples) * len(frequencies_hz) * len(methods),
+        TASK_BYTES,
+        what="this study needs",
+        unit="tasks",
+        fix="lower --samples, or give fewer frequencies or methods",
+    )
     rng = np.random.default_rng(seed)
     draws = np.column_stack(
         [

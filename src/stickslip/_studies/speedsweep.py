@@ -9,6 +9,7 @@ the paper's Sec. III-C.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -17,6 +18,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._budget import TASK_BYTES, check_size
 from .._errors import StickslipError
 from .._feedforward.core import METHODS, InputLimits
 from .._model.model import ActuatorModel
@@ -53,17 +55,26 @@ def parse_range(text: str, what: str = "frequencies") -> list[float]:
     try:
         if ":" in text:
             start, stop, step = (float(x) for x in text.split(":"))
-            if step <= 0 or stop < start:
+            if not (np.isfinite([start, stop, step]).all() and step > 0 and stop >= start):
                 raise ValueError
-            n = int(np.floor((stop - start) / step + 1e-9)) + 1
-            values = [round(start + i * step, 12) for i in range(n)]
+            count = math.floor((stop - start) / step + 1e-9) + 1
         else:
+            count = None
             values = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
         raise StickslipError(
             f"{what} must be START:STOP:STEP (e.g. 30:200:10) or a list like 50,100,200; "
             f"got {text!r}"
         ) from None
+    if count is not None:
+        check_size(
+            count,
+            TASK_BYTES,
+            what=f"{what} {text} is",
+            unit="values",
+            fix="choose a larger STEP or a shorter range",
+        )
+        values = [round(start + i * step, 12) for i in range(int(count))]
     if not values or not all(np.isfinite(values)):
         raise StickslipError(f"{what} must be finite numbers, got {text!r}")
     return values

@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeAlias
 
+from .._budget import TASK_BYTES, check_size
 from .._errors import StickslipError
 from .._summary import summary_repr
 
@@ -118,6 +119,13 @@ def grid(**axes: Sequence[Any]) -> list[Task]:
             raise StickslipError(f"axis {name!r} has repeated values {vals!r}; give each once")
         values.append(vals)
     names = list(axes)
+    check_size(
+        math.prod(float(len(v)) for v in values),
+        TASK_BYTES,
+        what="this grid needs",
+        unit="tasks",
+        fix="give fewer values on its axes",
+    )
     canon = _Canon()
     tasks: list[Task] = []
     for combo in itertools.product(*values):

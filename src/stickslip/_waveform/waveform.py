@@ -521,6 +521,11 @@ class Trajectory:
         return summary_repr(self, [*shown, "sample_rate_hz", "t_s", "derivatives"])
 
 
+#: The largest amplitude of a trajectory (output unit; 1e12 um is 1000 km): above it the
+#: derivatives of a sharp waveform leave the floating-point range.
+MAX_AMPLITUDE = 1e12
+
+
 def _validate_common(
     frequency_hz: float, amplitude: float, sample_rate_hz: float, cycles: int, direction: str
 ) -> None:
@@ -531,6 +536,11 @@ def _validate_common(
     ):
         if isinstance(v, bool) or not isinstance(v, numbers.Real) or not math.isfinite(v) or v <= 0:
             raise WaveformError(f"{name} must be a positive finite number, got {v!r}")
+    if amplitude > MAX_AMPLITUDE:
+        raise WaveformError(
+            f"amplitude {amplitude:g} is more than {MAX_AMPLITUDE:g} (in the output unit): its "
+            "derivatives overflow; lower the amplitude (--amplitude)"
+        )
     if isinstance(cycles, bool) or not isinstance(cycles, numbers.Integral) or cycles < 1:
         raise WaveformError(f"cycles must be a positive integer, got {cycles!r}")
     if direction not in ("forward", "backward"):
