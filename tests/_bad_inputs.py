@@ -436,7 +436,20 @@ def _cases() -> list[Case]:
              "-o", "m.toml"], setup=fsetup, expect="refuse"))  # fmt: skip
     add(Case("fit --zeros -3", ["fit", "f.csv", "--poles", "6", "--zeros", "-3", "-o",
              "m.toml"], setup=fsetup, expect="refuse"))  # fmt: skip
+    add(Case("excite --margin nan", ["excite", "--kind", "chirp", "--band-hz", "10:1000",
+             "--margin", "nan", *o], expect="refuse"))  # fmt: skip
+    add(Case("excite --fade-s 1e308", ["excite", "--kind", "chirp", "--band-hz", "10:1000",
+             "--fade-s", "1e308", *o], expect="refuse"))  # fmt: skip
+    add(Case("export --frequency-tolerance nan", [*EXPORT, *o, "--frequency-tolerance", "nan"],
+             expect="refuse"))  # fmt: skip
+    add(Case("invert hybrid --blend nan", [*INVERT[:2], "hybrid", *INVERT[3:], *o, "--blend",
+             "nan"], expect="refuse"))  # fmt: skip
+    add(Case("export --latency-samples -5", [*EXPORT, *o, "--latency-samples", "-5"],
+             expect="refuse"))  # fmt: skip
     # 7. refusals drowned in warnings
+    add(Case("calibrate 1e6 Hz speeds", ["calibrate", "sp.csv", "-o", "d.toml"],
+             setup=write("sp.csv", "frequency_hz,method,speed\n1e6,dc-gain,0.1\n"),
+             expect="refuse"))  # fmt: skip
     add(Case("calibrate --free bogus", ["calibrate", "sp.csv", "-o", "d.toml", "--free",
              "bogus"], setup=write("sp.csv", SPEEDS), expect="refuse"))  # fmt: skip
     # 8. slow where it should not be

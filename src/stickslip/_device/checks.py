@@ -63,7 +63,7 @@ def physical(name: str, value: Any, fix: str, *, zero: bool = False) -> float:
 def count(name: str, value: Any, fix: str, *, maximum: int | None = None) -> int:
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
         raise StickslipError(f"{name} must be a whole number >= 1, got {value!r}; {fix}")
-    if maximum is not None and value > maximum:
+    if maximum is not None and int(value) > maximum:
         raise StickslipError(f"{name} must be at most {maximum}, got {value!r}; {fix}")
     return int(value)
 

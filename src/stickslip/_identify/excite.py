@@ -175,14 +175,14 @@ def _fade(x: NDArray[np.float64], fade_s: float, fs: float) -> NDArray[np.float6
     f = float(fade_s)
     if not (math.isfinite(f) and f >= 0):
         raise StickslipError(f"fade_s must be >= 0 s, got {fade_s!r}")
-    m = round(f * fs)
-    if m == 0:
-        return x
-    if 2 * m > x.size:
+    if 2 * f * fs > x.size:
         raise StickslipError(
             f"fade_s = {f:g} s in and out is longer than the signal ({x.size / fs:g} s); "
             "shorten the fade or lengthen the signal"
         )
+    m = round(f * fs)
+    if m == 0:
+        return x
     w = np.ones(x.size)
     ramp = 0.5 - 0.5 * np.cos(np.pi * np.arange(m) / m)  # raised cosine, 0 at the ends
     w[:m] = ramp

@@ -295,11 +295,11 @@ def _rows(
     except UnicodeDecodeError:
         raise StickslipError(f"{kind} file {p} is not UTF-8 text; export it as CSV") from None
     if max_rows is not None:  # before the rows are parsed (seconds per million)
-        lines = text.count("\n")
-        if lines > max_rows:
+        n_lines = text.count("\n")
+        if n_lines > max_rows:
             raise StickslipError(
-                f"{kind} file {p} has {lines} lines, more than the {max_rows} stickslip reads; "
-                f"keep every {math.ceil(lines / max_rows)}th row, or export a narrower band"
+                f"{kind} file {p} has {n_lines} lines, more than the {max_rows} stickslip reads; "
+                f"keep every {math.ceil(n_lines / max_rows)}th row, or export a narrower band"
             )
     if skip_rows is not None and (
         isinstance(skip_rows, bool) or not isinstance(skip_rows, int) or skip_rows < 0

@@ -426,10 +426,23 @@ class ActuatorModel:
         dt = 1.0 / sample_rate_hz
         ss = self._ss
         n = ss.order
+        # a sample of more than 1e12 of the fastest pole's time constants overflows the
+        # exponential's scaling and squaring
+        fastest = float(np.max(np.abs(self.poles_rad_s())))
+        if not fastest * dt <= 1e12:
+            raise ModelError(
+                f"sample rate {sample_rate_hz:g} Hz is too low to discretize this model; raise "
+                f"it to at least {fastest / 1e12:.3g} Hz"
+            )
         m = np.zeros((n + 1, n + 1))
         m[:n, :n] = ss.a * dt
         m[:n, n:] = ss.b * dt
-        e = scipy.linalg.expm(m)
+        with np.errstate(all="ignore"):
+            e = scipy.linalg.expm(m)
+        if not np.all(np.isfinite(e)):
+            raise ModelError(
+                f"sample rate {sample_rate_hz:g} Hz is too low to discretize this model; raise it"
+            )
         ad, bd = e[:n, :n], e[:n, n:]
         poles = _sort_roots(np.exp(self.poles_rad_s() * dt))
         zeros = invariant_zeros(ad, bd, ss.c, ss.d)

@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._errors import InputLimitError, StickslipError
-from .._model.model import ActuatorModel
+from .._model.model import ROOT_RANGE_RAD_S, ActuatorModel
 from .._summary import summary_repr
 
 __all__ = ["DAC", "Quantized", "quantize", "with_reconstruction_filter"]
@@ -151,11 +151,12 @@ def quantize(u: ArrayLike, dac: DAC) -> Quantized:
     u = np.asarray(u, dtype=float).ravel()
     if u.size == 0 or not np.all(np.isfinite(u)):
         raise StickslipError("the input to quantize must hold finite samples")
-    v = u / dac.amplifier_gain
-    x = (v - dac.center_v) / dac.volts_per_count
+    with np.errstate(over="ignore", invalid="ignore"):  # beyond the codes: refused below
+        v = u / dac.amplifier_gain
+        x = (v - dac.center_v) / dac.volts_per_count
     lo, hi = dac.code_range
     codes = np.rint(x)
-    bad = (codes < lo) | (codes > hi)
+    bad = ~np.isfinite(codes) | (codes < lo) | (codes > hi)
     if np.any(bad):
         k = int(np.argmax(np.where(bad, np.abs(x - 0.5 * (lo + hi)), -np.inf)))
         top = dac.center_v + hi * dac.volts_per_count
@@ -203,6 +204,12 @@ def with_reconstruction_filter(
     if isinstance(order, bool) or not isinstance(order, int) or not 1 <= order <= 8:
         raise StickslipError(f"the filter order must be a whole number from 1 to 8, got {order!r}")
     wc = 2 * math.pi * cutoff_hz
+    top = ROOT_RANGE_RAD_S[1] / 2 / math.pi
+    if wc > ROOT_RANGE_RAD_S[1]:
+        raise StickslipError(
+            f"the filter cutoff {cutoff_hz:g} Hz is above the {top:.3g} Hz a model's poles may "
+            "reach; lower --dac-lowpass-hz (or leave it out for no filter)"
+        )
     if kind == "butterworth":
         _, p, k = scipy.signal.butter(order, wc, analog=True, output="zpk")
     elif kind == "bessel":

@@ -281,6 +281,12 @@ def looped_drive(
     )
     guard = _guard_samples(model, method, fs)
     settle = math.ceil(settle_s * fs) + guard
+    check_size(
+        2 * ramp_periods * fs / f,
+        8.0 * (derivatives + 10),
+        what="the looped drive's ramps need",
+        fix="lower --ramp-periods",
+    )
     ramp = max(2, round(ramp_periods * fs / f))
     n = grid.samples
     lengths = {"rest_before": guard + latency_samples, "ramp_up": ramp, "settle_in": settle,
