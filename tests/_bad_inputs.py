@@ -446,6 +446,27 @@ def _cases() -> list[Case]:
              "nan"], expect="refuse"))  # fmt: skip
     add(Case("export --latency-samples -5", [*EXPORT, *o, "--latency-samples", "-5"],
              expect="refuse"))  # fmt: skip
+    # found by the property tests (tests/test_fuzz.py) and the token grid run once over every
+    # option: overflow in a command's own arithmetic
+    for extra in (["--ramp-periods", "1e308"], ["--amplifier-gain", "1e-308"],
+                  ["--dac-lowpass-hz", "1e308"]):  # fmt: skip
+        add(Case("export " + " ".join(extra), [*EXPORT, *o, *extra], expect="refuse"))
+    add(Case("estimate --skip-s 1e308", ["estimate", "r.csv", "-o", "f.csv", "--skip-s",
+             "1e308"], setup=write("r.csv", records_csv()), expect="refuse"))  # fmt: skip
+    add(Case("model --sample-rate-hz 1e-308", ["model", "--sample-rate-hz", "1e-308"],
+             expect="refuse"))  # fmt: skip
+    add(Case("calibrate speed 1e308", ["calibrate", "sp.csv", "-o", "d.toml"],
+             setup=write("sp.csv", "frequency_hz,method,speed\n80,dc-gain,1e308\n"),
+             expect="refuse"))  # fmt: skip
+    add(Case("calibrate frequency 1e-320", ["calibrate", "sp.csv", "-o", "d.toml"],
+             setup=write("sp.csv", "frequency_hz,method,speed\n1e-320,dc-gain,0.1\n"),
+             expect="refuse"))  # fmt: skip
+    for extra in (["--frequencies-hz", "0:1e308:1e-300"], ["--frequency-scale", "1e308"],
+                  ["--duty", "1e-320"], ["--amplitudes", "1:1e308"]):  # fmt: skip
+        add(Case("sweep " + " ".join(extra), ["sweep", "--out", "D", "--methods", "dc-gain",
+                 "--serial", "--no-progress", *extra], expect="refuse"))  # fmt: skip
+    add(Case("fit --fixed-zeros 1e308", [*fit, "--fixed-zeros", "1e308"], setup=fsetup,
+             expect="refuse"))  # fmt: skip
     # 7. refusals drowned in warnings
     add(Case("calibrate 1e6 Hz speeds", ["calibrate", "sp.csv", "-o", "d.toml"],
              setup=write("sp.csv", "frequency_hz,method,speed\n1e6,dc-gain,0.1\n"),

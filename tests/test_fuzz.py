@@ -131,7 +131,14 @@ def fresh(setup: Callable[[Path], None] | None = None) -> Path:
 #: Cases too slow or too large for an in-process run (they run in the classification script;
 #: the size ones also below as subprocesses under a memory limit).
 _SLOW = ("rows", "sweep", "design", "montecarlo", "move", "calibrate", "compare", "full disk")
-IN_PROCESS = [c for c in CASES if not c.slow and not any(w in c.name for w in _SLOW)]
+#: the refusals of those that come before any work
+_QUICK = ("sweep --frequencies-hz 0:", "sweep --frequency-scale", "sweep --duty 1e-320",
+          "calibrate frequency 1e-320", "calibrate speed 1e308")  # fmt: skip
+IN_PROCESS = [
+    c
+    for c in CASES
+    if not c.slow and (not any(w in c.name for w in _SLOW) or c.name.startswith(_QUICK))
+]
 
 
 @pytest.mark.parametrize("case", IN_PROCESS, ids=[c.name for c in IN_PROCESS])

@@ -84,7 +84,7 @@ def run(args: argparse.Namespace) -> int:
     assert rec.output is not None
     if not (math.isfinite(args.skip_s) and 0 <= args.skip_s):
         raise StickslipError(f"--skip-s must be a time >= 0 s, got {args.skip_s:g}")
-    skip_samples = args.skip_s * rec.sample_rate_hz
+    skip_samples = float(args.skip_s) * float(rec.sample_rate_hz)
     skip = round(skip_samples) if skip_samples < len(rec) else len(rec)
     if not skip < len(rec) // 2:
         raise StickslipError(

@@ -47,7 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .._errors import ModelError, StickslipError
 from .._io import atomic_write_bytes
-from .._model.model import MAX_ORDER, S_UNITS, ActuatorModel
+from .._model.model import MAX_ORDER, ROOT_RANGE_RAD_S, S_UNITS, ActuatorModel
 from .._summary import summary_repr
 from .refine import RefinedFit, refine_fit
 
@@ -754,6 +754,17 @@ def fit_model(
         raise StickslipError(f"max_iterations must be a positive integer, got {max_iterations!r}")
     fz = _as_roots(fixed_zeros, "zero")
     fp = _as_roots(fixed_poles, "pole")
+    lo_rad, hi_rad = ROOT_RANGE_RAD_S
+    for kind, fixed_roots in (("zero", fz), ("pole", fp)):
+        with np.errstate(over="ignore"):
+            mag = np.abs(fixed_roots) * S_UNITS[s_unit]
+        bad = (mag > hi_rad) | ((mag < lo_rad) & ((mag > 0) | (kind == "pole")))
+        if np.any(bad):
+            r = fixed_roots[bad][0]
+            raise StickslipError(
+                f"fixed {kind} {r.real if r.imag == 0 else r:.4g} {s_unit} is outside the "
+                f"{lo_rad:g}-{hi_rad:g} rad/s a model's roots may have; check it and --s-unit"
+            )
     if fp.size and np.any(fp.real >= 0):
         raise StickslipError(
             f"fixed pole {fp[fp.real >= 0][0]:.6g} {s_unit} is not stable; give fixed poles "

@@ -540,8 +540,8 @@ class ActuatorModel:
             ("damping_scale", damping_scale),
             ("gain_scale", gain_scale),
         ):
-            if not (math.isfinite(v) and v > 0):
-                raise ModelError(f"{label} must be a positive number, got {v!r}")
+            if not (math.isfinite(v) and 1e-6 <= v <= 1e6):
+                raise ModelError(f"{label} must be a positive factor in 1e-6..1e6, got {v!r}")
 
         def move(roots: NDArray[np.complex128]) -> NDArray[np.complex128]:
             wn = np.abs(roots) * frequency_scale

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import brentq
 
+from .._budget import check_size
 from .._device.bodies import LinearSlider, RotaryDisk
 from .._device.friction import Coulomb, FrictionModel
 from .._device.result import DeviceResult
@@ -108,6 +109,12 @@ def block_cycles(
             "raise the sample rate"
         )
     per = sample_rate_hz / frequency_hz  # samples per cycle
+    check_size(
+        per * max(1, min_cycles),
+        8.0 * 8,
+        what=f"a drive at {frequency_hz:g} Hz needs",
+        fix="raise the driving frequency or lower the sample rate",
+    )
     for c0 in range(1, max_cycles + 1):
         x = c0 * per
         if abs(x - round(x)) <= 1e-9 * x:

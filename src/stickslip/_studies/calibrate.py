@@ -110,10 +110,12 @@ def read_speeds(path: str | os.PathLike[str]) -> SpeedData:
             ) from None
         if not (math.isfinite(freq) and freq > 0):
             raise StickslipError(f"speed file {p}, line {line}: frequency_hz must be positive")
-        if not math.isfinite(spd):
-            raise StickslipError(f"speed file {p}, line {line}: speed must be a finite number")
-        if not (math.isfinite(wt) and wt >= 0):
-            raise StickslipError(f"speed file {p}, line {line}: weight must be >= 0")
+        if not (math.isfinite(spd) and abs(spd) <= 1e12):
+            raise StickslipError(
+                f"speed file {p}, line {line}: speed must be a finite number of at most 1e12"
+            )
+        if not (math.isfinite(wt) and 0 <= wt <= 1e12):
+            raise StickslipError(f"speed file {p}, line {line}: weight must be in 0..1e12")
         if rl not in ("=", "<", ">"):
             raise StickslipError(f"speed file {p}, line {line}: relation must be =, < or >")
         if meth not in METHOD_NAMES:

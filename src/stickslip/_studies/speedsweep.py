@@ -57,7 +57,8 @@ def parse_range(text: str, what: str = "frequencies") -> list[float]:
             start, stop, step = (float(x) for x in text.split(":"))
             if not (np.isfinite([start, stop, step]).all() and step > 0 and stop >= start):
                 raise ValueError
-            count = math.floor((stop - start) / step + 1e-9) + 1
+            span = (stop - start) / step
+            count = math.floor(span + 1e-9) + 1 if math.isfinite(span) else math.inf
         else:
             count = None
             values = [float(x) for x in text.split(",") if x.strip()]

@@ -115,9 +115,16 @@ class Waveform(Protocol):
         ...
 
 
+#: The shortest ramp, as a fraction of the period (below it the waveform's coefficients
+#: lose every digit).
+MIN_DUTY = 1e-6
+
+
 def _check_duty(duty: float) -> None:
     if not (isinstance(duty, int | float) and math.isfinite(duty) and 0.0 < duty <= 1.0):
         raise WaveformError(f"duty (ramp fraction) must be in (0, 1], got {duty!r}")
+    if duty < MIN_DUTY:
+        raise WaveformError(f"duty (ramp fraction) must be at least {MIN_DUTY:g}, got {duty!r}")
 
 
 def _retrace(duty: float) -> tuple[Segment, ...]:
