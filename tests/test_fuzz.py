@@ -55,8 +55,12 @@ HEADROOM = 3 * 2**30
 def _address_space_limit(extra: int) -> Iterator[None]:
     """Limit this process's address space to what it uses now plus ``extra`` bytes."""
     soft, hard = resource.getrlimit(resource.RLIMIT_AS)
-    with open("/proc/self/statm") as f:
-        now = int(f.read().split()[0]) * resource.getpagesize()
+    try:
+        with open("/proc/self/statm") as f:
+            now = int(f.read().split()[0]) * resource.getpagesize()
+    except OSError:  # not Linux: the memory budget alone bounds the runs
+        yield
+        return
     limit = now + extra
     if hard != resource.RLIM_INFINITY:
         limit = min(limit, hard)
