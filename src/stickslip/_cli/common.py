@@ -24,7 +24,6 @@ __all__ = [
     "duty",
     "engine_from",
     "engine_options",
-    "finite",
     "input_range",
     "limit_options",
     "limits_from",
@@ -61,24 +60,6 @@ def positive(name: str) -> Any:
             raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
         if not math.isfinite(v) or v <= 0:
             raise argparse.ArgumentTypeError(f"{name} must be positive and finite, got {text!r}")
-        return v
-
-    return parse
-
-
-def finite(name: str, *, minimum: float | None = None) -> Any:
-    """A finite number (at least ``minimum`` when given): the type of an option where only a
-    finite number makes sense (``nan``, ``inf`` and ``1e400`` are refused by the parser)."""
-
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not math.isfinite(v):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
-        if minimum is not None and v < minimum:
-            raise argparse.ArgumentTypeError(f"{name} must be >= {minimum:g}, got {text!r}")
         return v
 
     return parse
