@@ -492,6 +492,10 @@ def _cases() -> list[Case]:
     add(Case("device n_actuators 2.5", ["sweep", "--out", "D", "--device", "d.toml", *sw],
              setup=write("d.toml", device_text(n_actuators="2.5")), expect="refuse",
              issue="18.7"))  # fmt: skip
+    add(Case("device [drive] amplitude = true",
+             ["sweep", "--out", "D", "--device", "d.toml", *sw],
+             setup=write("d.toml", device_text(drive_amplitude="true")), expect="refuse",
+             issue="18.7"))  # fmt: skip
     add(Case("device substeps 1e9", ["sweep", "--out", "D", "--device", "d.toml", *sw],
              setup=write("d.toml", device_text(drive_substeps="1000000000")), expect="refuse",
              issue="18.7"))  # fmt: skip

@@ -207,21 +207,35 @@ def drive_from_dict(data: dict[str, Any], *, source: str = "device") -> Drive | 
         raise StickslipError(
             f"{source}: waveform must be one of {', '.join(WAVEFORMS)}, got {wname!r}"
         )
+
+    def num(key: str, default: float) -> float:
+        return default if key not in t else _number(t, key, source, "drive")
+
+    def whole(key: str, default: int) -> Any:
+        v = t.get(key, default)
+        if isinstance(v, bool):  # TOML true is not 1 cycle
+            raise StickslipError(f"{source}: {key} in [drive] must be a whole number, got {v!r}")
+        return v
+
+    wargs = [num("duty", 0.8)]
+    if wname == "hybrid":
+        wargs.append(num("blend", 0.5))
+    numbers = {k: num(k, d) for k, d in (("amplitude", 50.0), ("cutoff_hz", 500.0),
+                                        ("sample_rate_hz", 100_000.0))}  # fmt: skip
+    counts = {k: whole(k, d) for k, d in (("filter_order", 4), ("cycles", 24),
+                                          ("steady_cycles", 12))}  # fmt: skip
     try:
-        wargs = [float(t.get("duty", 0.8))]
-        if wname == "hybrid":
-            wargs.append(float(t.get("blend", 0.5)))
         return Drive(
             waveform=WAVEFORMS[wname](*wargs),
-            amplitude=float(t.get("amplitude", 50.0)),
+            amplitude=numbers["amplitude"],
             smoothing=Smoothing(
-                float(t.get("cutoff_hz", 500.0)),
+                numbers["cutoff_hz"],
                 t.get("filter", "butterworth"),
-                t.get("filter_order", 4),
+                counts["filter_order"],
             ),
-            sample_rate_hz=float(t.get("sample_rate_hz", 100_000.0)),
-            cycles=t.get("cycles", 24),
-            steady_cycles=t.get("steady_cycles", 12),
+            sample_rate_hz=numbers["sample_rate_hz"],
+            cycles=counts["cycles"],
+            steady_cycles=counts["steady_cycles"],
             direction=str(t.get("direction", "forward")),
             steady_state=str(t.get("steady_state", "periodic")),
             substeps=t.get("substeps"),
