@@ -137,7 +137,13 @@ def test_an_input_beyond_the_range_names_a_range_that_holds_it(tmp_path, capsys)
     # compare has no --clip, and does not offer it
     compare = ["compare", "--frequencies-hz", "200", "--methods", "inverse"]
     code, _, err = run([*compare, "--input-range", "-10:10", "--out", str(tmp_path / "c")], capsys)
-    assert code == 2 and "--clip" not in err and "--input-range -10:30 holds" in err
+    assert code == 2 and "--clip" not in err
+    rng = re.search(r"--input-range (\S+) holds this input", err)
+    assert rng is not None, err
+    code, _, err = run(
+        [*compare, "--input-range", rng.group(1), "--out", str(tmp_path / "c")], capsys
+    )
+    assert code == 0, err
 
 
 def test_a_zero_response_names_the_estimate_layout_that_writes_it(tmp_path, capsys):

@@ -71,6 +71,7 @@ __all__ = [
     "positive",
     "prepare_out",
     "quiet",
+    "whole",
     "write_output",
 ]
 
@@ -168,6 +169,17 @@ def positive(name: str) -> Any:
         return v
 
     return parse
+
+
+def whole(text: str) -> int:
+    """A whole number >= 0 (e.g. ``--zeros``)."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+    return v
 
 
 def duty(text: str) -> float:

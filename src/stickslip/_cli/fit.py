@@ -15,9 +15,23 @@ from .common import (
     input_file,
     output_file,
     parse_band,
+    whole,
     write_output,
     written,
 )
+
+
+def order_range(text: str) -> tuple[int, int]:
+    """``P1:P2`` whole numbers of poles, 1 <= P1 <= P2; the type of ``--order-scan``."""
+    try:
+        lo, hi = (int(x) for x in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"order scan must be P1:P2 whole numbers of poles (e.g. 2:8), got {text!r}"
+        ) from None
+    if not 1 <= lo <= hi:
+        raise argparse.ArgumentTypeError(f"order scan needs 1 <= P1 <= P2, got {text!r}")
+    return lo, hi
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -30,7 +44,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "one frequency grid are averaged and their spread enters the uncertainty",
     )
     fi.add_argument("--poles", required=True, type=cycles, help="total poles (with fixed ones)")
-    fi.add_argument("--zeros", required=True, type=int, help="total zeros (with fixed ones)")
+    fi.add_argument("--zeros", required=True, type=whole, help="total zeros (with fixed ones)")
     fi.add_argument("--band-hz", help="fit only LOW:HIGH Hz (default: the whole record)")
     fi.add_argument("--fixed-zeros", help="zeros kept fixed, in --s-unit, e.g. -94.248,-94.248")
     fi.add_argument("--fixed-poles", help="poles kept fixed, in --s-unit, e.g. -11.938,-11.938")
@@ -72,6 +86,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     fi.add_argument(
         "--order-scan",
         metavar="P1:P2",
+        type=order_range,
         help="also print the residual against orders from P1 to P2 poles",
     )
     fi.add_argument(
@@ -90,21 +105,6 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     return fi
 
 
-def _order_scan(text: str) -> range:
-    """The poles of ``--order-scan P1:P2``."""
-    from .._errors import StickslipError
-
-    try:
-        lo, hi = (int(x) for x in text.split(":"))
-    except ValueError:
-        raise StickslipError(
-            f"--order-scan must be P1:P2 whole numbers of poles (e.g. 2:8), got {text!r}"
-        ) from None
-    if not 1 <= lo <= hi:
-        raise StickslipError(f"--order-scan needs 1 <= P1 <= P2 (e.g. 2:8), got {text!r}")
-    return range(lo, hi + 1)
-
-
 def run(args: argparse.Namespace) -> int:
     from .._identify.fit import order_scan
     from .._identify.measure import parse_column_map, read_frequency_response
@@ -113,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
     from .._model.modelfile import model_to_toml
 
     check_outputs(args.output, force=args.force)
-    scan_poles = _order_scan(args.order_scan) if args.order_scan else None
+    scan_poles = range(args.order_scan[0], args.order_scan[1] + 1) if args.order_scan else None
     if args.report is not None:
         check_output_folder(args.report, force=args.force)
     columns = parse_column_map(args.columns) if args.columns else None

@@ -255,9 +255,9 @@ def run(args: argparse.Namespace) -> int:
     from .._model.modelfile import model_to_toml
 
     out_csv = args.output
-    out_json = out_csv.with_suffix(".json")
     if out_csv.suffix.lower() != ".csv" and not is_stdout(out_csv):
-        raise StickslipError(f"output {out_csv} should end in .csv (or be - for stdout)")
+        raise StickslipError(f"output {str(out_csv)!r} should end in .csv (or be - for stdout)")
+    out_json = out_csv.with_suffix(".json")
     check_outputs(out_csv, [out_json], force=args.force)
     model = load_model_arg(args.model)
     method = _invert_method(args, model)
