@@ -755,6 +755,20 @@ def main() -> None:
     summary.append(
         f"default sweep end to end (tip motions + periodic steady states, serial): {t_sw:.2f} s"
     )
+    # 6. the cost of the vertical coupling (issue 14): the same sweep with the shipped device's
+    # participation of the 454 Hz mode (the LSODA comparison above runs without it)
+    from stickslip._device.vertical import VerticalCoupling
+
+    dev_v = Device(disk, fr, vertical=VerticalCoupling((-0.085,)))
+    t_v = math.inf
+    for _ in range(2):
+        t0 = time.perf_counter()
+        speed_sweep(dev_v, model, Drive(), executor="serial", progress=False)
+        t_v = min(t_v, time.perf_counter() - t0)
+    summary.append(
+        f"the same with the vertical coupling on (participation -0.085 of the 454 Hz mode): "
+        f"{t_v:.2f} s ({t_v / t_sw:.2f}x the time without)"
+    )
     print("  summary:")
     for line in summary:
         print(f"    {line}")
