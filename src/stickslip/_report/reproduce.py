@@ -683,7 +683,11 @@ def _speed_html(metrics: dict[str, Any]) -> str:
             f"<tr><td>{html.escape(label)}</td><td>{verdict}</td>"
             f"<td>{html.escape(detail)}</td></tr>"
         )
-    params = {**dev["device"], **{f"friction.{k}": v for k, v in dev["friction"].items()}}
+    params = {
+        **dev["device"],
+        **{f"friction.{k}": v for k, v in dev["friction"].items()},
+        **{f"vertical.{k}": v for k, v in dev.get("vertical", {}).items()},
+    }
     prow = "".join(
         f"<tr><td>{html.escape(str(k))}</td><td>{html.escape(str(v))}</td></tr>"
         for k, v in params.items()
@@ -714,7 +718,11 @@ with speeds below 0.035 rad/s counted as zero as the paper did; the fit freed
 fraction {dev["drive"]["duty"]:.3g}, {dev["drive"]["amplitude"]:g} um,
 {dev["drive"]["cutoff_hz"]:g} Hz smoothing. Each speed is that of the settled motor (the disk on
 its periodic steady state, averaged over at least {dev["drive"]["steady_cycles"]} cycles). The
-friction reaction on the actuators is neglected, as in the paper.</p>
+friction reaction on the actuators is neglected, as in the paper. The benders' tips also move
+vertically (the <code>vertical.participations</code> of the actuator model's modes, 454 Hz first),
+so the ringing of the DC-gain drive loads and unloads the disk: each contact's normal force is
+N0 + m z'' (at least 0) and the friction limit follows it; the participation was fitted with the
+friction, the disk and the drive. The closed-loop moves below keep the static load.</p>
 <h3>The findings of Sec. III-C, checked on the simulated curve</h3>
 <table><tr><th>finding</th><th>reproduced</th><th>our values</th></tr>{"".join(rows)}</table>
 <h3>Fitted device parameters</h3><table>{prow}</table>
