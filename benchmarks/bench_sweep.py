@@ -746,12 +746,15 @@ def main() -> None:
     # 5. for information: the default sweep end to end, as `stickslip sweep` runs it
     from stickslip._studies.speedsweep import speed_sweep
 
-    dev = Device(disk, fr)
-    t_sw = math.inf
-    for _ in range(2):
-        t0 = time.perf_counter()
-        speed_sweep(dev, model, Drive(), executor="serial", progress=False)
-        t_sw = min(t_sw, time.perf_counter() - t0)
+    def best_sweep_s(dev: Device) -> float:
+        best = math.inf
+        for _ in range(2):
+            t0 = time.perf_counter()
+            speed_sweep(dev, model, Drive(), executor="serial", progress=False)
+            best = min(best, time.perf_counter() - t0)
+        return best
+
+    t_sw = best_sweep_s(Device(disk, fr))
     summary.append(
         f"default sweep end to end (tip motions + periodic steady states, serial): {t_sw:.2f} s"
     )
@@ -759,12 +762,7 @@ def main() -> None:
     # participation of the 454 Hz mode (the LSODA comparison above runs without it)
     from stickslip._device.vertical import VerticalCoupling
 
-    dev_v = Device(disk, fr, vertical=VerticalCoupling((-0.085,)))
-    t_v = math.inf
-    for _ in range(2):
-        t0 = time.perf_counter()
-        speed_sweep(dev_v, model, Drive(), executor="serial", progress=False)
-        t_v = min(t_v, time.perf_counter() - t0)
+    t_v = best_sweep_s(Device(disk, fr, vertical=VerticalCoupling((-0.085,))))
     summary.append(
         f"the same with the vertical coupling on (participation -0.085 of the 454 Hz mode): "
         f"{t_v:.2f} s ({t_v / t_sw:.2f}x the time without)"

@@ -34,6 +34,7 @@ def one_line(err):
     return len(lines) == 1 and "Traceback" not in err
 
 
+INVERT = ["invert", "--waveform", "sawtooth", "--frequency-hz", "200", "--amplitude", "50"]
 SMALL = ["--frequencies-hz", "30:50:10", "--methods", "dc-gain", "--serial", "--no-progress"]
 
 with tempfile.TemporaryDirectory() as tmp:
@@ -215,13 +216,7 @@ with tempfile.TemporaryDirectory() as tmp:
     (w / "x.json").mkdir()
     (w / "x.csv").write_text("old\n")
     rc, _, err = run(
-        "invert",
-        "--waveform",
-        "sawtooth",
-        "--frequency-hz",
-        "200",
-        "--amplitude",
-        "50",
+        *INVERT,
         "-o",
         str(w / "x.csv"),
         "--force",
@@ -237,13 +232,7 @@ with tempfile.TemporaryDirectory() as tmp:
     p = subprocess.Popen(
         [
             EXE,
-            "invert",
-            "--waveform",
-            "sawtooth",
-            "--frequency-hz",
-            "200",
-            "--amplitude",
-            "50",
+            *INVERT,
             "--cycles",
             "3000",
             "-o",
@@ -263,13 +252,7 @@ with tempfile.TemporaryDirectory() as tmp:
     p.wait()
     left = [x.name for x in big.iterdir()]
     run(
-        "invert",
-        "--waveform",
-        "sawtooth",
-        "--frequency-hz",
-        "200",
-        "--amplitude",
-        "50",
+        *INVERT,
         "-o",
         str(big / "small.csv"),
         cwd=w,
@@ -411,13 +394,7 @@ with tempfile.TemporaryDirectory() as tmp:
     )
     # 8. advice names options that exist, with values that work
     rc, out, err = run(
-        "invert",
-        "--waveform",
-        "sawtooth",
-        "--frequency-hz",
-        "200",
-        "--amplitude",
-        "50",
+        *INVERT,
         "--method",
         "noncausal",
         "-o",
@@ -432,13 +409,7 @@ with tempfile.TemporaryDirectory() as tmp:
         flag, val = opts[-1]
         extra = [flag] + ([val] if val else [])
         rc2, _, err2 = run(
-            "invert",
-            "--waveform",
-            "sawtooth",
-            "--frequency-hz",
-            "200",
-            "--amplitude",
-            "50",
+            *INVERT,
             "--method",
             "noncausal",
             *extra,
@@ -453,13 +424,7 @@ with tempfile.TemporaryDirectory() as tmp:
         f"rc {rc}: {err.strip()[-90:]}",
     )
     rc, out, err = run(
-        "invert",
-        "--waveform",
-        "sawtooth",
-        "--frequency-hz",
-        "200",
-        "--amplitude",
-        "50",
+        *INVERT,
         "--sample-rate-hz",
         "1000",
         "-o",
@@ -472,13 +437,7 @@ with tempfile.TemporaryDirectory() as tmp:
     ok = rc == 2 and one_line(err) and m_ is not None
     if ok:
         rc2, _, err2 = run(
-            "invert",
-            "--waveform",
-            "sawtooth",
-            "--frequency-hz",
-            "200",
-            "--amplitude",
-            "50",
+            *INVERT,
             "--sample-rate-hz",
             m_.group(1),
             "-o",
@@ -490,13 +449,7 @@ with tempfile.TemporaryDirectory() as tmp:
     case("8 too low a sample rate: the rate it names works", ok, f"rc {rc}: {err.strip()[:140]}")
     # 6. the README's syntax with a leading minus
     rc, _, err = run(
-        "invert",
-        "--waveform",
-        "sawtooth",
-        "--frequency-hz",
-        "200",
-        "--amplitude",
-        "50",
+        *INVERT,
         "--input-range",
         "-150:150",
         "-o",

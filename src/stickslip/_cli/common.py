@@ -171,15 +171,19 @@ def positive(name: str) -> Any:
     return parse
 
 
-def whole(text: str) -> int:
-    """A whole number >= 0 (e.g. ``--zeros``)."""
+def _whole_at_least(text: str, least: int, what: str) -> int:
     try:
         v = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, got {text!r}")
+        raise argparse.ArgumentTypeError(f"{what} must be a whole number, got {text!r}") from None
+    if v < least:
+        raise argparse.ArgumentTypeError(f"{what} must be at least {least}, got {text!r}")
     return v
+
+
+def whole(text: str) -> int:
+    """A whole number >= 0 (e.g. ``--zeros``)."""
+    return _whole_at_least(text, 0, "the number")
 
 
 def duty(text: str) -> float:
@@ -193,13 +197,8 @@ def duty(text: str) -> float:
 
 
 def cycles(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"cycles must be a whole number, got {text!r}") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"cycles must be at least 1, got {text!r}")
-    return v
+    """A whole number >= 1 (cycles, periods, poles, evaluations)."""
+    return _whole_at_least(text, 1, "cycles")
 
 
 def input_range(text: str) -> tuple[float, float] | None:
