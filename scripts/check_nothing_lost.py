@@ -15,7 +15,7 @@ import tempfile
 import time
 from pathlib import Path
 
-EXE = sys.argv[1]
+EXE = str(Path(sys.argv[1]).absolute())
 results: list[tuple[str, bool, str]] = []
 
 
