@@ -128,7 +128,7 @@ def test_coulomb_event_and_timestep_agree_with_lift_off():
     ev = ss.simulate_device(DISK, x, v, FS, scheme="event", **kw)
     ts = ss.simulate_device(DISK, x, v, FS, scheme="timestep", substeps=256, **kw)
     scale = np.max(np.abs(ev.velocity))
-    assert np.max(np.abs(ev.velocity - ts.velocity)) <= 5e-3 * scale
+    assert np.max(np.abs(ev.velocity - ts.velocity)) <= 1e-3 * scale  # measured ~1e-4
     # while every contact is lifted off, no friction acts: the body coasts
     off = np.flatnonzero((normal[:-1] < 0) & (normal[1:] < 0))
     run = off[np.diff(off, prepend=-2) == 1]  # intervals whose predecessor is lifted off too
@@ -253,3 +253,27 @@ def test_calibrate_fits_a_signed_participation(paper):
     fitted = cal.device.vertical.participations[0]
     assert fitted < 0  # the sign the speed asks for, from a start at 0
     assert abs(cal.points[0]["fitted"] - speed) < 0.01
+
+
+def test_tracking_term_with_actuator_gains_is_each_tips_own_error(paper):
+    """With gains g_i the tip is g_i y: its tracking error is (g_i y - y_d), and the mode and
+    tilt terms scale with g_i (review finding: the tracking term was scaled whole)."""
+    dev, drv, model = paper
+    gains = (1.0, 0.9, 1.1)
+    coupling = ss.VerticalCoupling(tilt=0.002, tracking=0.01)
+    d = replace(dev, vertical=coupling, actuator_gains=gains)
+    tips = motor_tips(d, model, 120.0, "dc-gain", drv)
+    basis = tips.vertical_basis
+    assert basis is not None
+    t_dd, err_dd = basis[2, 0], basis[3, 0]  # y'' and (y - y_d)'' of the ungained tip, um/s^2
+    yd_dd = t_dd - err_dd
+    nf = normal_forces(d, tips)
+    n0 = dev.body.normal_force_n / dev.body.n_actuators
+    m_i = dev.body.mass_kg / dev.body.n_actuators
+    for i, g in enumerate(gains):
+        z_dd = g * coupling.tilt * t_dd + coupling.tracking * (g * t_dd - yd_dd)
+        expected = n0 + m_i * z_dd * 1e-6
+        assert np.allclose(nf[i], expected, rtol=1e-12, atol=1e-12 * n0)
+    # a gain of 1 is the device without gains
+    ref = normal_forces(replace(d, actuator_gains=None), tips)
+    assert np.allclose(nf[0], ref[0], rtol=1e-12, atol=1e-12 * n0)

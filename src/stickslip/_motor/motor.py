@@ -282,7 +282,13 @@ def normal_forces(device: Device, tips: MotorTips) -> NDArray[np.float64] | None
     coef = vertical_coefficients(device.vertical, basis.shape[0] - 2)
     z_dd = np.tensordot(coef, basis, axes=1) * UM  # (rows, n), m/s²
     if device.actuator_gains is not None:  # one row for identical actuators: one per gain
-        z_dd = np.asarray(device.actuator_gains)[:, None] * z_dd
+        g = np.asarray(device.actuator_gains, dtype=np.float64)[:, None]
+        z_dd = g * z_dd
+        b = device.vertical.tracking
+        if b != 0.0:
+            # the tracking term is the tip's own error (g_i y - y_d)'', not g_i (y - y_d)'':
+            # add b (g_i - 1) y_d'' back, with y_d'' = y'' - (y - y_d)'' (the last two terms)
+            z_dd = z_dd + b * (g - 1.0) * (basis[-2] - basis[-1]) * UM
     body = device.body
     n_act = body.n_actuators
     n0 = body.normal_force_n / n_act
