@@ -200,3 +200,49 @@ def test_outputs_get_the_users_umask(tmp_path, capsys):
         os.umask(old)
     for name in ("d.csv", "d.json", "m.toml"):
         assert stat.S_IMODE((tmp_path / name).stat().st_mode) == 0o644, name
+
+
+def test_stdin_above_the_budget_is_refused_without_reading_it_whole(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("STICKSLIP_MEMORY_BUDGET", "1M")
+    monkeypatch.setattr(sys, "stdin", io.TextIOWrapper(io.BytesIO(b"0" * (3 << 20))))
+    code, _, err = run(["model", "-"], capsys)
+    assert code == 2 and "stdin holds more than 1 MiB" in err
+    assert len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []  # the partial copy is gone
+
+
+def test_a_pipe_closed_during_a_large_dash_output_exits_141(tmp_path):
+    # 100 cycles (~2.7 MB) do not fit a pipe's buffer: the write meets the closed pipe
+    args = [*INVERT, "--cycles", "100", "-o", "-"]
+    proc = subprocess.Popen(
+        [str(STICKSLIP), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    assert proc.stdout.read(100).startswith(b"time_s,")
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == EXIT_BROKEN_PIPE, err
+    assert "Traceback" not in err and "wrote stdout" not in err
+
+
+def test_fit_with_a_report_that_fails_writes_no_model(tmp_path, capsys, monkeypatch):
+    from stickslip._errors import StickslipError
+    from stickslip._identify import workflow
+
+    model = ss.paper_lower_order_model()
+    f = np.geomspace(10, 1500, 120)
+    ss.write_frequency_response(
+        ss.FrequencyResponseData(f, model.frequency_response(f)), tmp_path / "frf.csv"
+    )
+
+    def broken(*_a, **_k):
+        raise StickslipError("the report could not be drawn")
+
+    monkeypatch.setattr(workflow, "write_report", broken)
+    fit = ["fit", str(tmp_path / "frf.csv"), "--poles", "4", "--zeros", "2"]
+    code, _, err = run(
+        [*fit, "-o", str(tmp_path / "m.toml"), "--report", str(tmp_path / "r")], capsys
+    )
+    assert code == 2 and "could not be drawn" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["frf.csv"]  # neither model nor report

@@ -517,7 +517,9 @@ def write_outputs(
             )
         _console.stdout_data = True
         sys.stdout.flush()
-        sys.stdout.buffer.write(raw(data))
+        view = memoryview(raw(data))
+        while view:  # a write to a pipe may take part of it: the rest, until the pipe breaks
+            view = view[sys.stdout.buffer.write(view) :]
         sys.stdout.buffer.flush()
         return [path]
     files = {path: raw(data), **{p: raw(d) for p, d in sidecars.items()}}
@@ -575,16 +577,36 @@ def stdin_as_file(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
             f"only one input can be read from stdin (-), got - for {names}; give a file name "
             "for all but one"
         )
-    data = sys.stdin.buffer.read()
+    from .._budget import budget_bytes
+    from .._io import _oserror
+
+    # the inputs read from files are at most a few hundred MB (a response file of 200 000
+    # lines, a waveform of a few million rows): stdin is copied in chunks up to the memory
+    # budget, and refused above it, not read whole into memory
+    cap = int(min(budget_bytes(), 2**31))
     name = f"{TMP_PREFIX}{os.getpid()}.stdin"
     try:
         fd, tmp = tempfile.mkstemp(prefix=name + ".", dir=".")
     except OSError:
-        fd, tmp = tempfile.mkstemp(prefix=name + ".")
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=name + ".")
+        except OSError as exc:
+            raise _oserror(Path(tempfile.gettempdir()) / name, exc) from None
     copy = Path(os.path.relpath(tmp)) if not os.path.isabs(tmp) else Path(tmp)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        size = 0
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                while chunk := sys.stdin.buffer.read(1 << 20):
+                    size += len(chunk)
+                    if size > cap:
+                        raise StickslipError(
+                            f"stdin holds more than {cap / 2**20:.0f} MiB (the memory budget); "
+                            "give the input as a file, or raise STICKSLIP_MEMORY_BUDGET"
+                        )
+                    fh.write(chunk)
+        except OSError as exc:
+            raise _oserror(copy, exc) from None
         dest = dests[0]
         value = getattr(args, dest)
         if isinstance(value, list):
@@ -592,7 +614,7 @@ def stdin_as_file(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
         else:
             setattr(args, dest, copy)
         _console.stdin_copy = copy
-        detail(f"read {len(data)} bytes from stdin for {_flag(parser, dest)}")
+        detail(f"read {size} bytes from stdin for {_flag(parser, dest)}")
         yield
     finally:
         with contextlib.suppress(FileNotFoundError):

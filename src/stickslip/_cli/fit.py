@@ -154,12 +154,16 @@ def run(args: argparse.Namespace) -> int:
             s_unit=args.s_unit,
             method=args.method,
         )
-    # the files first: the summary is printed once they are written
-    write_output(args.output, model_to_toml(ident.model), force=args.force)
+    # the files first: the summary is printed once they are written; with --report the model
+    # is written last inside the staged report, so an error or Ctrl-C while the report is drawn
+    # leaves neither (the report folder lands just after the model)
     report = None
     if args.report is not None:
         with staged_directory(args.report, force=args.force) as tmp:
             report = write_report(ident, tmp)
+            write_output(args.output, model_to_toml(ident.model), force=args.force)
+    else:
+        write_output(args.output, model_to_toml(ident.model), force=args.force)
     e = ident.errors
     m = ident.model
     info(

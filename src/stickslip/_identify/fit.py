@@ -58,8 +58,9 @@ Target = Literal["response", "magnitude"]
 #: Largest condition number accepted for the final least-squares problem.
 MAX_CONDITION = 1e12
 #: Most points a fit takes (in the band, with positive weight): a fit's time grows with the
-#: points (about a second per thousand), and an analyzer export has a few thousand.
-MAX_FIT_POINTS = 20_000
+#: points (the paper's 6/4 structure: 20 000 points in 6.6 s, 100 000 in 35 s), and an
+#: analyzer export has a few thousand to a few tens of thousands.
+MAX_FIT_POINTS = 100_000
 #: Most fits an order scan runs (each combination of poles and zeros is one fit).
 MAX_SCAN_FITS = 100
 #: A minimum-phase fit counts as "as good" as an unconstrained one while its residual is at
@@ -783,8 +784,8 @@ def fit_model(
     if f.size > MAX_FIT_POINTS:
         raise StickslipError(
             f"{f.size} points in the band {band[0]:g}-{band[1]:g} Hz, more than the "
-            f"{MAX_FIT_POINTS} a fit takes; narrow the band (--band-hz) or keep every "
-            f"{math.ceil(f.size / MAX_FIT_POINTS)}th point of the file"
+            f"{MAX_FIT_POINTS} a fit takes; narrow the band (--band-hz) or thin the file to "
+            f"one point in {math.ceil(f.size / MAX_FIT_POINTS)}"
         )
     if f.size < n_unknown:
         raise StickslipError(

@@ -46,7 +46,7 @@ PhaseUnit = Literal["deg", "rad"]
 Layout = Literal["magnitude_db", "magnitude", "real_imag"]
 
 #: Most lines of a frequency response file (an analyzer exports a few thousand points; a fit
-#: takes at most 20 000, see ``stickslip._identify.fit.MAX_FIT_POINTS``).
+#: takes at most 100 000, see ``stickslip._identify.fit.MAX_FIT_POINTS``).
 MAX_RESPONSE_ROWS = 200_000
 #: Names a frequency response file's columns may be mapped to.
 FREQUENCY_RESPONSE_COLUMNS = (
