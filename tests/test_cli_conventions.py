@@ -246,3 +246,26 @@ def test_fit_with_a_report_that_fails_writes_no_model(tmp_path, capsys, monkeypa
     )
     assert code == 2 and "could not be drawn" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["frf.csv"]  # neither model nor report
+
+
+def test_stdin_that_cannot_be_copied_is_refused_in_one_line(tmp_path):
+    import resource
+
+    def small_files() -> None:  # a full disk, as far as the copy of stdin is concerned
+        resource.setrlimit(resource.RLIMIT_FSIZE, (4096, 4096))
+
+    proc = subprocess.run(
+        [str(STICKSLIP), "model", "-"],
+        input=b"# padding\n" * 2000,
+        capture_output=True,
+        cwd=tmp_path,
+        preexec_fn=small_files,
+        timeout=120,
+    )
+    err = proc.stderr.decode()
+    assert proc.returncode == 2, err
+    where = tmp_path.resolve()
+    assert err.strip() == (
+        f"stickslip model: error: cannot write a copy of stdin in {where}: file too large"
+    )
+    assert list(tmp_path.iterdir()) == []

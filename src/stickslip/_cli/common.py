@@ -591,7 +591,7 @@ def stdin_as_file(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
         try:
             fd, tmp = tempfile.mkstemp(prefix=name + ".")
         except OSError as exc:
-            raise _oserror(Path(tempfile.gettempdir()) / name, exc) from None
+            raise _oserror(Path(f"a copy of stdin in {tempfile.gettempdir()}"), exc) from None
     copy = Path(os.path.relpath(tmp)) if not os.path.isabs(tmp) else Path(tmp)
     try:
         size = 0
@@ -605,8 +605,9 @@ def stdin_as_file(parser: argparse.ArgumentParser, args: argparse.Namespace) -> 
                             "give the input as a file, or raise STICKSLIP_MEMORY_BUDGET"
                         )
                     fh.write(chunk)
-        except OSError as exc:
-            raise _oserror(copy, exc) from None
+        except OSError as exc:  # named for the user, not by the temporary's name
+            folder = copy.parent.absolute()
+            raise _oserror(Path(f"a copy of stdin in {folder}"), exc) from None
         dest = dests[0]
         value = getattr(args, dest)
         if isinstance(value, list):
