@@ -1,5 +1,5 @@
 """``python -m stickslip``: the command line, as the ``stickslip`` script runs it."""
 
-from ._cli.main import main
+from ._cli.main import console
 
-raise SystemExit(main())
+console()

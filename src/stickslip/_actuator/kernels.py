@@ -165,24 +165,24 @@ def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
 _TAPS = 3  # taps on up[k], up[k + 1], up[k + 2]
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _u(i):
     # an index as unsigned: no code for negative (wrap-around) indices in the loops
     return numba.uint64(i)
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _coefs(m, s):
     return m[s, 0], m[s, 1], m[s, 2], m[s, 3], m[s, 4], m[s, 5], m[s, 6]
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _step(c, p, q, v):
     # one section: [p, q] <- [[c0, c1], [c2, c3]] [p, q] + [c4, c5] v
     return (c[4] * v + c[0] * p) + c[1] * q, (c[5] * v + c[2] * p) + c[3] * q
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _out(first, taps, ty, td, v0, v1, v2, yk, dyk, sy, sd):
     # the outputs at a sample (inputs v0, v1, v2 there and after it; outputs so far yk, dyk)
     # with the sums sy, sd of a group's states: the first group writes them (with the taps,
@@ -424,7 +424,7 @@ _LANES = 4  # internal states held in registers by the stream kernel
 _MAX_TERMS = 9  # input terms (3 r, r <= 3) it unrolls
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@numba.njit(cache=True, nogil=True)
 def _term(a0, a1, a2, a3, wa, wb, t, x0, x1):
     # the four accumulators plus input term t: W_j[q, m] xi^(j)_m[k] + W_{3+j}[q, m] ...[k+1]
     return (
@@ -464,6 +464,9 @@ def _inverse_stream_kernel(raw, strided, params, r, state, u):
     r0, r1, r2 = 0, 1 % r + 1 // r, 2 % r + 2 // r
     r3, r4, r5 = 3 % r + 3 // r, 4 % r + 4 // r, 5 % r + 5 // r
     r6, r7, r8 = 6 % r + 6 // r, 7 % r + 7 // r, 8 % r + 8 // r
+    # the terms' numbers as values of a plain type (a literal 0 .. 8 compiles _term 9 times)
+    t0 = r - r
+    t1, t2, t3, t4, t5, t6, t7, t8 = t0 + 1, t0 + 2, t0 + 3, t0 + 4, t0 + 5, t0 + 6, t0 + 7, t0 + 8
     e0, e1, e2, e3 = state[0], state[1], state[2], state[3]
     lead = 1 if state[_LANES] != 0.0 else 0
     n = raw.shape[1]
@@ -501,17 +504,17 @@ def _inverse_stream_kernel(raw, strided, params, r, state, u):
                 a1 = (((0.0 + p01 * e0) + p11 * e1) + p21 * e2) + p31 * e3
                 a2 = (((0.0 + p02 * e0) + p12 * e1) + p22 * e2) + p32 * e3
                 a3 = (((0.0 + p03 * e0) + p13 * e1) + p23 * e2) + p33 * e3
-                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 0, d[r0, i], d[r0, i + 1])
-                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 1, d[r1, i], d[r1, i + 1])
-                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 2, d[r2, i], d[r2, i + 1])
+                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, t0, d[r0, i], d[r0, i + 1])
+                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, t1, d[r1, i], d[r1, i + 1])
+                a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, t2, d[r2, i], d[r2, i + 1])
                 if nt > 3:
-                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 3, d[r3, i], d[r3, i + 1])
-                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 4, d[r4, i], d[r4, i + 1])
-                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 5, d[r5, i], d[r5, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, t3, d[r3, i], d[r3, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, t4, d[r4, i], d[r4, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, t5, d[r5, i], d[r5, i + 1])
                 if nt > 6:
-                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 6, d[r6, i], d[r6, i + 1])
-                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 7, d[r7, i], d[r7, i + 1])
-                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, 8, d[r8, i], d[r8, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, t6, d[r6, i], d[r6, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, t7, d[r7, i], d[r7, i + 1])
+                    a0, a1, a2, a3 = _term(a0, a1, a2, a3, wa, wb, t8, d[r8, i], d[r8, i + 1])
                 e0, e1, e2, e3 = a0, a1, a2, a3
         for i in range(lead if c0 == 0 else 0, size):
             u[c0 + i - lead] = acc[i] / cab

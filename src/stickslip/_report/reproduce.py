@@ -357,22 +357,38 @@ def identification_section(model: ActuatorModel) -> Any:
     )
 
 
-def speed_section(
-    model: ActuatorModel, s: ReproduceSettings
-) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
-    """The default Fig. 8 sweep on the shipped calibrated paper device."""
-    import tomllib
-
-    from .._motor.devicefile import device_to_dict, drive_to_dict, load_device, paper_device_path
-    from .._studies.speedsweep import curve_of, fig8_findings, speed_sweep
+def speed_curve(
+    model: ActuatorModel, methods: tuple[str, ...] = ("dc-gain", "inverse")
+) -> Any:
+    """The default Fig. 8 sweep on the shipped calibrated paper device, for ``methods``
+    (a :class:`~stickslip._studies.speedsweep.SpeedCurve`; each point is independent of the
+    others, so the methods can be swept apart and joined)."""
+    from .._motor.devicefile import load_device, paper_device_path
+    from .._studies.speedsweep import curve_of, speed_sweep
     from .._sweep.engine import EngineSettings
 
     device, drive = load_device(paper_device_path())
     assert drive is not None
     res = speed_sweep(
-        device, model, drive, engine=EngineSettings(executor="serial", progress=False)
+        device,
+        model,
+        drive,
+        methods=methods,
+        engine=EngineSettings(executor="serial", progress=False),
     )
-    curve = curve_of(res, device.speed_unit)
+    return curve_of(res, device.speed_unit)
+
+
+def speed_section_of(curve: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The speed section from a curve of both methods: the speeds, the device (with its
+    calibration and drive) and the Fig. 8 findings."""
+    import tomllib
+
+    from .._motor.devicefile import device_to_dict, drive_to_dict, load_device, paper_device_path
+    from .._studies.speedsweep import fig8_findings
+
+    device, drive = load_device(paper_device_path())
+    assert drive is not None
     info = device_to_dict(device)
     calib = tomllib.loads(paper_device_path().read_text()).get("calibration", {})
     info["calibration"] = calib
@@ -384,6 +400,39 @@ def speed_section(
         "unit": curve.unit,
     }
     return speed, info, fig8_findings(curve)
+
+
+def speed_section(
+    model: ActuatorModel, s: ReproduceSettings
+) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
+    """The default Fig. 8 sweep on the shipped calibrated paper device (both methods)."""
+    return speed_section_of(speed_curve(model))
+
+
+def joined_curve(parts: dict[str, Any]) -> Any:
+    """One curve of the methods' curves (method -> a curve of that method alone)."""
+    from .._studies.speedsweep import SpeedCurve
+
+    first = next(iter(parts.values()))
+    return SpeedCurve(
+        first.frequency_hz,
+        {m: parts[m].speed[m] for m in ("dc-gain", "inverse")},
+        first.unit,
+    )
+
+
+def method_part(
+    model: ActuatorModel, s: ReproduceSettings, method: str
+) -> tuple[Any, tuple[dict[str, Any], float]]:
+    """One method's share of the speed and positioning sections: its Fig. 8 curve and its
+    closed-loop moves at the frequency where that curve is fastest (what :func:`reproduce`
+    gives each of its two processes)."""
+    curve = speed_curve(model, (method,))
+    speed = {
+        "frequency_hz": list(curve.frequency_hz),
+        {"inverse": "inverse", "dc-gain": "dc_gain"}[method]: list(curve.speed[method]),
+    }
+    return curve, positioning_method(model, s, speed, method)
 
 
 def positioning_section(
@@ -755,34 +804,12 @@ def _fig_fit(ident: Any, path: Path) -> None:
     )
 
 
-def _speed_and_figure(
-    model: ActuatorModel, s: ReproduceSettings, path: Path
-) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any]]:
-    """The speed section and its figure (Fig. 8)."""
-    from .._studies.speedsweep import SpeedCurve, plot_speed
+def _fig_speed(curve: Any, path: Path) -> None:
+    from .._studies.speedsweep import plot_speed
 
-    section = speed_section(model, s)
-    sp = section[0]
     plot_speed(
-        SpeedCurve(
-            tuple(sp["frequency_hz"]),
-            {"dc-gain": tuple(sp["dc_gain"]), "inverse": tuple(sp["inverse"])},
-            sp["unit"],
-        ),
-        path,
-        paper=True,
-        title="Fig. 8: simulated speed of the calibrated paper device",
+        curve, path, paper=True, title="Fig. 8: simulated speed of the calibrated paper device"
     )
-    return section
-
-
-def _speed_figure_and_moves(
-    model: ActuatorModel, s: ReproduceSettings, path: Path
-) -> tuple[tuple[dict[str, Any], dict[str, Any], dict[str, Any]], dict[str, Any]]:
-    """The speed section, its figure and the positioning section (whose moves drive at the
-    fastest frequencies the sweep found)."""
-    section = _speed_and_figure(model, s, path)
-    return section, positioning_section(model, s, section[0])
 
 
 class _Done:
@@ -901,10 +928,14 @@ def reproduce(
             )
         }
         _matplotlib()  # imported before the helper starts, so that it has it too
-        # the helper: the speed sweep, Fig. 8 and the closed-loop moves, then the spare
-        # figures; this process: the tracking, the scan and the fit, Fig. 7, the spare figures
-        # the helper has not started (last ones first), the moves' figure
-        speed = helper.submit(_speed_figure_and_moves, model, s, figures["fig8_speed.png"])
+        # the helper: the DC-gain sweep and moves, then the spare figures; this process: the
+        # tracking, the scan and the fit, the inversion sweep and moves, Fig. 7, the spare
+        # figures the helper has not started (last ones first), Fig. 8 and the moves' figure
+        say(
+            "Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods; "
+            "closed-loop moves of 1 mrad to 3 rad on it (DC-gain, in a second process)"
+        )
+        dc_part = helper.submit(method_part, model, s, "dc-gain")
         cases = tracking_cases(model, s, say)
         by_f = {c.frequency_hz: c for c in cases}
         spares: list[tuple[Any, Callable[..., None], tuple[Any, ...]]] = []
@@ -918,6 +949,8 @@ def reproduce(
         a = analysis(model, s, cases, say)
         spare(_fig_scan, a.scan, figures["error_scan.png"], model.output_unit)
         spare(_fig_fit, a.ident, figures["fig3_fit.png"])
+        say("Fig. 8 and closed-loop moves with the inversion")
+        inverse_part = method_part(model, s, "inverse")
         say("drawing figures")
         _fig_errors(cases, figures["fig7_errors.png"], model.output_unit)
         stolen = set()
@@ -926,13 +959,12 @@ def reproduce(
             if job.cancel():
                 fn(*args)
                 stolen.add(k)
-        say(
-            "Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods; "
-            "closed-loop moves of 1 mrad to 3 rad on it (inverse, DC-gain)"
-        )
-        sp, moves = speed.result()
+        dc_curve, dc_moves = dc_part.result()
+        curve = joined_curve({"dc-gain": dc_curve, "inverse": inverse_part[0]})
+        _fig_speed(curve, figures["fig8_speed.png"])
+        moves = positioning_of(s, {"dc-gain": dc_moves, "inverse": inverse_part[1]})
         _fig_positioning(moves, figures["positioning.png"])
-        metrics = assemble_metrics(model, s, a, sp, moves)
+        metrics = assemble_metrics(model, s, a, speed_section_of(curve), moves)
         for k, (job, _, _) in enumerate(spares):
             if k not in stolen:
                 job.result()  # raises what the helper raised
@@ -957,12 +989,16 @@ __all__ = [
     "assemble_metrics",
     "compute_metrics",
     "identification_section",
+    "joined_curve",
+    "method_part",
     "positioning_method",
     "positioning_of",
     "positioning_section",
     "print_progress",
     "reproduce",
+    "speed_curve",
     "speed_section",
+    "speed_section_of",
     "steady_state_output",
     "tracking_case",
     "tracking_cases",
