@@ -357,9 +357,7 @@ def identification_section(model: ActuatorModel) -> Any:
     )
 
 
-def speed_curve(
-    model: ActuatorModel, methods: tuple[str, ...] = ("dc-gain", "inverse")
-) -> Any:
+def speed_curve(model: ActuatorModel, methods: tuple[str, ...] = ("dc-gain", "inverse")) -> Any:
     """The default Fig. 8 sweep on the shipped calibrated paper device, for ``methods``
     (a :class:`~stickslip._studies.speedsweep.SpeedCurve`; each point is independent of the
     others, so the methods can be swept apart and joined)."""
