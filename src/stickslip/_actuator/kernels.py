@@ -6,6 +6,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .._jit import inner
+
 
 @numba.njit(cache=True, nogil=True)
 def _simulate_kernel(phi, first, last, weights, c, ca, d, cb, up, lag, x0, y, dy, x):
@@ -165,24 +167,24 @@ def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
 _TAPS = 3  # taps on up[k], up[k + 1], up[k + 2]
 
 
-@numba.njit(cache=True, nogil=True)
+@inner
 def _u(i):
     # an index as unsigned: no code for negative (wrap-around) indices in the loops
     return numba.uint64(i)
 
 
-@numba.njit(cache=True, nogil=True)
+@inner
 def _coefs(m, s):
     return m[s, 0], m[s, 1], m[s, 2], m[s, 3], m[s, 4], m[s, 5], m[s, 6]
 
 
-@numba.njit(cache=True, nogil=True)
+@inner
 def _step(c, p, q, v):
     # one section: [p, q] <- [[c0, c1], [c2, c3]] [p, q] + [c4, c5] v
     return (c[4] * v + c[0] * p) + c[1] * q, (c[5] * v + c[2] * p) + c[3] * q
 
 
-@numba.njit(cache=True, nogil=True)
+@inner
 def _out(first, taps, ty, td, v0, v1, v2, yk, dyk, sy, sd):
     # the outputs at a sample (inputs v0, v1, v2 there and after it; outputs so far yk, dyk)
     # with the sums sy, sd of a group's states: the first group writes them (with the taps,
@@ -196,7 +198,7 @@ def _out(first, taps, ty, td, v0, v1, v2, yk, dyk, sy, sd):
     return yk + sy, dyk + sd
 
 
-@numba.njit(cache=True, nogil=True)
+@inner
 def _group1(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a = _coefs(m, s)
     p0, q0 = w[s, 0], w[s, 1]
@@ -204,14 +206,24 @@ def _group1(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     for i in range(_u(n_out)):
         j, k = i, c0 + i
         y[k], dy[k] = _out(
-            first, taps, ty, td, src[j], src[j + _u(1)], src[j + _u(2)], y[k], dy[k], p0, a[6] * q0
+            first,
+            taps,
+            ty,
+            td,
+            src[j],
+            src[j + numba.uint64(1)],
+            src[j + numba.uint64(2)],
+            y[k],
+            dy[k],
+            p0,
+            a[6] * q0,
         )
         if i < n_upd:
             p0, q0 = _step(a, p0, q0, src[j])
     w[s, 0], w[s, 1] = p0, q0
 
 
-@numba.njit(cache=True, nogil=True)
+@inner
 def _group2(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a, b = _coefs(m, s), _coefs(m, s + 1)
     p0, q0, p1, q1 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1]
@@ -221,7 +233,17 @@ def _group2(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
         sy = p0 + p1
         sd = a[6] * q0 + b[6] * q1
         y[k], dy[k] = _out(
-            first, taps, ty, td, src[j], src[j + _u(1)], src[j + _u(2)], y[k], dy[k], sy, sd
+            first,
+            taps,
+            ty,
+            td,
+            src[j],
+            src[j + numba.uint64(1)],
+            src[j + numba.uint64(2)],
+            y[k],
+            dy[k],
+            sy,
+            sd,
         )
         if i < n_upd:
             v = src[j]
@@ -230,7 +252,7 @@ def _group2(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1] = p0, q0, p1, q1
 
 
-@numba.njit(cache=True, nogil=True)
+@inner
 def _group3(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a, b, c = _coefs(m, s), _coefs(m, s + 1), _coefs(m, s + 2)
     p0, q0, p1, q1, p2, q2 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1], w[s + 2, 0], w[s + 2, 1]
@@ -240,7 +262,17 @@ def _group3(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
         sy = (p0 + p1) + p2
         sd = (a[6] * q0 + b[6] * q1) + c[6] * q2
         y[k], dy[k] = _out(
-            first, taps, ty, td, src[j], src[j + _u(1)], src[j + _u(2)], y[k], dy[k], sy, sd
+            first,
+            taps,
+            ty,
+            td,
+            src[j],
+            src[j + numba.uint64(1)],
+            src[j + numba.uint64(2)],
+            y[k],
+            dy[k],
+            sy,
+            sd,
         )
         if i < n_upd:
             v = src[j]
@@ -251,7 +283,7 @@ def _group3(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     w[s + 2, 0], w[s + 2, 1] = p2, q2
 
 
-@numba.njit(cache=True, nogil=True)
+@inner
 def _group4(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     a, b, c, d = _coefs(m, s), _coefs(m, s + 1), _coefs(m, s + 2), _coefs(m, s + 3)
     p0, q0, p1, q1 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1]
@@ -262,7 +294,17 @@ def _group4(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
         sy = (p0 + p1) + (p2 + p3)
         sd = (a[6] * q0 + b[6] * q1) + (c[6] * q2 + d[6] * q3)
         y[k], dy[k] = _out(
-            first, taps, ty, td, src[j], src[j + _u(1)], src[j + _u(2)], y[k], dy[k], sy, sd
+            first,
+            taps,
+            ty,
+            td,
+            src[j],
+            src[j + numba.uint64(1)],
+            src[j + numba.uint64(2)],
+            y[k],
+            dy[k],
+            sy,
+            sd,
         )
         if i < n_upd:
             v = src[j]
@@ -424,7 +466,7 @@ _LANES = 4  # internal states held in registers by the stream kernel
 _MAX_TERMS = 9  # input terms (3 r, r <= 3) it unrolls
 
 
-@numba.njit(cache=True, nogil=True)
+@inner
 def _term(a0, a1, a2, a3, wa, wb, t, x0, x1):
     # the four accumulators plus input term t: W_j[q, m] xi^(j)_m[k] + W_{3+j}[q, m] ...[k+1]
     return (

@@ -29,6 +29,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .._jit import inner
 from .arguments import BodyConstants, Record, Start, Tips
 from .numerics import hermite, normal_piece, normal_ratio_at
 
@@ -61,7 +62,7 @@ class StepWork(NamedTuple):
         return cls(*(np.empty(n_contacts) for _ in range(6)))
 
 
-@numba.njit(cache=True)
+@inner
 def _phi123(z: float) -> tuple[float, float, float]:
     """phi_1, phi_2, phi_3 of ``z`` (z <= 0): ``phi_k(z) = sum_i z^i / (i + k)!``."""
     if abs(z) < 0.5:
@@ -76,7 +77,7 @@ def _phi123(z: float) -> tuple[float, float, float]:
     return e / z, (e - z) / (z * z), (e - z - 0.5 * z * z) / (z * z * z)
 
 
-@numba.njit(cache=True)
+@inner
 def _seg(r: float, ua: float, b: float, jk: float, lam: float) -> tuple[float, float, float, float]:
     """Relative velocity in a slip phase ``r`` seconds after its start.
 
@@ -90,13 +91,17 @@ def _seg(r: float, ua: float, b: float, jk: float, lam: float) -> tuple[float, f
     return u, du, ddu, iu
 
 
-@numba.njit(cache=True)
-def _root(ua: float, b: float, jk: float, lam: float, lo: float, hi: float, deriv: bool) -> float:
-    """Root of ``u`` (or of ``u'`` if ``deriv``) on a sign-changing bracket ``[lo, hi]``."""
+@inner
+def _root(ua: float, b: float, jk: float, lam: float, lo: float, hi: float, deriv: float) -> float:
+    """Root of ``u`` (or of ``u'`` if ``deriv`` > 0) on a sign-changing bracket ``[lo, hi]``.
+
+    ``deriv`` is a float (0.0 or 1.0): numba compiles a function once per value of a literal
+    bool or int argument, not of a float."""
+    on_du = deriv > 0.0
     u, du, ddu, _ = _seg(lo, ua, b, jk, lam)
-    flo = du if deriv else u
+    flo = du if on_du else u
     u, du, ddu, _ = _seg(hi, ua, b, jk, lam)
-    fhi = du if deriv else u
+    fhi = du if on_du else u
     if flo == 0.0:
         return lo
     if fhi == 0.0:
@@ -108,8 +113,8 @@ def _root(ua: float, b: float, jk: float, lam: float, lo: float, hi: float, deri
     x = 0.5 * (lo + hi)
     for _ in range(200):
         u, du, ddu, _ = _seg(x, ua, b, jk, lam)
-        f = sgn * (du if deriv else u)
-        df = sgn * (ddu if deriv else du)
+        f = sgn * (du if on_du else u)
+        df = sgn * (ddu if on_du else du)
         if f == 0.0:
             return x
         if f < 0.0:
@@ -128,7 +133,7 @@ def _root(ua: float, b: float, jk: float, lam: float, lo: float, hi: float, deri
     return x
 
 
-@numba.njit(cache=True)
+@inner
 def _first_crossing(ua: float, b: float, jk: float, lam: float, sig: float, rmax: float) -> float:
     """First ``r`` in ``[0, rmax]`` where ``w = sig * u`` (>= 0 at r = 0) reaches zero; -1 if none.
 
@@ -149,19 +154,19 @@ def _first_crossing(ua: float, b: float, jk: float, lam: float, sig: float, rmax
             return -1.0
         if w0 <= 0.0:
             return 0.0
-        return _root(ua, b, jk, lam, 0.0, rmax, False)
-    re = _root(ua, b, jk, lam, 0.0, rmax, True)
+        return _root(ua, b, jk, lam, 0.0, rmax, 0.0)
+    re = _root(ua, b, jk, lam, 0.0, rmax, 1.0)
     if wp0 < 0.0:  # convex: minimum at re
         ue, _, _, _ = _seg(re, ua, b, jk, lam)
         if sig * ue > 0.0:
             return -1.0
         if w0 <= 0.0:
             return 0.0
-        return _root(ua, b, jk, lam, 0.0, re, False)
+        return _root(ua, b, jk, lam, 0.0, re, 0.0)
     # concave: maximum at re
     if w1 > 0.0:
         return -1.0
-    return _root(ua, b, jk, lam, re, rmax, False)
+    return _root(ua, b, jk, lam, re, rmax, 0.0)
 
 
 @numba.njit(cache=True)

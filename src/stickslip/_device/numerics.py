@@ -9,6 +9,8 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from .._jit import inner
+
 __all__ = [
     "DBL_MAX",
     "hermite",
@@ -23,7 +25,7 @@ __all__ = [
 DBL_MAX = float(np.finfo(np.float64).max)  # |x| <= this: x is neither NaN nor inf
 
 
-@numba.njit(cache=True, inline="always")
+@inner
 def hermite(p0: float, v0: float, p1: float, v1: float, h: float) -> tuple[float, float]:
     """Return ``(c2, c3)`` of ``x(t) = p0 + v0 t + c2 t² + c3 t³`` on ``[0, h]``."""
     d = (p1 - p0) / h
@@ -32,7 +34,7 @@ def hermite(p0: float, v0: float, p1: float, v1: float, h: float) -> tuple[float
     return c2, c3
 
 
-@numba.njit(cache=True, inline="always")
+@inner
 def normal_ratio_at(nr: NDArray[np.float64], i: int, k: int, frac: float) -> float:
     """``max(0, .)`` of the normal-force ratio of contact ``i`` interpolated linearly at
     ``frac`` (0..1) of sample interval ``k``; 1 when ``nr`` has no columns (static load)."""
@@ -42,7 +44,7 @@ def normal_ratio_at(nr: NDArray[np.float64], i: int, k: int, frac: float) -> flo
     return x if x > 0.0 else 0.0
 
 
-@numba.njit(cache=True, inline="always")
+@inner
 def normal_piece(n0: float, n1: float, h: float, tau: float) -> tuple[float, float, float]:
     """The linear piece of ``max(0, n(t))`` containing ``tau``, ``n`` linear on ``[0, h]`` from
     ``n0`` to ``n1``: ``(na, ns, end)`` with ``max(0, n) = na + ns t`` up to ``t = end``
@@ -61,14 +63,14 @@ def normal_piece(n0: float, n1: float, h: float, tau: float) -> tuple[float, flo
     return 0.0, 0.0, h
 
 
-@numba.njit(cache=True, inline="always")
+@inner
 def tip_midpoint(p0: float, p1: float, v0: float, v1: float, ih: float) -> float:
     """The cubic Hermite tip velocity halfway between two samples ``(p0, v0)``, ``(p1, v1)``
     ``1 / ih`` apart: 3/2 of the secant slope less a quarter of the end velocities."""
     return (p1 - p0) * (1.5 * ih) - 0.25 * (v0 + v1)
 
 
-@numba.njit(cache=True, inline="always")
+@inner
 def time_and_body_units_at(
     k: int,
     h: float,
@@ -84,7 +86,7 @@ def time_and_body_units_at(
     v[k] = v[k] / lever
 
 
-@numba.njit(cache=True, inline="always")
+@inner
 def safeguard(
     vn: float,
     lo: float,

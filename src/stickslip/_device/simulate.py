@@ -60,7 +60,7 @@ from .lugre import (
 from .numerics import times_and_body_units
 from .result import DeviceResult, cycle_metrics, frozen
 
-__all__ = ["simulate_device"]
+__all__ = ["prepare_event_scheme", "simulate_device"]
 
 _LUGRE_MIN_NORMAL = 1e-6  # LuGre: the normal force kept at lift-off, relative to the static load
 
@@ -346,3 +346,28 @@ def _initial_bristles(law: LuGreLaw, v_start: float, tips: Tips) -> NDArray[np.f
             g0 = f_kin + (f_sta - f_kin) * math.exp(-(r0 * r0))  # not **: no OverflowError
             z[i] = math.copysign(g0, w0) / law.sigma0_n_per_m
     return z
+
+
+def prepare_event_scheme() -> None:
+    """Compile the kernels of the Coulomb ``"event"`` scheme and of the cycle metrics (or
+    load them from numba's disk cache) on a problem of 64 samples.
+
+    On a cold cache they take about 5 s to compile. A process that will need them soon and
+    has other kernels compiling elsewhere calls this first, so that each kernel is compiled
+    once and the other process loads it from the cache (``stickslip reproduce`` does, in its
+    second process); on a warm cache it costs a few milliseconds.
+    """
+    from .bodies import RotaryDisk
+
+    rate_hz = 100_000.0
+    t = np.arange(64) / rate_hz
+    w = 2 * np.pi * 2000.0
+    tips = 1e-6 * np.sin(w * t)
+    simulate_device(
+        RotaryDisk(inertia_kg_m2=2.5e-5, contact_radius_m=0.02, mass_kg=0.034),
+        tips,
+        1e-6 * w * np.cos(w * t),
+        rate_hz,
+        period_s=16 / rate_hz,
+        normal_force_n=np.full(64, 0.1),
+    )

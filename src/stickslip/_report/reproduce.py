@@ -810,6 +810,18 @@ def _fig_speed(curve: Any, path: Path) -> None:
     )
 
 
+def _helper_part(
+    model: ActuatorModel, s: ReproduceSettings, method: str
+) -> tuple[Any, tuple[dict[str, Any], float]]:
+    """:func:`method_part` in the second process: the device kernels first (on a cold
+    numba cache this process compiles them while the other compiles the actuator's, and
+    each loads the other's from the cache; bench_grid's cold run)."""
+    from .._device.simulate import prepare_event_scheme
+
+    prepare_event_scheme()
+    return method_part(model, s, method)
+
+
 class _Done:
     """The result of a call made at once (a :class:`concurrent.futures.Future` look-alike)."""
 
@@ -933,7 +945,7 @@ def reproduce(
             "Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods; "
             "closed-loop moves of 1 mrad to 3 rad on it (DC-gain, in a second process)"
         )
-        dc_part = helper.submit(method_part, model, s, "dc-gain")
+        dc_part = helper.submit(_helper_part, model, s, "dc-gain")
         cases = tracking_cases(model, s, say)
         by_f = {c.frequency_hz: c for c in cases}
         spares: list[tuple[Any, Callable[..., None], tuple[Any, ...]]] = []
