@@ -467,11 +467,23 @@ def _simulate_reference(
     return ActuatorResponse(t_s=t, y=y, dy=dy, final_state=x_end, unit=model.output_unit, hold=hold)
 
 
+def prepare_simulate(model: ActuatorModel) -> None:
+    """Compile the kernel of :func:`simulate` (or load it from numba's disk cache) on 64
+    samples of ``model``.
+
+    About 3 s on a cold cache. A process that will need it soon while another process
+    compiles other kernels calls this first (``stickslip reproduce``), so that each kernel is
+    compiled once; on a warm cache it costs well under a millisecond.
+    """
+    simulate(model, np.zeros(64), 100_000.0)
+
+
 __all__ = [
     "ActuatorResponse",
     "Hold",
     "periodic_initial_state",
     "polynomial_hold",
+    "prepare_simulate",
     "quintic_hermite_weights",
     "simulate",
 ]

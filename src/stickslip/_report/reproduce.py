@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._actuator.simulate import simulate
+from .._actuator.simulate import prepare_simulate, simulate
 from .._feedforward.core import DCGain, ExactInverse, Feedforward, PeriodicInverse, feedforward
 from .._figure import fixed_layout
 from .._io import staged_directory
@@ -946,6 +946,7 @@ def reproduce(
             "closed-loop moves of 1 mrad to 3 rad on it (DC-gain, in a second process)"
         )
         dc_part = helper.submit(_helper_part, model, s, "dc-gain")
+        prepare_simulate(model)  # on a cold cache: compiled here, the helper loads it
         cases = tracking_cases(model, s, say)
         by_f = {c.frequency_hz: c for c in cases}
         spares: list[tuple[Any, Callable[..., None], tuple[Any, ...]]] = []
