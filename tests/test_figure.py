@@ -3,9 +3,9 @@
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+import matplotlib.pyplot as plt
 
-from stickslip._figure import _power_label, fixed_layout  # noqa: E402
+from stickslip._figure import _power_label, fixed_layout
 
 
 def test_power_labels_are_plain_text():
