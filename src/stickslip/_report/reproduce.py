@@ -11,7 +11,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -226,9 +226,12 @@ def analysis(
     s: ReproduceSettings,
     cases: list[TrackingCase],
     progress: Callable[[str], None],
+    *,
+    identify: bool = True,
 ) -> Analysis:
     """Tracking errors, the exact and periodic inverses' agreement, the error scan and the
-    identification workflow."""
+    identification workflow (``ident`` None without ``identify``: :func:`reproduce` runs it
+    apart)."""
     tracking = {
         f"{c.frequency_hz:g}": {k: _errors(c.outputs[k], c.trajectory.y) for k in c.outputs}
         for c in cases
@@ -260,8 +263,10 @@ def analysis(
         f"{c.frequency_hz:g}": {k: float(np.max(np.abs(d.input))) for k, d in c.drives.items()}
         for c in cases
     }
-    progress("Fig. 3 workflow: fitting the paper's model to a synthetic measurement")
-    ident = identification_section(model)
+    ident = None
+    if identify:
+        progress("Fig. 3 workflow: fitting the paper's model to a synthetic measurement")
+        ident = identification_section(model)
     return Analysis(tracking, agreement, scan, peak_inputs, ident)
 
 
@@ -822,6 +827,41 @@ def _helper_part(
     return method_part(model, s, method)
 
 
+def _identification_and_figure(model: ActuatorModel, path: Path) -> Any:
+    """The identification section and its figure."""
+    ident = identification_section(model)
+    _fig_fit(ident, path)
+    return ident
+
+
+class _Jobs:
+    """Independent parts of the report for the helper, in order; the ones it has not
+    started when this process runs out of its own work, this process takes back (last
+    first: the helper is then busy with the earlier ones)."""
+
+    def __init__(self, helper: _Helper) -> None:
+        self._helper = helper
+        self._jobs: list[tuple[Any, Callable[..., Any], tuple[Any, ...]]] = []
+        self._taken: dict[int, Any] = {}
+
+    def add(self, fn: Callable[..., Any], *args: Any) -> int:
+        self._jobs.append((self._helper.submit(fn, *args), fn, args))
+        return len(self._jobs) - 1
+
+    def steal(self) -> None:
+        for k in reversed(range(len(self._jobs))):
+            job, fn, args = self._jobs[k]
+            if job.cancel():
+                self._taken[k] = fn(*args)
+
+    def result(self, k: int) -> Any:
+        return self._taken[k] if k in self._taken else self._jobs[k][0].result()
+
+    def wait(self) -> None:
+        for k in range(len(self._jobs)):
+            self.result(k)  # raises what the helper raised
+
+
 class _Done:
     """The result of a call made at once (a :class:`concurrent.futures.Future` look-alike)."""
 
@@ -938,47 +978,38 @@ def reproduce(
             )
         }
         _matplotlib()  # imported before the helper starts, so that it has it too
-        # the helper: the DC-gain sweep and moves, then the spare figures; this process: the
-        # tracking, the scan and the fit, the inversion sweep and moves, Fig. 7, the spare
-        # figures the helper has not started (last ones first), Fig. 8 and the moves' figure
+        # the helper: the DC-gain sweep and moves, then the jobs (the identification and its
+        # figure, Figs. 3 and 5, the scan's figure); this process: the tracking and the scan,
+        # the inversion sweep and moves, Fig. 7, the jobs the helper has not started, Fig. 8
+        # and the moves' figure (bench_grid measures the balance: both take about 2.5 s)
         say(
             "Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods; "
             "closed-loop moves of 1 mrad to 3 rad on it (DC-gain, in a second process)"
         )
         dc_part = helper.submit(_helper_part, model, s, "dc-gain")
+        jobs = _Jobs(helper)
+        ident = jobs.add(_identification_and_figure, model, figures["fig3_fit.png"])
+        jobs.add(_fig_bode, model, low, figures["fig3_bode.png"])
         prepare_simulate(model)  # on a cold cache: compiled here, the helper loads it
         cases = tracking_cases(model, s, say)
         by_f = {c.frequency_hz: c for c in cases}
-        spares: list[tuple[Any, Callable[..., None], tuple[Any, ...]]] = []
-
-        def spare(fn: Callable[..., None], *args: Any) -> None:
-            spares.append((helper.submit(fn, *args), fn, args))
-
-        spare(_fig_bode, model, low, figures["fig3_bode.png"])
         for f, name in ((200.0, "fig5_200hz.png"), (50.0, "fig5_50hz.png")):
-            spare(_fig_drives, by_f[f], figures[name], model.input_unit, model.output_unit)
-        a = analysis(model, s, cases, say)
-        spare(_fig_scan, a.scan, figures["error_scan.png"], model.output_unit)
-        spare(_fig_fit, a.ident, figures["fig3_fit.png"])
+            jobs.add(_fig_drives, by_f[f], figures[name], model.input_unit, model.output_unit)
+        a = analysis(model, s, cases, say, identify=False)
+        jobs.add(_fig_scan, a.scan, figures["error_scan.png"], model.output_unit)
         say("Fig. 8 and closed-loop moves with the inversion")
         inverse_part = method_part(model, s, "inverse")
         say("drawing figures")
         _fig_errors(cases, figures["fig7_errors.png"], model.output_unit)
-        stolen = set()
-        for k in reversed(range(len(spares))):
-            job, fn, args = spares[k]
-            if job.cancel():
-                fn(*args)
-                stolen.add(k)
+        jobs.steal()
         dc_curve, dc_moves = dc_part.result()
         curve = joined_curve({"dc-gain": dc_curve, "inverse": inverse_part[0]})
         _fig_speed(curve, figures["fig8_speed.png"])
         moves = positioning_of(s, {"dc-gain": dc_moves, "inverse": inverse_part[1]})
         _fig_positioning(moves, figures["positioning.png"])
+        a = replace(a, ident=jobs.result(ident))
         metrics = assemble_metrics(model, s, a, speed_section_of(curve), moves)
-        for k, (job, _, _) in enumerate(spares):
-            if k not in stolen:
-                job.result()  # raises what the helper raised
+        jobs.wait()
         elapsed = time.perf_counter() - start
         metrics["elapsed_s"] = elapsed
         say("writing metrics.json and report.html")
