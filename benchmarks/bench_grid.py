@@ -20,10 +20,10 @@ drive (the periodic steady state of every point), 10 000 points. Timed:
 
 Per-point costs are compared as ratios measured in this run (the machine is shared and its
 speed drifts); the baseline's speeds must equal the sweep's bit for bit. Then ``stickslip
-reproduce --out DIR --force`` as a subprocess: warm (best of 2) and cold (a fresh numba cache
-directory), next to the start-up floor (a Python that imports the CLI and matplotlib). The
-targets of issue 15 (10 000 points < 60 s, reproduce warm < 5 s, cold < 10 s) are printed
-next to the times; nothing is asserted.
+reproduce --out DIR --force`` as a subprocess: warm (best and median of 5) and cold (a fresh
+numba cache directory each time; best and median of 3), next to the start-up floor (a Python
+that imports the CLI and matplotlib). The targets of issue 15 (10 000 points < 60 s, reproduce
+warm < 5 s, cold < 10 s) are printed next to the times; nothing is asserted.
 """
 
 from __future__ import annotations
@@ -197,20 +197,27 @@ def bench_reproduce(quick: bool) -> None:
             _run([sys.executable, "-c", "import stickslip._cli.main, matplotlib.pyplot"], env)
             for _ in range(2)
         )
-        warm = min(_run([*exe, "reproduce", "--out", out, "--force"], env) for _ in range(2))
+        runs = [_run([*exe, "reproduce", "--out", out, "--force"], env) for _ in range(5)]
+        warm, warm_median = min(runs), sorted(runs)[len(runs) // 2]
         print(
             "stickslip reproduce --out DIR --force (a subprocess; CPU time of it and its "
             f"helper process; load average {os.getloadavg()[0]:.1f})"
         )
         met = "met" if warm[0] < 5 else "NOT met"
-        print(f"  warm (best of 2)   {warm[0]:6.1f} s, CPU {warm[1]:5.1f} s   target < 5 s: {met}")
+        print(
+            f"  warm (best of 5)   {warm[0]:6.1f} s, CPU {warm[1]:5.1f} s   target < 5 s: {met}"
+            f"   (median {warm_median[0]:.1f} s)"
+        )
         if not quick:
-            cold_env = dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"))
-            cold = _run([*exe, "reproduce", "--out", out, "--force"], cold_env)
+            colds = []
+            for k in range(3):
+                cold_env = dict(env, NUMBA_CACHE_DIR=str(Path(tmp) / f"numba-cache-{k}"))
+                colds.append(_run([*exe, "reproduce", "--out", out, "--force"], cold_env))
+            cold, cold_median = min(colds), sorted(colds)[1]
             met = "met" if cold[0] < 10 else "NOT met"
             print(
-                f"  cold (fresh numba cache)   {cold[0]:6.1f} s, CPU {cold[1]:5.1f} s   "
-                f"target < 10 s: {met}"
+                f"  cold (fresh numba cache, best of 3)   {cold[0]:6.1f} s, CPU {cold[1]:5.1f} s"
+                f"   target < 10 s: {met}   (median {cold_median[0]:.1f} s)"
             )
         print(
             f"  start-up floor (import the CLI and matplotlib)   {floor[0]:6.1f} s, CPU "
