@@ -199,3 +199,39 @@ def test_order_scan_is_checked_before_anything_is_read(tmp_path, capsys, bad):
     fit = ["fit", str(tmp_path / "missing.csv"), "--poles", "4", "--zeros", "2"]
     code, _, err = run([*fit, "--order-scan", bad, "-o", str(out)], capsys)
     assert code == 2 and "--order-scan" in err and "Traceback" not in err and not out.exists()
+
+
+def test_an_empty_report_folder_names_the_option_that_takes_it(tmp_path, capsys):
+    frf = tmp_path / "frf.csv"
+    f = np.logspace(1, 3, 50)
+    h = 1.0 / (1 + 1j * f / 300.0)
+    frf.write_text(
+        "frequency_hz,real,imag\n"
+        + "".join(f"{a},{b.real},{b.imag}\n" for a, b in zip(f, h, strict=True))
+    )
+    args = ["fit", str(frf), "--poles", "1", "--zeros", "0", "-o", str(tmp_path / "m.toml")]
+    code, _, err = run([*args, "--report", ""], capsys)
+    assert code == 2 and "--report results" in err and "--out" not in err
+    (tmp_path / "a").write_text("")
+    code, _, err = run([*args, "--report", str(tmp_path / "a")], capsys)
+    assert code == 2 and "choose another --report" in err
+    code, _, err = run([*args, "--report", str(tmp_path / "r")], capsys)  # the advice works
+    assert code == 0, err
+    assert (tmp_path / "r" / "fit.json").exists()
+
+
+def test_a_fit_that_explains_none_of_the_data_is_refused(tmp_path, capsys):
+    from stickslip._identify.workflow import synthetic_measurement
+
+    d = synthetic_measurement(ss.paper_model(), np.logspace(1, 3.3, 400), noise=0.01, seed=1)
+    frf = tmp_path / "frf.csv"
+    rows = "".join(
+        f"{f},{h.real},{h.imag}\n" for f, h in zip(d.frequency_hz, d.response, strict=True)
+    )
+    frf.write_text("frequency_hz,real,imag\n" + rows)
+    out = tmp_path / "m.toml"
+    code, _, err = run(["fit", str(frf), "--poles", "40", "--zeros", "0", "-o", str(out)], capsys)
+    assert code == 2 and "misses the data" in err and "--order-scan 2:12" in err
+    assert not out.exists()
+    code, _, err = run(["fit", str(frf), "--poles", "6", "--zeros", "4", "-o", str(out)], capsys)
+    assert code == 0, err

@@ -119,7 +119,9 @@ def _check_target(p: Path, *, force: bool) -> None:
     if p.is_dir():
         raise StickslipError(f"{p} is a folder; give a file name for the output")
     if p.exists() and not force:
-        raise StickslipError(f"{p} already exists; pass --force (force=True) to overwrite it")
+        raise StickslipError(
+            f"{p} already exists; pass --force to overwrite it (force=True from Python)"
+        )
     parent = p.absolute().parent
     if not parent.is_dir():
         raise StickslipError(f"folder {parent} does not exist; create it first")
@@ -234,17 +236,20 @@ def _entries(out: Path) -> list[str]:
     return sorted(p.name for p in out.iterdir() if p.name != MANIFEST and not _TMP_RE.match(p.name))
 
 
-def check_output_folder(out: str | os.PathLike[str], *, force: bool) -> None:
+def check_output_folder(out: str | os.PathLike[str], *, force: bool, option: str = "--out") -> None:
     """Refuse an output folder that cannot be written, or holds results without ``force``.
 
     Call it before any work, so that a refusal costs nothing; :func:`staged_directory` checks
-    again when it starts.
+    again when it starts. ``option`` is the command-line option that names the folder (for
+    the advice).
     """
     out = Path(out)
     if str(out) in ("", "."):
-        raise StickslipError("the output folder is empty; give a folder name (e.g. --out results)")
+        raise StickslipError(
+            f"the output folder is empty; give a folder name (e.g. {option} results)"
+        )
     if out.exists() and not out.is_dir():
-        raise StickslipError(f"{out} exists and is not a folder; choose another --out")
+        raise StickslipError(f"{out} exists and is not a folder; choose another {option}")
     parent = out.absolute().parent
     if not parent.is_dir():
         raise StickslipError(f"folder {parent} does not exist; create it first")

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from .._errors import StickslipError
 from .._io import check_output_folder
 from .common import (
     check_outputs,
@@ -105,6 +106,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     return fi
 
 
+#: A fit whose relative RMS residual reaches this explains (almost) none of the data: it is
+#: refused rather than written. Measured on 2000 points of the paper's model with 1 % noise:
+#: 6 poles, 4 zeros 0.010; 4, 2 0.073; 2, 0 (one mode for two) 0.49; 40, 0 0.999.
+_USELESS_RESIDUAL = 0.9
+
+
 def run(args: argparse.Namespace) -> int:
     from .._identify.fit import order_scan
     from .._identify.measure import parse_column_map, read_frequency_response
@@ -115,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     check_outputs(args.output, force=args.force)
     scan_poles = range(args.order_scan[0], args.order_scan[1] + 1) if args.order_scan else None
     if args.report is not None:
-        check_output_folder(args.report, force=args.force)
+        check_output_folder(args.report, force=args.force, option="--report")
     columns = parse_column_map(args.columns) if args.columns else None
     records = [
         read_frequency_response(
@@ -144,6 +151,13 @@ def run(args: argparse.Namespace) -> int:
         name=f"fit of {display_name(args.data[0])}"
         + (f" (+{len(args.data) - 1})" if len(args.data) > 1 else ""),
     )
+    if ident.fit.residual >= _USELESS_RESIDUAL:
+        raise StickslipError(
+            f"the fit misses the data (relative RMS residual {ident.fit.residual:.3g}, "
+            f"magnitude error up to {ident.errors['magnitude_db_max']:.3g} dB): "
+            f"{args.poles} poles and {args.zeros} zeros cannot describe it; compare orders "
+            "with --order-scan 2:12, or check the data's columns and units"
+        )
     scan = None
     if scan_poles is not None:
         scan = order_scan(
