@@ -269,3 +269,26 @@ def test_stdin_that_cannot_be_copied_is_refused_in_one_line(tmp_path):
         f"stickslip model: error: cannot write a copy of stdin in {where}: file too large"
     )
     assert list(tmp_path.iterdir()) == []
+
+
+CTRL_C_WHILE_LOADING = """
+import builtins, os, signal, sys
+real = builtins.__import__
+def hook(name, *args, **kw):
+    if name == "argparse":  # the first import of the command-line modules
+        builtins.__import__ = real
+        os.kill(os.getpid(), signal.SIGINT)
+    return real(name, *args, **kw)
+sys.argv = ["stickslip", "--version"]
+from stickslip._cli import console
+builtins.__import__ = hook
+console()
+"""
+
+
+def test_ctrl_c_while_the_command_line_loads_is_one_line_and_130():
+    proc = subprocess.run(
+        [sys.executable, "-c", CTRL_C_WHILE_LOADING], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 130, proc.stderr
+    assert proc.stderr == "stickslip: interrupted; nothing was written\n"

@@ -1,5 +1,5 @@
 """``python -m stickslip``: the command line, as the ``stickslip`` script runs it."""
 
-from ._cli.main import console
+from ._cli import console
 
 console()
