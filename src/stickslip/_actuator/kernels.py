@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import functools
+from typing import Any
+
 import numba
 import numpy as np
 from numpy.typing import NDArray
@@ -316,47 +319,70 @@ def _group4(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     w[s + 2, 0], w[s + 2, 1], w[s + 3, 0], w[s + 3, 1] = p2, q2, p3, q3
 
 
-@numba.njit(cache=True, nogil=True)
-def _sections_kernel(m, groups, taps_y, taps_dy, u, pre, post, w, y, dy):
-    # up = [pre, u, post]; chunk samples k = c0 .. c1 - 1 read up[k .. k + 2]
-    n = y.shape[0]
-    lag = pre.shape[0]
-    ty = (taps_y[0], taps_y[1], taps_y[2])
-    td = (taps_dy[0], taps_dy[1], taps_dy[2])
-    # taps and the first section of each group as values of plain types (not literals such
-    # as False or 0): a literal argument compiles the groups a second time
-    taps = (ty[0] != 0.0 or ty[1] != 0.0 or ty[2] != 0.0) or (
-        td[0] != 0.0 or td[1] != 0.0 or td[2] != 0.0
-    )
-    starts = np.zeros(groups.shape[0] + 1, dtype=np.int64)
-    for g in range(groups.shape[0]):
-        starts[g + 1] = starts[g] + groups[g]
-    buf = np.empty(_CHUNK + _TAPS - 1)
-    for c0 in range(0, n, _CHUNK):
-        c1 = min(n, c0 + _CHUNK)
-        size = c1 - c0
-        base = c0 - lag  # index in u of up[c0]
-        # the chunk's input always goes through buf (a copy of 514 samples, small next to the
-        # sections' work; bench_actuator's ratio to sosfilt): one type for the groups' source,
-        # so each group compiles once (reading u directly gave four specializations of each)
-        if base >= 0 and base + size + _TAPS - 1 <= n:
-            for i in range(size + _TAPS - 1):
-                buf[i] = u[base + i]
-        else:
-            for i in range(size + _TAPS - 1):
-                j = base + i
-                buf[i] = pre[j + lag] if j < 0 else (u[j] if j < n else post[j - n])
-        n_upd = size if c1 < n else size - 1  # no step after the last sample
+def _make_sections_kernel(big: int, small: int) -> Any:
+    """The sections kernel for groups of ``big`` and ``small`` sections (the two sizes
+    :func:`section_groups` gives): compiled (and cached) for those sizes only, about 1 s less
+    compile time than one kernel for every size on a cold cache."""
+
+    @numba.njit(cache=True, nogil=True)
+    def kernel(m, groups, taps_y, taps_dy, u, pre, post, w, y, dy):
+        # up = [pre, u, post]; chunk samples k = c0 .. c1 - 1 read up[k .. k + 2]
+        n = y.shape[0]
+        lag = pre.shape[0]
+        ty = (taps_y[0], taps_y[1], taps_y[2])
+        td = (taps_dy[0], taps_dy[1], taps_dy[2])
+        # taps and the first section of each group as values of plain types (not literals such
+        # as False or 0): a literal argument compiles the groups a second time
+        taps = (ty[0] != 0.0 or ty[1] != 0.0 or ty[2] != 0.0) or (
+            td[0] != 0.0 or td[1] != 0.0 or td[2] != 0.0
+        )
+        starts = np.zeros(groups.shape[0] + 1, dtype=np.int64)
         for g in range(groups.shape[0]):
-            count, s = groups[g], starts[g]
-            if count == 1:
-                _group1(m, w, s, buf, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
-            elif count == 2:
-                _group2(m, w, s, buf, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
-            elif count == 3:
-                _group3(m, w, s, buf, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
+            starts[g + 1] = starts[g] + groups[g]
+        buf = np.empty(_CHUNK + _TAPS - 1)
+        for c0 in range(0, n, _CHUNK):
+            c1 = min(n, c0 + _CHUNK)
+            size = c1 - c0
+            base = c0 - lag  # index in u of up[c0]
+            # the chunk's input always goes through buf (a copy of 514 samples, small next to the
+            # sections' work; bench_actuator's ratio to sosfilt): one type for the groups' source,
+            # so each group compiles once (reading u directly gave four specializations of each)
+            if base >= 0 and base + size + _TAPS - 1 <= n:
+                for i in range(size + _TAPS - 1):
+                    buf[i] = u[base + i]
             else:
-                _group4(m, w, s, buf, g == 0, taps, ty, td, y, dy, c0, size, n_upd)
+                for i in range(size + _TAPS - 1):
+                    j = base + i
+                    buf[i] = pre[j + lag] if j < 0 else (u[j] if j < n else post[j - n])
+            n_upd = size if c1 < n else size - 1  # no step after the last sample
+            for g in range(groups.shape[0]):
+                s, first = starts[g], g == 0
+                # big and small are constants of this kernel: the branches of the other
+                # sizes are pruned before typing, so their groups are not compiled
+                if groups[g] == big:
+                    if big == 1:
+                        _group1(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                    elif big == 2:
+                        _group2(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                    elif big == 3:
+                        _group3(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                    else:
+                        _group4(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                elif small == 1:
+                    _group1(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                elif small == 2:
+                    _group2(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                elif small == 3:
+                    _group3(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                else:
+                    _group4(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+
+    return kernel
+
+
+@functools.cache
+def _sections_kernel(big: int, small: int) -> Any:
+    return _make_sections_kernel(big, small)
 
 
 def section_groups(n_sections: int) -> NDArray[np.int64]:
@@ -389,7 +415,8 @@ def sections_recursion(
     out = np.empty((2, n))
     y, dy = out[0], out[1]
     w = np.array(w0, dtype=np.float64, order="C")
-    _sections_kernel(coefs, groups, taps_y, taps_dy, _readonly(u), pre, post, w, y, dy)
+    kernel = _sections_kernel(int(groups.max()), int(groups.min()))
+    kernel(coefs, groups, taps_y, taps_dy, _readonly(u), pre, post, w, y, dy)
     return y, dy, w
 
 
