@@ -20,7 +20,7 @@ from typing import Any, TypeVar
 
 import numba
 
-__all__ = ["inner"]
+__all__ = ["inner", "start_compiler"]
 
 F = TypeVar("F", bound=Callable[..., Any])
 
@@ -31,3 +31,16 @@ def inner(fn: F) -> F:
     """Compile ``fn`` (cached on disk) for calls from other compiled functions only."""
     compiled: F = numba.njit(**_INNER)(fn)
     return compiled
+
+
+@numba.njit(cache=True)
+def _one(x: float) -> float:
+    return x + 1.0
+
+
+def start_compiler() -> None:
+    """Start numba in this process: its first compiled call (even one loaded from the cache)
+    costs 0.2-0.3 s once, measured on this project's machine. A process about to fork a
+    helper calls this first, so that the helper inherits a started numba instead of paying
+    again (``stickslip reproduce``)."""
+    _one(1.0)

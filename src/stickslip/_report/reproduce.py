@@ -11,7 +11,7 @@ import json
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -226,12 +226,9 @@ def analysis(
     s: ReproduceSettings,
     cases: list[TrackingCase],
     progress: Callable[[str], None],
-    *,
-    identify: bool = True,
 ) -> Analysis:
     """Tracking errors, the exact and periodic inverses' agreement, the error scan and the
-    identification workflow (``ident`` None without ``identify``: :func:`reproduce` runs it
-    apart)."""
+    identification workflow."""
     tracking = {
         f"{c.frequency_hz:g}": {k: _errors(c.outputs[k], c.trajectory.y) for k in c.outputs}
         for c in cases
@@ -263,10 +260,8 @@ def analysis(
         f"{c.frequency_hz:g}": {k: float(np.max(np.abs(d.input))) for k, d in c.drives.items()}
         for c in cases
     }
-    ident = None
-    if identify:
-        progress("Fig. 3 workflow: fitting the paper's model to a synthetic measurement")
-        ident = identification_section(model)
+    progress("Fig. 3 workflow: fitting the paper's model to a synthetic measurement")
+    ident = identification_section(model)
     return Analysis(tracking, agreement, scan, peak_inputs, ident)
 
 
@@ -827,13 +822,6 @@ def _helper_part(
     return method_part(model, s, method)
 
 
-def _identification_and_figure(model: ActuatorModel, path: Path) -> Any:
-    """The identification section and its figure."""
-    ident = identification_section(model)
-    _fig_fit(ident, path)
-    return ident
-
-
 class _Jobs:
     """Independent parts of the report for the helper, in order; the ones it has not
     started when this process runs out of its own work, this process takes back (last
@@ -952,10 +940,15 @@ def reproduce(
         if progress is not None:
             progress(f"[{time.perf_counter() - start:5.1f} s] {msg}")
 
+    from .._jit import start_compiler
     from .._sweep.engine import blas_limited
 
-    # BLAS held to one thread (every solve here is small: a second thread only costs); the
-    # independent parts (the speed sweep, most figures) go to a second process if there is one.
+    start_compiler()  # before the fork: the helper inherits it
+
+    # BLAS held to one thread (every solve here is small: a second thread only costs). With
+    # a second process (the helper): it computes the motor (both Fig. 8 sweeps and the moves
+    # on the device, never importing matplotlib); this process tracks, scans, identifies and
+    # draws. bench_grid measures the balance: about 2.2 s each, warm.
     with (
         staged_directory(out, force=force) as tmp,
         blas_limited(1),
@@ -963,6 +956,16 @@ def reproduce(
     ):
         say("building the paper model (Table I) and its lower-order version")
         model = paper_model()
+        say(
+            "Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods; "
+            "closed-loop moves of 1 mrad to 3 rad on it (in a second process)"
+        )
+        # the DC-gain part first: on a cold numba cache it needs no kernel of this process's
+        # (the helper compiles the device's while this one compiles the actuator's)
+        jobs = _Jobs(helper)
+        dc_part = jobs.add(_helper_part, model, s, "dc-gain")
+        inverse_part = jobs.add(method_part, model, s, "inverse")
+        prepare_simulate(model)  # on a cold cache: compiled here, the helper loads it
         low = paper_lower_order_model()
         figures = {
             name: tmp / name
@@ -977,37 +980,24 @@ def reproduce(
                 "positioning.png",
             )
         }
-        _matplotlib()  # imported before the helper starts, so that it has it too
-        # the helper: the DC-gain sweep and moves, then the jobs (the identification and its
-        # figure, Figs. 3 and 5, the scan's figure); this process: the tracking and the scan,
-        # the inversion sweep and moves, Fig. 7, the jobs the helper has not started, Fig. 8
-        # and the moves' figure (bench_grid measures the balance: both take about 2.5 s)
-        say(
-            "Fig. 8: speed of the calibrated paper device, 18 frequencies x 2 methods; "
-            "closed-loop moves of 1 mrad to 3 rad on it (DC-gain, in a second process)"
-        )
-        dc_part = helper.submit(_helper_part, model, s, "dc-gain")
-        jobs = _Jobs(helper)
-        ident = jobs.add(_identification_and_figure, model, figures["fig3_fit.png"])
-        jobs.add(_fig_bode, model, low, figures["fig3_bode.png"])
-        prepare_simulate(model)  # on a cold cache: compiled here, the helper loads it
         cases = tracking_cases(model, s, say)
+        a = analysis(model, s, cases, say)
+        say("drawing figures")
+        _matplotlib()
+        _fig_bode(model, low, figures["fig3_bode.png"])
         by_f = {c.frequency_hz: c for c in cases}
         for f, name in ((200.0, "fig5_200hz.png"), (50.0, "fig5_50hz.png")):
-            jobs.add(_fig_drives, by_f[f], figures[name], model.input_unit, model.output_unit)
-        a = analysis(model, s, cases, say, identify=False)
-        jobs.add(_fig_scan, a.scan, figures["error_scan.png"], model.output_unit)
-        say("Fig. 8 and closed-loop moves with the inversion")
-        inverse_part = method_part(model, s, "inverse")
-        say("drawing figures")
+            _fig_drives(by_f[f], figures[name], model.input_unit, model.output_unit)
+        _fig_scan(a.scan, figures["error_scan.png"], model.output_unit)
+        _fig_fit(a.ident, figures["fig3_fit.png"])
         _fig_errors(cases, figures["fig7_errors.png"], model.output_unit)
         jobs.steal()
-        dc_curve, dc_moves = dc_part.result()
-        curve = joined_curve({"dc-gain": dc_curve, "inverse": inverse_part[0]})
+        dc_curve, dc_moves = jobs.result(dc_part)
+        inverse_curve, inverse_moves = jobs.result(inverse_part)
+        curve = joined_curve({"dc-gain": dc_curve, "inverse": inverse_curve})
         _fig_speed(curve, figures["fig8_speed.png"])
-        moves = positioning_of(s, {"dc-gain": dc_moves, "inverse": inverse_part[1]})
+        moves = positioning_of(s, {"dc-gain": dc_moves, "inverse": inverse_moves})
         _fig_positioning(moves, figures["positioning.png"])
-        a = replace(a, ident=jobs.result(ident))
         metrics = assemble_metrics(model, s, a, speed_section_of(curve), moves)
         jobs.wait()
         elapsed = time.perf_counter() - start
