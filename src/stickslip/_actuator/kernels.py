@@ -188,11 +188,12 @@ def _step(c, p, q, v):
 
 
 @inner
-def _out(first, taps, ty, td, v0, v1, v2, yk, dyk, sy, sd):
-    # the outputs at a sample (inputs v0, v1, v2 there and after it; outputs so far yk, dyk)
-    # with the sums sy, sd of a group's states: the first group writes them (with the taps,
-    # if any), the others add to them
+def _out(first, taps, ty, td, src, j, yk, dyk, sy, sd):
+    # the outputs at a sample (inputs src[j], src[j + 1], src[j + 2] there and after it, j
+    # unsigned; outputs so far yk, dyk) with the sums sy, sd of a group's states: the first
+    # group writes them (with the taps, if any), the others add to them
     if first and taps:
+        v0, v1, v2 = src[j], src[j + numba.uint64(1)], src[j + numba.uint64(2)]
         ay = (ty[0] * v0 + ty[1] * v1) + ty[2] * v2
         ad = (td[0] * v0 + td[1] * v1) + td[2] * v2
         return ay + sy, ad + sd
@@ -208,19 +209,7 @@ def _group1(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
     c0, n_upd = _u(c0), _u(n_upd)
     for i in range(_u(n_out)):
         j, k = i, c0 + i
-        y[k], dy[k] = _out(
-            first,
-            taps,
-            ty,
-            td,
-            src[j],
-            src[j + numba.uint64(1)],
-            src[j + numba.uint64(2)],
-            y[k],
-            dy[k],
-            p0,
-            a[6] * q0,
-        )
+        y[k], dy[k] = _out(first, taps, ty, td, src, j, y[k], dy[k], p0, a[6] * q0)
         if i < n_upd:
             p0, q0 = _step(a, p0, q0, src[j])
     w[s, 0], w[s, 1] = p0, q0
@@ -235,19 +224,7 @@ def _group2(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
         j, k = i, c0 + i
         sy = p0 + p1
         sd = a[6] * q0 + b[6] * q1
-        y[k], dy[k] = _out(
-            first,
-            taps,
-            ty,
-            td,
-            src[j],
-            src[j + numba.uint64(1)],
-            src[j + numba.uint64(2)],
-            y[k],
-            dy[k],
-            sy,
-            sd,
-        )
+        y[k], dy[k] = _out(first, taps, ty, td, src, j, y[k], dy[k], sy, sd)
         if i < n_upd:
             v = src[j]
             p0, q0 = _step(a, p0, q0, v)
@@ -264,19 +241,7 @@ def _group3(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
         j, k = i, c0 + i
         sy = (p0 + p1) + p2
         sd = (a[6] * q0 + b[6] * q1) + c[6] * q2
-        y[k], dy[k] = _out(
-            first,
-            taps,
-            ty,
-            td,
-            src[j],
-            src[j + numba.uint64(1)],
-            src[j + numba.uint64(2)],
-            y[k],
-            dy[k],
-            sy,
-            sd,
-        )
+        y[k], dy[k] = _out(first, taps, ty, td, src, j, y[k], dy[k], sy, sd)
         if i < n_upd:
             v = src[j]
             p0, q0 = _step(a, p0, q0, v)
@@ -296,19 +261,7 @@ def _group4(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
         j, k = i, c0 + i
         sy = (p0 + p1) + (p2 + p3)
         sd = (a[6] * q0 + b[6] * q1) + (c[6] * q2 + d[6] * q3)
-        y[k], dy[k] = _out(
-            first,
-            taps,
-            ty,
-            td,
-            src[j],
-            src[j + numba.uint64(1)],
-            src[j + numba.uint64(2)],
-            y[k],
-            dy[k],
-            sy,
-            sd,
-        )
+        y[k], dy[k] = _out(first, taps, ty, td, src, j, y[k], dy[k], sy, sd)
         if i < n_upd:
             v = src[j]
             p0, q0 = _step(a, p0, q0, v)
