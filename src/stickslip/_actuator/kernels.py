@@ -311,7 +311,8 @@ def _make_sections_kernel(big: int, small: int) -> Any:
             for g in range(groups.shape[0]):
                 s, first = starts[g], g == 0
                 # big and small are constants of this kernel: the branches of the other
-                # sizes are pruned before typing, so their groups are not compiled
+                # sizes are pruned before typing, so their groups are not compiled (written
+                # out twice: a helper taking the size as an argument compiled all four)
                 if groups[g] == big:
                     if big == 1:
                         _group1(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
