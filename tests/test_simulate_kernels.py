@@ -8,11 +8,12 @@ import numpy as np
 import pytest
 import scipy.integrate
 import scipy.signal
-from hypothesis import given, settings
+from hypothesis import given, reject, settings
 from hypothesis import strategies as st
 
 import stickslip as ss
 from stickslip._actuator import simulate as sim
+from stickslip._errors import ModelError
 
 FS = 100_000.0
 HOLDS = ("zoh", "foh", "cubic")
@@ -180,7 +181,10 @@ def _random_model(draw):
     for _ in range(draw(st.integers(0, n_pairs))):
         zeros += _resonance(draw(st.floats(50.0, 20_000.0)), draw(st.floats(0.005, 0.9)))
     zeros += [-draw(st.floats(200.0, 50_000.0)) for _ in range(draw(st.integers(0, n_real)))]
-    return _unit_dc(zeros, poles)
+    try:
+        return _unit_dc(zeros, poles)
+    except ModelError:  # e.g. zeros drawn on the poles: a model the library refuses to build
+        reject()
 
 
 @settings(max_examples=60, deadline=None)
