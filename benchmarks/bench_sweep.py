@@ -1,6 +1,7 @@
 """The default Fig. 8 sweep on the LuGre device: ours against scipy ``solve_ivp`` (LSODA).
 
-Run: ``python benchmarks/bench_sweep.py`` (``make bench`` calls :func:`main`).
+Run: ``python benchmarks/bench_sweep.py`` (``make bench`` calls :func:`main`); with ``--coupled``
+only the default comparison and the same with the vertical coupling on (issue 14).
 
 The sweep is 18 driving frequencies (30..200 Hz, step 10) x 2 feedforward methods ("dc-gain",
 "inverse"), 24 cycles from rest at 100 kHz tip samples (``Drive(steady_state="from-rest")``: a
@@ -58,7 +59,15 @@ from stickslip._device.friction import LuGre
 from stickslip._device.simulate import simulate_device
 from stickslip._feedforward.core import METHODS
 from stickslip._model.model import ActuatorModel
-from stickslip._motor.motor import UM, Device, Drive, motor_speed, tip_motion
+from stickslip._motor.motor import (
+    UM,
+    Device,
+    Drive,
+    motor_speed,
+    motor_tips,
+    normal_forces,
+    tip_motion,
+)
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import best_of, block_mean
@@ -108,7 +117,8 @@ _OURS_TIMING = f"mean run of a ~{OURS_BLOCK_S:g} s block"
 
 
 class Case(NamedTuple):
-    """One sweep point: its tip motion (m, m/s) and the mean-speed window."""
+    """One sweep point: its tip motion (m, m/s) and the mean-speed window; with the vertical
+    coupling on, the normal force at the contact (N per actuator, at the tip samples)."""
 
     point: Point
     x: NDArray[np.float64]
@@ -116,6 +126,7 @@ class Case(NamedTuple):
     t_end: float
     t_a: float
     t_b: float
+    normal_n: NDArray[np.float64] | None = None
 
     @property
     def intervals(self) -> int:
@@ -133,6 +144,8 @@ class Contact(NamedTuple):
     sigma2: float
     vs: float
     lever: float
+    n_actuators: int
+    normal_total_n: float
 
 
 def _contact(disk: RotaryDisk, fr: LuGre) -> Contact:
@@ -146,6 +159,8 @@ def _contact(disk: RotaryDisk, fr: LuGre) -> Contact:
         sigma2=fr.sigma2_n_s_per_m * n_act,
         vs=fr.stribeck_velocity_m_per_s,
         lever=disk.contact_radius_m,
+        n_actuators=n_act,
+        normal_total_n=n_tot,
     )
 
 
@@ -174,6 +189,7 @@ def ours_speed(
         period_s=1.0 / case.point[0],
         substeps=substeps,
         scheme=scheme,
+        normal_force_n=case.normal_n,
     )
     return res.mean_speed(min(Drive().steady_cycles, res.n_cycles))
 
@@ -194,8 +210,17 @@ def _tip_coefficients(
     return np.ascontiguousarray(v[:-1]), 2.0 * c2, 3.0 * c3
 
 
+def normal_ratio(case: Case, c: Contact) -> NDArray[np.float64]:
+    """The normal force relative to the static load at the tip samples (floored at 1e-6, as
+    simulate_device keeps LuGre's friction levels at a lift-off); linear between samples."""
+    assert case.normal_n is not None
+    return np.maximum(case.normal_n * (c.n_actuators / c.normal_total_n), 1e-6)
+
+
 def python_rhs(case: Case, c: Contact, h: float) -> Callable[[float, NDArray[np.float64]], tuple]:
     """Plain-Python scalar RHS (lists and ``math``: the efficient way without a compiler)."""
+    if case.normal_n is not None:
+        return python_rhs_coupled(case, c, h)
     a_, b_, c_ = (q.tolist() for q in _tip_coefficients(case, h))
     kmax = len(a_) - 1
     inv_h = 1.0 / h
@@ -214,6 +239,60 @@ def python_rhs(case: Case, c: Contact, h: float) -> Callable[[float, NDArray[np.
         return vb, -(sigma0 * z + sigma1 * zd + sigma2 * w) / m, zd
 
     return rhs
+
+
+def python_rhs_coupled(
+    case: Case, c: Contact, h: float
+) -> Callable[[float, NDArray[np.float64]], tuple]:
+    """:func:`python_rhs` with the normal force varying: both friction levels scale with
+    ``N(t) / N0``, linear between the tip samples (as in simulate_device)."""
+    a_, b_, c_ = (q.tolist() for q in _tip_coefficients(case, h))
+    nr = normal_ratio(case, c).tolist()
+    kmax = len(a_) - 1
+    inv_h = 1.0 / h
+    m, vs, f_kinetic, df_stribeck = c.m, c.vs, c.f_kinetic, c.f_static - c.f_kinetic
+    sigma0, sigma1, sigma2 = c.sigma0, c.sigma1, c.sigma2
+    exp = math.exp
+
+    def rhs(t: float, y: NDArray[np.float64]) -> tuple[float, float, float]:
+        k = min(int(t * inv_h), kmax)
+        tau = t - k * h
+        v_tip = a_[k] + tau * (b_[k] + c_[k] * tau)
+        ratio = nr[k] + tau * inv_h * (nr[k + 1] - nr[k])
+        _, vb, z = y.tolist()
+        w = vb - v_tip
+        r = w / vs
+        g = (f_kinetic + df_stribeck * exp(-r * r)) * ratio
+        zd = w - sigma0 * abs(w) / g * z
+        return vb, -(sigma0 * z + sigma1 * zd + sigma2 * w) / m, zd
+
+    return rhs
+
+
+@numba.njit
+def _rhs_jit_coupled(
+    t: float,
+    y: NDArray[np.float64],
+    tip: NDArray[np.float64],
+    nr: NDArray[np.float64],
+    p: NDArray[np.float64],
+):
+    h, m, f_kinetic, df_stribeck = p[0], p[1], p[2], p[3]
+    sigma0, sigma1, sigma2, vs = p[4], p[5], p[6], p[7]
+    k = min(max(int(t / h), 0), tip.shape[1] - 1)
+    tau = t - k * h
+    v_tip = tip[0, k] + tau * (tip[1, k] + tip[2, k] * tau)
+    ratio = nr[k] + tau / h * (nr[k + 1] - nr[k])
+    vb = y[1]
+    z = y[2]
+    w = vb - v_tip
+    r = w / vs
+    zd = w - sigma0 * abs(w) / ((f_kinetic + df_stribeck * math.exp(-r * r)) * ratio) * z
+    out = np.empty(3)
+    out[0] = vb
+    out[1] = -(sigma0 * z + sigma1 * zd + sigma2 * w) / m
+    out[2] = zd
+    return out
 
 
 @numba.njit
@@ -241,6 +320,9 @@ def jit_rhs(case: Case, c: Contact, h: float) -> Callable[[float, NDArray[np.flo
     p = np.array(
         [h, c.m, c.f_kinetic, c.f_static - c.f_kinetic, c.sigma0, c.sigma1, c.sigma2, c.vs]
     )
+    if case.normal_n is not None:
+        nr = np.ascontiguousarray(normal_ratio(case, c))
+        return lambda t, y: _rhs_jit_coupled(t, y, tip, nr, p)
     return lambda t, y: _rhs_jit(t, y, tip, p)
 
 
@@ -248,8 +330,10 @@ def lugre_initial_state(case: Case, c: Contact) -> list[float]:
     """Body at rest at s = 0, bristles in steady sliding, as simulate_device starts LuGre."""
     w0 = -float(case.v[0])
     z0 = 0.0
+    r0 = 1.0 if case.normal_n is None else float(normal_ratio(case, c)[0])
     if w0 != 0.0:
         g0 = c.f_kinetic + (c.f_static - c.f_kinetic) * math.exp(-((w0 / c.vs) ** 2))
+        g0 *= r0
         z0 = math.copysign(g0, w0) / c.sigma0
     return [0.0, 0.0, z0]
 
@@ -429,17 +513,94 @@ def _lsoda_points(
     return time.perf_counter() - t0, speeds, nfev
 
 
-def sweep_cases(model: ActuatorModel, drive: Drive, points: Sequence[Point]) -> dict[Point, Case]:
-    """Every point's tip motion (m, m/s) under ``drive`` and its mean-speed window."""
+def sweep_cases(
+    model: ActuatorModel, drive: Drive, points: Sequence[Point], device: Device | None = None
+) -> dict[Point, Case]:
+    """Every point's tip motion (m, m/s) under ``drive`` and its mean-speed window; for a
+    ``device`` with a vertical coupling also its normal force (:func:`normal_forces`)."""
     h = 1.0 / drive.sample_rate_hz
     cases: dict[Point, Case] = {}
     for f, meth in points:
-        y, dy, _, _ = tip_motion(model, f, METHODS[meth], drive)
+        normal = None
+        if device is not None and device.vertical is not None:
+            tips = motor_tips(device, model, f, meth, drive)
+            y, dy = tips.pos_m / UM, tips.vel_m_per_s / UM
+            nf = normal_forces(device, tips)
+            assert nf is not None
+            normal = np.ascontiguousarray(nf[0])
+        else:
+            y, dy, _, _ = tip_motion(model, f, METHODS[meth], drive)
         t_end, t_a, t_b = _window(y.size, h, 1.0 / f, drive.steady_cycles)
         x = np.ascontiguousarray(y * UM)
         v = np.ascontiguousarray(dy * UM)
-        cases[(f, meth)] = Case((f, meth), x, v, t_end, t_a, t_b)
+        cases[(f, meth)] = Case((f, meth), x, v, t_end, t_a, t_b, normal)
     return cases
+
+
+def coupled_comparison(
+    model: ActuatorModel, disk: RotaryDisk, fr: LuGre, contact: Contact, drive: Drive
+) -> str:
+    """The default comparison (expmid against LSODA at the same accuracy) with the shipped paper
+    device's vertical coupling on (issue 14): the normal force ``N(t)`` of every point, from the
+    tip motion's periodic spectrum (:func:`normal_forces`, computed with the tips, outside both
+    timings), scales both friction levels on both sides, linear between the tip samples.
+    Reference: sdirk2 at REF_SUBSTEPS with the same ``N(t)``."""
+    from stickslip._motor.devicefile import load_device, paper_device_path
+
+    coupling = load_device(paper_device_path())[0].vertical
+    device = Device(disk, fr, vertical=coupling)
+    points: list[Point] = [(f, m) for f in FREQS_HZ for m in METHOD_NAMES]
+    cases = sweep_cases(model, drive, points, device)
+    rate = drive.sample_rate_hz
+    h = 1.0 / rate
+    intervals = sum(cs.intervals for cs in cases.values())
+    lo = min(float(np.min(cs.normal_n)) for cs in cases.values() if cs.normal_n is not None)
+    hi = max(float(np.max(cs.normal_n)) for cs in cases.values() if cs.normal_n is not None)
+    n0 = contact.normal_total_n / contact.n_actuators
+    print(
+        f"  --- the vertical coupling on (the shipped device's: {coupling}): N / N0 from "
+        f"{lo / n0:.2f} to {hi / n0:.2f} over the sweep"
+    )
+    mine: dict[Point, float] = {}
+
+    def run() -> None:
+        mine.update({p: ours_speed(cs, disk, fr, rate, None, "expmid") for p, cs in cases.items()})
+
+    run()
+    ref = {p: ours_speed(cs, disk, fr, rate, REF_SUBSTEPS, REF_SCHEME) for p, cs in cases.items()}
+    acc_cases = [cases[p] for p in ACCURACY_POINTS]
+    _, tight, _ = _lsoda_points(acc_cases, contact, h, 1e-10, h, make_rhs=jit_rhs)
+    ref_check = max(abs(tight[p] - ref[p]) for p in ACCURACY_POINTS)
+    print(
+        f"  reference: {REF_SCHEME} at {REF_SUBSTEPS} substeps with N(t); max |ref - LSODA(rtol "
+        f"1e-10, max_step 10 us)| on 4 points = {ref_check:.1e} rad/s"
+    )
+    err_acc = max(abs(mine[p] - ref[p]) for p in ACCURACY_POINTS)
+    lsoda = LsodaSweep(cases, contact, h)
+    rtol, max_step, _, lsoda_acc = lsoda.cheapest(ref, err_acc, "expmid's (coupled)")
+    _, sp_py, _, _ = lsoda.sweep(rtol, max_step, python_rhs)
+    t_mine, t_py, t_jit, how = lsoda.interleaved(rtol, max_step, run)
+    both = [p for p in points if p in sp_py]
+    e_ours = max(abs(mine[p] - ref[p]) for p in both)
+    e_ls = max(abs(sp_py[p] - ref[p]) for p in both)
+    print(
+        f"  LSODA rtol {rtol:.0e}, max_step {max_step * 1e6:.0f} us: Python RHS {t_py:.2f} s, "
+        f"numba RHS {t_jit:.2f} s ({how}); ours (expmid, coupled), best {_OURS_TIMING}: "
+        f"{t_mine:.3f} s ({t_mine / intervals * 1e9:.0f} ns per tip sample); max |error| over "
+        f"{len(both)} points: ours {e_ours:.1e}, LSODA {e_ls:.1e} rad/s"
+    )
+    for p in ACCURACY_POINTS:
+        print(
+            f"    {_fmt_point(p)}  {ref[p]:12.8f}   {mine[p] - ref[p]:10.1e}   "
+            f"{lsoda_acc.get(p, math.nan) - ref[p]:10.1e}"
+        )
+    extrapolated = " (extrapolated)" if "EXTRA" in how else ""
+    line = (
+        f"vertical coupling on: ratio LSODA / ours (expmid): Python RHS {t_py / t_mine:.1f}x, "
+        f"numba RHS {t_jit / t_mine:.1f}x{extrapolated}"
+    )
+    print(f"  {line}")
+    return line
 
 
 COARSE_RATES_HZ = (50_000.0, 25_000.0)  # the drive sampled coarser: ours at 1 substep per sample
@@ -608,7 +769,9 @@ class LsodaSweep:
         return out
 
 
-def main() -> None:
+def main(coupled_only: bool = False) -> None:
+    """The whole benchmark; ``coupled_only`` (``--coupled``): the default comparison (expmid)
+    and the same with the vertical coupling on, and nothing else."""
     drive = Drive(steady_state="from-rest")
     model = stickslip.paper_model()
     disk = RotaryDisk.paper_like()
@@ -687,7 +850,7 @@ def main() -> None:
     lsoda = LsodaSweep(cases, contact, h)
     summary: list[str] = []
     lsoda_settings: dict[str, tuple[float, float]] = {}
-    for scheme, _sub in SCHEMES:
+    for scheme, _sub in SCHEMES[:1] if coupled_only else SCHEMES:
         mine = ours[scheme]
         err_acc = max(abs(mine[p] - ref[p]) for p in ACCURACY_POINTS)
         print(f"  --- {scheme}: LSODA at the same accuracy")
@@ -736,6 +899,14 @@ def main() -> None:
         )
         verdict = "at least as accurate as" if e_ls <= e_ours else "LESS accurate than"
         print(f"    LSODA at this setting is {verdict} {scheme} over those points")
+    if coupled_only:
+        summary.append(coupled_comparison(model, disk, fr, contact, drive))
+        print("  summary:")
+        for line in summary:
+            print(f"    {line}")
+        return
+    # 3c. the vertical coupling on (issue 14)
+    summary.append(coupled_comparison(model, disk, fr, contact, drive))
     # 3d. work against precision: the drive sampled coarser, both sides as accurate as each other
     for coarse_rate in COARSE_RATES_HZ:
         summary.append(coarse_comparison(model, disk, fr, contact, drive, coarse_rate, ref))
@@ -773,4 +944,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(coupled_only="--coupled" in sys.argv[1:])

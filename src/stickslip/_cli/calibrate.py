@@ -50,7 +50,11 @@ def _start_device(path: Path | None, friction: str | None) -> tuple[Any, Any]:
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     c = sub.add_parser("calibrate", help="fit device parameters to a measured speed curve")
     c.add_argument(
-        "speeds", type=input_file, help="speed CSV: frequency_hz,method,speed[,weight,relation]"
+        "speeds",
+        type=input_file,
+        help="speed CSV: frequency_hz,method,speed[,weight,relation,tolerance]; relation =, < "
+        "or > (a bound), or ~METHOD with the speed empty: agrees with METHOD's speed at that "
+        "frequency within the tolerance (default 0.25: 25 %% of the larger) or the threshold",
     )
     c.add_argument(
         "-o", "--output", required=True, type=output_file, help="device file to write (TOML)"

@@ -41,6 +41,7 @@ __all__ = [
     "Parameter",
     "apply_threshold",
     "axes_in",
+    "disagreement",
     "get_parameter",
     "parameter",
     "set_parameters",
@@ -154,6 +155,18 @@ def axes_in(*groups: Group) -> tuple[str, ...]:
 def apply_threshold(speed: float, threshold: float | None) -> float:
     """The paper's measurement practice: |speed| below the threshold is reported as 0."""
     return 0.0 if threshold is not None and abs(speed) < threshold else speed
+
+
+def disagreement(a: float, b: float, relative: float, absolute: float) -> float:
+    """How far two speeds are apart beyond agreeing: ``|a - b|`` less the tolerance
+    ``max(relative * max(|a|, |b|), absolute)``, and 0 when they agree within it.
+
+    "Within 25 % (or 0.035 rad/s) of each other" is ``relative=0.25, absolute=0.035``: the
+    relative part is of the larger speed (symmetric in ``a`` and ``b``), the absolute part lets
+    two speeds near zero agree (the paper's speeds below 0.035 rad/s were reported as 0).
+    """
+    tol = max(relative * max(abs(a), abs(b)), absolute)
+    return max(abs(a - b) - tol, 0.0)
 
 
 def _root(device: Device, drive: Drive, group: Group) -> Any:

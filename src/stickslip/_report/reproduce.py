@@ -670,7 +670,7 @@ def _speed_html(metrics: dict[str, Any]) -> str:
         "dc_below_half_of_inverse_max": "DC-gain speed below half of the inversion's maximum",
         "dc_negative_at_130hz": "DC-gain speed negative at 130 Hz",
         "dc_negative_at_3_of_160_200hz": "DC-gain negative at 3 or more of 160-200 Hz",
-        "agree_30_60hz_within_25pct": "30-60 Hz: the two methods agree within 25 %",
+        "agree_30_60hz_within_25pct": "30-60 Hz: both methods within 25 % (or 0.035 rad/s)",
         "stretch_dc_peak_70_100hz_near_0.18": "stretch: DC-gain peak at 70-100 Hz near 0.18",
         "stretch_dc_near_zero_110_120hz": "stretch: DC-gain speed near zero at 110-120 Hz",
     }

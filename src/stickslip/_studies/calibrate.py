@@ -8,6 +8,14 @@ device's unit: rad/s for a disk, m/s for a slider), optionally ``weight`` and ``
 - With a measurement ``threshold`` (the paper's practice: speeds below 0.035 rad/s were reported
   as zero), a value of exactly 0 means "below what could be measured" and only asks the fitted
   speed to stay within the threshold; a bound at 0 means measurably below (or above) zero.
+- ``relation`` ``~METHOD`` (e.g. ``~inverse``) is an agreement, for what is known only as "both
+  drives perform alike here": the row's method's speed agrees with METHOD's at the same
+  frequency, within the relative ``tolerance`` of the row (an optional column, a fraction of the
+  larger of the two speeds; default :data:`AGREEMENT_TOLERANCE`, 25 %) or within the threshold
+  (the speeds compared as reported, the threshold applied; no threshold: the relative part
+  alone). Its ``speed`` is left empty (the other method's fitted speed is what it is compared
+  with); METHOD need not have a row of its own. An agreement row may sit beside a value or bound
+  row of the same frequency and method (``50,dc-gain,0,>`` and ``50,dc-gain,,~inverse``).
 """
 
 from __future__ import annotations
@@ -18,7 +26,7 @@ import math
 import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +45,7 @@ from .._motor.parameters import (
     FREE_PARAMETERS,
     SIGNED_PARAMETERS,
     apply_threshold,
+    disagreement,
     get_parameter,
     parameter,
     set_parameters,
@@ -49,11 +58,23 @@ METHOD_NAMES = tuple(e.name for e in METHOD_ENTRIES if e.standalone)
 #: Bounds of mu_kinetic / mu_static when both are fitted (handbook dry friction: 0.3-0.9).
 KINETIC_RATIO = (0.3, 1.0)
 DEFAULT_FREE = ("mu_static", "mu_kinetic", "inertia_kg_m2", "contact_radius_m")
+#: The relative tolerance of an agreement row (relation ``~METHOD``) that gives none: 25 %.
+AGREEMENT_TOLERANCE = 0.25
+
+
+def agreed_method(relation: str) -> str | None:
+    """The other method of an agreement relation (``"~inverse"`` -> ``"inverse"``), else None."""
+    return relation[1:] if relation.startswith("~") else None
 
 
 @dataclass(frozen=True)
 class SpeedData:
-    """A speed curve: one row per (frequency, method)."""
+    """A speed curve: one row per (frequency, method), and agreement rows.
+
+    ``relation`` per row: ``=``, ``<``, ``>`` or ``~METHOD`` (an agreement with METHOD at the
+    same frequency; its ``speed`` is NaN). ``tolerance``: the relative tolerance of each
+    agreement row (ignored on the others; default :data:`AGREEMENT_TOLERANCE`).
+    """
 
     frequency_hz: NDArray[np.float64]
     method: tuple[str, ...]
@@ -61,10 +82,14 @@ class SpeedData:
     weight: NDArray[np.float64]
     relation: tuple[str, ...] = ()
     source: str = ""
+    tolerance: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self) -> None:
         if not self.relation:
             object.__setattr__(self, "relation", ("=",) * len(self.method))
+        if len(self.tolerance) == 0:
+            tol = np.full(len(self.method), AGREEMENT_TOLERANCE)
+            object.__setattr__(self, "tolerance", tol)
 
     def __len__(self) -> int:
         return int(self.frequency_hz.size)
@@ -97,43 +122,80 @@ def read_speeds(path: str | os.PathLike[str]) -> SpeedData:
                 "frequency_hz,method,speed"
             )
     ix = {c: header.index(c) for c in header}
-    f, m, s, w, rel = [], [], [], [], []
-    seen: set[tuple[float, str]] = set()
+    f, m, s, w, rel, tol = [], [], [], [], [], []
+    seen: set[tuple[float, str, bool]] = set()
     for line, row in body[1:]:
         try:
+            rl = row[ix["relation"]].strip() if "relation" in ix else "="
+            other = agreed_method(rl)
             freq = float(row[ix["frequency_hz"]])
             meth = row[ix["method"]].strip()
-            spd = float(row[ix["speed"]])
+            spd_text = row[ix["speed"]].strip()
+            spd = math.nan if other is not None and not spd_text else float(spd_text)
             wt = float(row[ix["weight"]]) if "weight" in ix and row[ix["weight"]].strip() else 1.0
-            rl = row[ix["relation"]].strip() if "relation" in ix else "="
+            tl_text = row[ix["tolerance"]].strip() if "tolerance" in ix else ""
+            tl = float(tl_text) if tl_text else AGREEMENT_TOLERANCE
         except (ValueError, IndexError):
             raise StickslipError(
                 f"speed file {p}, line {line}: expected numbers in frequency_hz, speed"
                 + (", weight" if "weight" in ix else "")
+                + (", tolerance" if "tolerance" in ix else "")
             ) from None
         if not (math.isfinite(freq) and freq > 0):
             raise StickslipError(f"speed file {p}, line {line}: frequency_hz must be positive")
-        if not (math.isfinite(spd) and abs(spd) <= 1e12):
+        if other is not None and spd_text:
+            raise StickslipError(
+                f"speed file {p}, line {line}: an agreement ({rl}) compares with the other "
+                "method's speed; leave its speed empty"
+            )
+        if other is None and not (math.isfinite(spd) and abs(spd) <= 1e12):
             raise StickslipError(
                 f"speed file {p}, line {line}: speed must be a finite number of at most 1e12"
             )
         if not (math.isfinite(wt) and 0 <= wt <= 1e12):
             raise StickslipError(f"speed file {p}, line {line}: weight must be in 0..1e12")
-        if rl not in ("=", "<", ">"):
-            raise StickslipError(f"speed file {p}, line {line}: relation must be =, < or >")
-        if meth not in METHOD_NAMES:
+        if rl not in ("=", "<", ">") and other is None:
             raise StickslipError(
-                f"speed file {p}, line {line}: method {meth!r} is unknown; use "
-                + ", ".join(METHOD_NAMES)
+                f"speed file {p}, line {line}: relation must be =, <, > or ~METHOD (agrees "
+                "with METHOD at this frequency)"
             )
-        if (freq, meth) in seen:
-            raise StickslipError(f"speed file {p}, line {line}: {freq:g} Hz / {meth} repeats")
-        seen.add((freq, meth))
+        if other is None and tl_text:
+            raise StickslipError(
+                f"speed file {p}, line {line}: a tolerance belongs to an agreement row "
+                "(relation ~METHOD); leave it empty here"
+            )
+        if not (math.isfinite(tl) and 0 <= tl <= 1):
+            raise StickslipError(
+                f"speed file {p}, line {line}: tolerance must be a fraction in 0..1 (0.25 is 25 %)"
+            )
+        if other == "":
+            raise StickslipError(
+                f"speed file {p}, line {line}: relation ~ names the method it agrees with, "
+                "e.g. ~inverse"
+            )
+        for name in (meth, other):
+            if name is not None and name not in METHOD_NAMES:
+                raise StickslipError(
+                    f"speed file {p}, line {line}: method {name!r} is unknown; use "
+                    + ", ".join(METHOD_NAMES)
+                )
+        if other == meth:
+            raise StickslipError(
+                f"speed file {p}, line {line}: {meth} cannot agree with itself; name the "
+                "other method (~" + next(x for x in METHOD_NAMES if x != meth) + ")"
+            )
+        if (freq, meth, other is not None) in seen:
+            what = "agreement" if other is not None else "value"
+            raise StickslipError(
+                f"speed file {p}, line {line}: {freq:g} Hz / {meth} repeats (a second {what})"
+            )
+        seen.add((freq, meth, other is not None))
         f.append(freq)
         m.append(meth)
         s.append(spd)
         w.append(wt)
         rel.append(rl)
+        tol.append(tl)
     if not f:
         raise StickslipError(f"speed file {p} has a header but no data rows")
     if not any(x > 0 for x in w):
@@ -141,7 +203,9 @@ def read_speeds(path: str | os.PathLike[str]) -> SpeedData:
             f"speed file {p}: every point has weight 0, so there is nothing to fit; give at "
             "least one point a positive weight"
         )
-    return SpeedData(np.array(f), tuple(m), np.array(s), np.array(w), tuple(rel), source=str(p))
+    return SpeedData(
+        np.array(f), tuple(m), np.array(s), np.array(w), tuple(rel), str(p), np.array(tol)
+    )
 
 
 def speeds_csv(rows: list[dict[str, Any]]) -> str:
@@ -305,28 +369,50 @@ def calibrate(
 
     count = 0
     t0 = time.perf_counter()
+    # the points to simulate: each row's, and the other method's of each agreement row
+    keys: list[tuple[float, str]] = []
+    for f, m, rel in zip(data.frequency_hz, data.method, data.relation, strict=True):
+        for key in ((float(f), str(m)), (float(f), agreed_method(rel))):
+            if key[1] is not None and key not in keys:
+                keys.append(key)  # type: ignore[arg-type]
 
     # the tip motion depends on the drive only (not on the friction or the body): kept for the
     # drive of the last evaluation, so a fit of device parameters computes it once per point
     tips_memo: dict[tuple[float, str], MotorTips] = {}
     memo_drive: Drive | None = None
 
-    def simulate_all(vals: dict[str, float]) -> list[float]:
+    def simulate_all(vals: dict[str, float]) -> dict[tuple[float, str], float]:
         nonlocal memo_drive
         dev, drv = set_parameters(start, drive, vals)
         if drv != memo_drive:  # a freed drive parameter moved: the old tips are of no use
             tips_memo.clear()
             memo_drive = drv
-        speeds = []
+        speeds = {}
         # BLAS held to one thread: the motor's solves are small, a second thread only costs
         with blas_limited(1):
-            for f, m in zip(data.frequency_hz, data.method, strict=True):
-                key = (float(f), str(m))
+            for key in keys:
                 if key not in tips_memo:
-                    tips_memo[key] = motor_tips(dev, model, float(f), m, drv)
-                point = motor_speed(dev, model, float(f), m, drv, tips=tips_memo[key])
-                speeds.append(point.speed)
+                    tips_memo[key] = motor_tips(dev, model, key[0], key[1], drv)
+                point = motor_speed(dev, model, key[0], key[1], drv, tips=tips_memo[key])
+                speeds[key] = point.speed
         return speeds
+
+    def residuals(speeds: dict[tuple[float, str], float]) -> list[tuple[float, float, float]]:
+        """(residual, fitted speed, what it is compared with) of each row."""
+        out = []
+        for f, m, meas, rel, tol in zip(
+            data.frequency_hz, data.method, data.speed, data.relation, data.tolerance, strict=True
+        ):
+            sim = speeds[(float(f), str(m))]
+            other = agreed_method(rel)
+            if other is None:
+                out.append((_residual(float(meas), sim, threshold, rel), sim, float(meas)))
+                continue
+            a = apply_threshold(sim, threshold)
+            b = apply_threshold(speeds[(float(f), other)], threshold)
+            gap = disagreement(a, b, float(tol), 0.0 if threshold is None else threshold)
+            out.append((math.copysign(gap, a - b) if gap else 0.0, sim, b))
+        return out
 
     best_seen: list[tuple[float, NDArray[np.float64]]] = []
 
@@ -341,10 +427,8 @@ def calibrate(
             c = 1e9
         else:
             r = [
-                math.sqrt(w) * _residual(float(meas), s, threshold, rel)
-                for meas, s, w, rel in zip(
-                    data.speed, sims, data.weight, data.relation, strict=True
-                )
+                math.sqrt(w) * res
+                for (res, _, _), w in zip(residuals(sims), data.weight, strict=True)
             ]
             c = float(np.sum(np.square(r)))
         if progress is not None and count % 25 == 0:
@@ -395,19 +479,20 @@ def calibrate(
         pass  # the budget is spent: keep the best point seen
     fitted = unpack(best_seen[0][1])
     device, drv = set_parameters(start, drive, fitted)
-    sims = simulate_all(fitted)
+    final = residuals(simulate_all(fitted))
+    # an agreement row's "measured" is the other method's fitted speed (as reported)
     points = tuple(
         {
             "frequency_hz": float(f),
             "method": m,
             "relation": rel,
-            "measured": float(meas),
+            "measured": target,
             "fitted": apply_threshold(s, threshold),
             "fitted_raw": s,
-            "residual": _residual(float(meas), s, threshold, rel),
+            "residual": res,
         }
-        for f, m, meas, s, rel in zip(
-            data.frequency_hz, data.method, data.speed, sims, data.relation, strict=True
+        for f, m, rel, (res, s, target) in zip(
+            data.frequency_hz, data.method, data.relation, final, strict=True
         )
     )
     rms = float(np.sqrt(np.mean([float(p["residual"]) ** 2 for p in points])))  # type: ignore[arg-type]
@@ -425,11 +510,13 @@ def calibrate(
 
 
 __all__ = [
+    "AGREEMENT_TOLERANCE",
     "DEFAULT_FREE",
     "KINETIC_RATIO",
     "METHOD_NAMES",
     "CalibrationResult",
     "SpeedData",
+    "agreed_method",
     "calibrate",
     "read_speeds",
     "speeds_csv",

@@ -24,10 +24,11 @@ from .._feedforward.core import METHODS, InputLimits
 from .._figure import fixed_layout
 from .._model.model import ActuatorModel
 from .._motor.motor import Device, Drive
-from .._motor.parameters import MOTOR_AXES
+from .._motor.parameters import MOTOR_AXES, disagreement
 from .._motor.tasks import check_motor_result, motor_context, motor_group, motor_task
 from .._summary import summary_repr
 from .._sweep.engine import EngineSettings, SweepResult, engine_settings, grid, run_tasks
+from .calibrate import AGREEMENT_TOLERANCE
 
 __all__ = [
     "PAPER_FREQUENCIES_HZ",
@@ -433,9 +434,8 @@ def fig8_findings(curve: SpeedCurve, threshold: float | None = PAPER_THRESHOLD) 
     drops = -np.diff(inv_r)
     low = {x: (at("dc-gain", x), at("inverse", x)) for x in (30.0, 40.0, 50.0, 60.0) if x in f}
 
-    def agree(a: float, b: float) -> bool:
-        scale = max(abs(a), abs(b))
-        return scale == 0.0 or abs(a - b) <= 0.25 * scale
+    def agree(a: float, b: float) -> bool:  # within 25 % (or the threshold) of each other
+        return disagreement(a, b, AGREEMENT_TOLERANCE, threshold or 0.0) == 0.0
 
     high = [x for x in (160.0, 170.0, 180.0, 190.0, 200.0) if x in f]
     negatives = [x for x in high if at("dc-gain", x) < 0]
