@@ -290,7 +290,9 @@ def calibrate(
     evaluations in all. A derivative-free search, because the speed is a non-smooth function of
     the parameters (stick-slip events come and go). ``bounds`` replaces the registry's bounds
     of some free parameters (``{"inertia_kg_m2": (4e-7, 6e-5)}``: e.g. the disks a device can
-    have); a start outside them is moved inside.
+    have); a start outside them is moved inside. An agreement row of ``data`` (relation
+    ``~METHOD``: see the module's notes) also simulates METHOD at its frequency and scores the
+    gap between the two speeds beyond the tolerance; its point's ``measured`` is METHOD's speed.
     """
     if not free:
         raise StickslipError("nothing to fit; free at least one parameter")
