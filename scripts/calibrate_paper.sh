@@ -20,11 +20,15 @@
 # by both, so the shipped device is unchanged. The DC-gain disk never sticks at 30-100 Hz
 # (stick fraction <= 0.07): the fits' stick limit (mu_s g m R^2 / J ~ 0.7 m/s^2) is far below
 # the 6-25 m/s^2 of the DC-gain drive's residual 454/508 Hz ringing in the ramp, so its speed
-# follows the ringing, whose amplitude peaks where the retrace lasts ~1.3-1.5 ring periods
-# (50-55 Hz at ramp fraction 0.844); a stick limit above that ringing stops the inversion's
-# smooth retrace from slipping at 30-50 Hz (its speed goes to 0). Fitting the 30-60 Hz rows
-# alone (friction, disk, ramp fraction and amplitude free) ends at ramp fraction 0.800, the
-# bound, with 60 Hz off by 0.014 rad/s; at 0.74-0.78 the dip moves to 50 Hz.
+# follows the ringing the retrace's two corners leave: least at a retrace of about one ring
+# period (the 80 Hz peak), most at about 1.5 periods, near 2/3 of the peak's frequency (50-55 Hz
+# at ramp fraction 0.844); a stick limit above that ringing stops the inversion's smooth
+# retrace from slipping at 30-50 Hz (its speed goes to 0). The 30-60 Hz rows alone (friction,
+# disk, ramp fraction and amplitude free; bounds as here) end at ramp fraction 0.800, the bound,
+# 60 Hz off by 0.014 rad/s; with the ramp fraction down to 0.60 they are met at 0.788, where
+# the DC-gain peak moves to 120 Hz (0.24 rad/s, 110-120 Hz above 0.19 for every participation of
+# either mode within +-0.2). With BOUNDS_MORE="--bound duty=0.76,0.86" (300 evaluations) the
+# whole file ends at 0.857 again, 50 Hz off (0.055 against 0.114 rad/s).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 FREE="mu_static,mu_kinetic,inertia_kg_m2,contact_radius_m,participation_1,duty,amplitude"
