@@ -207,3 +207,22 @@ def test_the_agreement_speed_file_is_the_shipped_one_plus_agreements():
     extra = [r for r in rows(both) if r not in rows(shipped)]
     assert [r for r in rows(both) if r in rows(shipped)] == rows(shipped)
     assert extra == [(f, "dc-gain", "", "~inverse") for f in (30.0, 40.0, 50.0, 60.0)]
+
+
+def test_fig8_agreement_finding_takes_the_threshold_as_its_absolute_part():
+    """Issue 14's "within 25 % (or 0.035 rad/s) of each other", on the speeds as reported."""
+    from stickslip._studies.speedsweep import SpeedCurve, fig8_findings
+
+    freqs = tuple(float(f) for f in range(30, 201, 10))
+    inv = [0.02, 0.03, 0.05, 0.06] + [0.01 * i for i in range(7, 21)]
+
+    def finding(dc_low: list[float], threshold: float | None = 0.035) -> bool:
+        dc = dc_low + [0.0] * (len(freqs) - len(dc_low))
+        curve = SpeedCurve(freqs, {"inverse": tuple(inv), "dc-gain": tuple(dc)}, "rad/s")
+        return fig8_findings(curve, threshold)["agree_30_60hz_within_25pct"]["pass"]
+
+    # reported (0.035): inversion 0, 0, 0.05, 0.06 against DC-gain 0, 0, 0.04, 0.036
+    assert finding([0.01, 0.03, 0.04, 0.036])
+    assert not finding([0.01, 0.03, 0.04, 0.036], threshold=None)  # 25 % alone: 0.01 vs 0.02
+    assert not finding([0.01, 0.03, 0.04, 0.036], threshold=0.035 / 4)
+    assert not finding([0.01, 0.03, 0.04, 0.02])  # 0.06 against 0
