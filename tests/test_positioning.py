@@ -79,8 +79,10 @@ def test_actuator_stream_equals_one_simulation(paper, cuts, hold):
 @pytest.mark.parametrize("method", ["inverse", "dc-gain"])
 def test_device_chained_blocks_equal_one_simulation(paper, paper_device, method):
     # body state carried through initial_position/initial_velocity: the chain is the one
-    # long simulation to rounding (Coulomb, identical tips: the exact event scheme)
+    # long simulation to rounding (Coulomb, identical tips: the exact event scheme); the static
+    # load (the vertical coupling's chain: test_device_chain_with_vertical_coupling)
     device, drive = paper_device
+    device = dataclasses.replace(device, vertical=None)
     traj = ss.finite_move(
         drive.waveform, frequency_hz=200, amplitude=50, sample_rate_hz=FS, cycles=12,
         smoothing=drive.smoothing, settle_s=0.03,
@@ -119,6 +121,70 @@ def test_device_chain_with_differing_actuators(paper):
     np.testing.assert_allclose(x, ref.position, rtol=0, atol=1e-12)
 
 
+def _chain(plant, u, seed):
+    rng = np.random.default_rng(seed)
+    xs, i = [], 0
+    while i < u.size:
+        k = int(rng.integers(1, 900))
+        xs.append(plant.play(u[i : i + k])[0])
+        i += k
+    xs.append(plant.finish()[0])
+    return np.concatenate(xs)
+
+
+def test_device_chain_with_vertical_coupling(paper, paper_device):
+    # the normal force from the simulated motion (modal streams, backward difference carried
+    # across blocks): any split into blocks is the one-block run to rounding, and the coupling
+    # is in effect (the static load moves the disk otherwise)
+    device, drive = paper_device
+    assert device.vertical is not None and not device.vertical.is_zero
+    traj = ss.finite_move(
+        drive.waveform, frequency_hz=150, amplitude=drive.amplitude, sample_rate_hz=FS,
+        cycles=12, smoothing=drive.smoothing, settle_s=0.01,
+    )  # fmt: skip
+    u = ss.feedforward(paper, traj, METHODS["dc-gain"]).input
+    whole = DevicePlant(device, paper, FS)
+    ref = np.concatenate([whole.play(u)[0], whole.finish()[0]])
+    x = _chain(DevicePlant(device, paper, FS), u, 5)
+    assert x.size == u.size
+    np.testing.assert_allclose(x, ref, rtol=0, atol=1e-14)
+    static = _chain(DevicePlant(dataclasses.replace(device, vertical=None), paper, FS), u, 5)
+    assert abs(static[-1] - x[-1]) > 1e-3
+
+
+def test_device_plant_with_vertical_coupling_settles_at_the_periodic_speed(paper, paper_device):
+    # at 150 Hz with the DC-gain drive the shipped device's coupling reverses the disk (the
+    # periodic sweep: -0.48 rad/s, +0.10 with the static load); the plant, its normal force
+    # from the motion it simulates, settles at the sweep's speed
+    device, drive = paper_device
+    f = 150.0
+    periodic = ss.motor_speed(device, paper, f, "dc-gain", drive).speed
+    static = ss.motor_speed(dataclasses.replace(device, vertical=None), paper, f, "dc-gain", drive)
+    traj = ss.periodic_trajectory(
+        drive.waveform, frequency_hz=f, amplitude=drive.amplitude, sample_rate_hz=FS,
+        cycles=150, smoothing=drive.smoothing,
+    )  # fmt: skip
+    u = ss.feedforward(paper, traj, METHODS["dc-gain"]).input
+    plant = DevicePlant(device, paper, FS)
+    x = np.concatenate([plant.play(u[:70_000])[0], plant.play(u[70_000:])[0], plant.finish()[0]])
+    t = np.arange(x.size) / FS
+    t_a = t[-1] - 12 / f
+    speed = (x[-1] - np.interp(t_a, t, x)) / (t[-1] - t_a)
+    assert periodic < -0.3 and static.speed > 0.05
+    assert speed == pytest.approx(periodic, abs=0.005)
+
+
+def test_vertical_tracking_term_refused_in_one_line(paper, paper_device):
+    device, _ = paper_device
+    assert device.vertical is not None
+    coupled = dataclasses.replace(
+        device, vertical=dataclasses.replace(device.vertical, tracking=0.01)
+    )
+    with pytest.raises(ss.StickslipError, match="tracking term") as exc:
+        DevicePlant(coupled, paper, FS)
+    assert "\n" not in str(exc.value)
+
+
 def test_lugre_refused_in_one_line(paper):
     device = ss.Device(ss.RotaryDisk.paper_like(), ss.LuGre())
     with pytest.raises(ss.StickslipError, match="bristle state") as exc:
@@ -150,13 +216,20 @@ def test_plan_steady_step_is_the_settled_motors(paper_device, plan_inverse, plan
     # the plan's train of pulses from rest reaches the periodic orbit motor_speed finds by its
     # fixed-point search (another computation: whole cycles of the periodic input)
     device, drive = paper_device
-    # positioning's plant keeps the static normal force (no vertical coupling): so does this
-    device = dataclasses.replace(device, vertical=None)
+    # positioning's plant carries the vertical coupling (its normal force from the simulated
+    # motion), the orbit takes it from the periodic spectrum
     for plan in (plan_inverse, plan_dc):
         point = ss.motor_speed(device, ss.paper_model(), plan.frequency_hz, plan.method, drive)
-        # 1e-4 on the device shipped before issue 14; the recalibrated device's DC-gain train
-        # at 120 Hz is within 0.26 % of the orbit (its low stick limit settles more slowly)
-        assert plan.steady_step == pytest.approx(point.step_per_cycle, rel=4e-3)
+        if plan is plan_inverse:  # 3e-6 measured
+            assert plan.steady_step == pytest.approx(point.step_per_cycle, rel=1e-4)
+        else:
+            # the DC-gain train at 120.05 Hz (0.03 rad/s, near the coupling's reversal) is still
+            # settling after 32 pulses: its steps fall towards the orbit's, the last 2.4 % above
+            # it (measured), the mean of the last ten (the plan's steady step) 6 % above
+            steps = np.diff(plan.train_positions)
+            assert np.all(np.diff(steps[-10:]) < 0)
+            assert steps[-1] == pytest.approx(point.step_per_cycle, rel=0.03)
+            assert plan.steady_step == pytest.approx(point.step_per_cycle, rel=0.08)
         assert plan.advance(1) == pytest.approx(plan.table_steps[-1], rel=1e-9)  # one pulse
 
 
@@ -305,10 +378,15 @@ def test_paper_moves_settle_and_inversion_is_faster(plan_inverse, plan_dc):
         assert r.settled and abs(r.final_error) <= TOL, (target, r.status)
         assert r.time_to_target_s is not None and r.max_overshoot <= plan_inverse.fine_stroke
         res[target] = r
-    dc = simulate_move(plan_dc, -0.3, tolerance=TOL, sensor=SENSOR)
-    assert dc.settled and abs(dc.final_error) <= TOL
-    assert dc.coarse_time_s >= 2.0 * res[-0.3].coarse_time_s
-    assert dc.time_to_target_s >= 2.0 * res[-0.3].time_to_target_s
+    # the DC-gain drive at 120 Hz: with the vertical coupling 0.03 rad/s forward but -0.31
+    # backward (the device is not mirror-symmetric); both directions settle, the forward move
+    # (where the paper's Fig. 8 speeds are) takes >= 2x the inversion's time
+    back = simulate_move(plan_dc, -0.3, tolerance=TOL, sensor=SENSOR)
+    assert back.settled and abs(back.final_error) <= TOL
+    fwd = {p: simulate_move(p, 0.05, tolerance=TOL, sensor=SENSOR) for p in (plan_dc, plan_inverse)}
+    assert all(r.settled and abs(r.final_error) <= TOL for r in fwd.values())
+    assert fwd[plan_dc].coarse_time_s >= 2.0 * fwd[plan_inverse].coarse_time_s
+    assert fwd[plan_dc].time_to_target_s >= 2.0 * fwd[plan_inverse].time_to_target_s
     # the coarse phase runs at the design speed (the steady step of the model's train)
     speed = abs(res[1.0].coarse_steps * plan_inverse.steady_step) / res[1.0].coarse_time_s
     assert speed == pytest.approx(abs(plan_inverse.steady_step) * 200.0, rel=0.03)

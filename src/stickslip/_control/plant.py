@@ -20,6 +20,17 @@ simulated device must be continued from block to block with its state carried:
   relative velocity. LuGre friction is refused: ``simulate_device`` cannot be given the bristle
   state, so a block would restart it (undeflected or steady sliding) and the chain would not be
   the device's motion.
+
+  A device with a vertical coupling (``Device.vertical``, normal-force modulation, issue 14) has
+  its normal force computed from the motion the plant simulates, not from a periodic spectrum:
+  each lightly damped mode's modal term (:func:`~stickslip._device.vertical.modal_model`) runs
+  as a stream of its own beside the actuator's, the vertical tip velocity
+  ``z' = sum_k beta_k q_k' + gamma y'`` is taken at every sample and ``z''`` from it by the
+  three-point backward difference (second order: a relative error of about
+  ``(2 pi f / f_s)^2 / 3``, 3e-4 at 454 Hz and 100 kHz), carried across blocks, so that the
+  normal force ``N_i = N0_i + m_i z_i''`` of any split into blocks is that of one block.
+  The coupling's ``tracking`` term needs the desired trajectory, which blocks of input do not
+  carry: it is refused.
 """
 
 from __future__ import annotations
@@ -34,9 +45,10 @@ from .._actuator.simulate import Hold, _hold_weights, _sections, polynomial_hold
 from .._device.device import Device
 from .._device.friction import Coulomb
 from .._device.simulate import simulate_device
+from .._device.vertical import modal_model, modal_pairs
 from .._errors import StickslipError
 from .._model.model import ActuatorModel
-from .._motor.motor import check_plants
+from .._motor.motor import check_plants, contact_loads, vertical_coefficients
 
 __all__ = ["ActuatorStream", "DevicePlant"]
 
@@ -214,9 +226,9 @@ def _extend(last4: NDArray[np.float64], count: int) -> NDArray[np.float64]:
 class DevicePlant:
     """The simulated device (actuators and body) played block by block.
 
-    The device's vertical coupling (``Device.vertical``, normal-force modulation) is not
-    simulated here: the blocks of an arbitrary input have no periodic spectrum to take the
-    vertical acceleration from, so the contacts keep their static load.
+    The device's vertical coupling (``Device.vertical``, normal-force modulation) is simulated
+    from the actuators' motion itself (the module's notes): its modal and tilt terms; a
+    ``tracking`` term is refused (blocks carry no desired trajectory).
 
     Parameters
     ----------
@@ -262,6 +274,34 @@ class DevicePlant:
         self.device = device
         self.sample_rate_hz = float(sample_rate_hz)
         self._streams = [ActuatorStream(p, sample_rate_hz, hold=hold) for p in plants]
+        # the vertical coupling: per plant, (participation, stream of the modal term) of each
+        # mode that moves the tip vertically, and the tilt (vertical per tangential motion)
+        self._modal: list[list[tuple[float, ActuatorStream]]] | None = None
+        self._tilt = 0.0
+        vertical = device.vertical
+        if vertical is not None and not vertical.is_zero:
+            if vertical.tracking != 0.0:
+                raise StickslipError(
+                    "block-by-block simulation cannot take the vertical coupling's tracking "
+                    f"term (tracking = {vertical.tracking:g}): it needs the desired trajectory, "
+                    "which a controller's input blocks do not carry; set tracking = 0 (the "
+                    "participations and the tilt are simulated)"
+                )
+            self._modal = []
+            for p in plants:
+                pairs = modal_pairs(p)
+                coef = vertical_coefficients(vertical, len(pairs))
+                self._modal.append(
+                    [
+                        (
+                            float(c),
+                            ActuatorStream(modal_model(p, pole, r), sample_rate_hz, hold=hold),
+                        )
+                        for c, (pole, r) in zip(coef, pairs, strict=False)
+                        if c != 0.0
+                    ]
+                )
+            self._tilt = vertical.tilt
         n_act = device.body.n_actuators
         # tip rows: one per actuator model, or one per actuator when one model is scaled by gains
         rows = n_act if (len(plants) > 1 or device.actuator_gains is not None) else 1
@@ -272,31 +312,67 @@ class DevicePlant:
         self._v = 0.0
         self._tip: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None  # last sample
         self._count = 0  # body samples produced
+        # the vertical tip velocity at the two samples before the next (rest before the start)
+        # and the normal force at the last sample given to the body
+        self._zv_before = np.zeros((rows, 2))
+        self._normal_last: NDArray[np.float64] | None = None
 
     @property
     def produced(self) -> int:
         """How many body samples have been returned so far."""
         return self._count
 
+    def _rows_of(self, per_plant: list[NDArray[np.float64]]) -> NDArray[np.float64]:
+        """One row per tip row (m or m/s from um or um/s), scaled by the actuators' gains."""
+        a = np.vstack(per_plant) * UM
+        if a.shape[0] != self._rows:  # one model, actuators scaled by their gains
+            a = np.repeat(a, self._rows, axis=0)
+        return self._gains * a
+
     def _tips(
         self, parts: list[tuple[NDArray[np.float64], NDArray[np.float64]]]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        y = np.vstack([p[0] for p in parts]) * UM
-        dy = np.vstack([p[1] for p in parts]) * UM
-        if y.shape[0] != self._rows:  # one model, actuators scaled by their gains
-            y, dy = np.repeat(y, self._rows, axis=0), np.repeat(dy, self._rows, axis=0)
-        return self._gains * y, self._gains * dy
+        return self._rows_of([p[0] for p in parts]), self._rows_of([p[1] for p in parts])
+
+    def _normal(
+        self,
+        parts: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+        modal: list[list[NDArray[np.float64]]],
+    ) -> NDArray[np.float64]:
+        """The normal force at each contact (N) at these samples, from the vertical tip
+        velocity ``z'`` (modal velocities and the tilt's share of the tip velocity) by the
+        three-point backward difference, with the two samples before carried over."""
+        assert self._modal is not None
+        zv_plants = []
+        for (_, dy), terms, dq in zip(parts, self._modal, modal, strict=True):
+            zv = self._tilt * dy
+            for (beta, _), dq_k in zip(terms, dq, strict=True):
+                zv = zv + beta * dq_k
+            zv_plants.append(np.asarray(zv, dtype=float))
+        zv = self._rows_of(zv_plants)  # m/s, one row per tip row
+        ext = np.hstack([self._zv_before, zv])
+        self._zv_before = ext[:, -2:]
+        z_dd = (3.0 * ext[:, 2:] - 4.0 * ext[:, 1:-1] + ext[:, :-2]) * (0.5 * self.sample_rate_hz)
+        return contact_loads(self.device, z_dd)
 
     def _advance(
-        self, parts: list[tuple[NDArray[np.float64], NDArray[np.float64]]]
+        self,
+        parts: list[tuple[NDArray[np.float64], NDArray[np.float64]]],
+        modal: list[list[NDArray[np.float64]]] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         n = parts[0][0].size
         if n == 0:
             return np.empty(0), np.empty(0)
         pos, vel = self._tips(parts)
+        normal = None if modal is None else self._normal(parts, modal)
         if self._tip is not None:  # start from the previous block's last sample
             pos = np.hstack([self._tip[0], pos])
             vel = np.hstack([self._tip[1], vel])
+            if normal is not None:
+                assert self._normal_last is not None
+                normal = np.hstack([self._normal_last, normal])
+        if normal is not None:
+            self._normal_last = normal[:, -1:]
         res = simulate_device(
             self.device.body,
             pos[0] if pos.shape[0] == 1 else pos,
@@ -305,6 +381,9 @@ class DevicePlant:
             friction=self.device.friction,
             initial_position=self._x,
             initial_velocity=self._v,
+            normal_force_n=None
+            if normal is None
+            else (normal[0] if normal.shape[0] == 1 else normal),
         )
         x, v = np.asarray(res.position), np.asarray(res.velocity)
         if self._tip is not None:
@@ -317,8 +396,14 @@ class DevicePlant:
     def play(self, u_block: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Play input samples; return the body position and velocity (rad or m, per s) of the
         body samples now known, from sample ``produced`` (before the call) on."""
-        return self._advance([s.push(u_block) for s in self._streams])
+        modal = None
+        if self._modal is not None:
+            modal = [[st.push(u_block)[1] for _, st in terms] for terms in self._modal]
+        return self._advance([s.push(u_block) for s in self._streams], modal)
 
     def finish(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """The body samples still held back (the input ends with the last block played)."""
-        return self._advance([s.finish() for s in self._streams])
+        modal = None
+        if self._modal is not None:
+            modal = [[st.finish()[1] for _, st in terms] for terms in self._modal]
+        return self._advance([s.finish() for s in self._streams], modal)

@@ -37,7 +37,7 @@ from .._errors import StickslipError
 from .._model.model import ActuatorModel
 from .._summary import summary_repr
 
-__all__ = ["LIGHT_DAMPING", "VerticalCoupling", "modal_pairs"]
+__all__ = ["LIGHT_DAMPING", "VerticalCoupling", "modal_model", "modal_pairs"]
 
 #: A complex pole pair with a damping ratio below this is a lightly damped (resonant) mode.
 LIGHT_DAMPING = 0.3
@@ -118,3 +118,23 @@ def modal_pairs(model: ActuatorModel) -> list[tuple[complex, complex]]:
         out.append((complex(p), complex(r)))
     out.sort(key=lambda pr: abs(pr[0]))
     return out
+
+
+def modal_model(model: ActuatorModel, pole: complex, residue: complex) -> ActuatorModel:
+    """The modal term ``r / (s - p) + conj(r) / (s - conj(p))`` of :func:`modal_pairs` as a
+    model of its own (input and output units of ``model``): ``2 Re(r) (s - z)`` over
+    ``(s - p)(s - conj(p))`` with ``z = Re(r conj(p)) / Re(r)``, to be simulated on any input
+    (the block-by-block plant), not only on a periodic one."""
+    a = 2.0 * residue.real
+    b = -2.0 * (residue * np.conj(pole)).real
+    poles = [pole, np.conj(pole)]
+    zeros = [] if a == 0.0 else [-b / a]
+    return ActuatorModel(
+        np.array(zeros, dtype=complex),
+        np.array(poles, dtype=complex),
+        a if a != 0.0 else b,
+        s_unit=model.s_unit,
+        input_unit=model.input_unit,
+        output_unit=model.output_unit,
+        name=f"{model.name} modal term at {abs(pole) * model.s_scale / 2 / np.pi:.4g} Hz",
+    )

@@ -289,11 +289,16 @@ def normal_forces(device: Device, tips: MotorTips) -> NDArray[np.float64] | None
             # the tracking term is the tip's own error (g_i y - y_d)'', not g_i (y - y_d)'':
             # add b (g_i - 1) y_d'' back, with y_d'' = y'' - (y - y_d)'' (the last two terms)
             z_dd = z_dd + b * (g - 1.0) * (basis[-2] - basis[-1]) * UM
+    return contact_loads(device, z_dd)
+
+
+def contact_loads(device: Device, z_dd_m_per_s2: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The normal force at each contact (N, not clipped) for these vertical tip accelerations
+    (m/s²): ``N0_i + m_i z_i''``, the static load per contact plus the body's mass over the
+    contacts times the tip's upward acceleration."""
     body = device.body
     n_act = body.n_actuators
-    n0 = body.normal_force_n / n_act
-    m_i = body.mass_kg / n_act
-    return n0 + m_i * z_dd
+    return body.normal_force_n / n_act + body.mass_kg / n_act * z_dd_m_per_s2
 
 
 @dataclass(frozen=True)
@@ -573,6 +578,7 @@ __all__ = [
     "Drive",
     "MotorTips",
     "SpeedPoint",
+    "contact_loads",
     "motor_speed",
     "motor_tips",
     "normal_forces",

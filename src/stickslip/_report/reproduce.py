@@ -722,7 +722,8 @@ friction reaction on the actuators is neglected, as in the paper. The benders' t
 vertically (the <code>vertical.participations</code> of the actuator model's modes, 454 Hz first),
 so the ringing of the DC-gain drive loads and unloads the disk: each contact's normal force is
 N0 + m z'' (at least 0) and the friction limit follows it; the participation was fitted with the
-friction, the disk and the drive. The closed-loop moves below keep the static load.</p>
+friction, the disk and the drive. The closed-loop moves below carry it too: their normal
+force follows the vertical tip acceleration of the motion they play.</p>
 <h3>The findings of Sec. III-C, checked on the simulated curve</h3>
 <table><tr><th>finding</th><th>reproduced</th><th>our values</th></tr>{"".join(rows)}</table>
 <h3>Fitted device parameters</h3><table>{prow}</table>
