@@ -717,7 +717,7 @@ def _speed_html(metrics: dict[str, Any]) -> str:
         "dc_below_half_of_inverse_max": "DC-gain speed below half of the inversion's maximum",
         "dc_negative_at_130hz": "DC-gain speed negative at 130 Hz",
         "dc_negative_at_3_of_160_200hz": "DC-gain negative at 3 or more of 160-200 Hz",
-        "agree_30_60hz_within_25pct": "30-60 Hz: the two methods agree within 25 %",
+        "agree_30_60hz_within_25pct": "30-60 Hz: both methods within 25 % (or 0.035 rad/s)",
         "stretch_dc_peak_70_100hz_near_0.18": "stretch: DC-gain peak at 70-100 Hz near 0.18",
         "stretch_dc_near_zero_110_120hz": "stretch: DC-gain speed near zero at 110-120 Hz",
     }
@@ -769,7 +769,8 @@ friction reaction on the actuators is neglected, as in the paper. The benders' t
 vertically (the <code>vertical.participations</code> of the actuator model's modes, 454 Hz first),
 so the ringing of the DC-gain drive loads and unloads the disk: each contact's normal force is
 N0 + m z'' (at least 0) and the friction limit follows it; the participation was fitted with the
-friction, the disk and the drive. The closed-loop moves below keep the static load.</p>
+friction, the disk and the drive. The closed-loop moves below carry it too: their normal
+force follows the vertical tip acceleration of the motion they play.</p>
 <h3>The findings of Sec. III-C, checked on the simulated curve</h3>
 <table><tr><th>finding</th><th>reproduced</th><th>our values</th></tr>{"".join(rows)}</table>
 <h3>Fitted device parameters</h3><table>{prow}</table>
