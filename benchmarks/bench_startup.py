@@ -7,6 +7,13 @@ round is reported, as an absolute time and as its excess over and ratio to the b
 Targets (issue 15): ``--help`` and a refusal in < 0.5 s, ``import stickslip`` in < 1 s. For
 reading, also the first use of the feedforward API (what the lazy imports defer, not avoid).
 Nothing is asserted (shared machines are noisy).
+
+Then the compiled kernels on a cold numba cache (a fresh cache folder, a fresh process, best of
+3): numba's start (``start_compiler``), the actuator's kernel (``prepare_simulate`` on the paper
+model), the Coulomb event scheme and cycle metrics (``prepare_event_scheme``), the streamed exact
+inverse (a first ``feedforward``), each timed alone in that order, and the same loaded from the
+warm cache. These are the times ``stickslip reproduce`` spreads over its two processes
+(bench_grid times the whole command).
 """
 
 from __future__ import annotations
@@ -79,5 +86,53 @@ def main() -> None:
         print(f"  {name:36} {t * 1e3:7.0f} ms {(t - base) * 1e3:6.0f} ms {t / base:8.1f}x  {mark}")
 
 
+COMPILE = """
+import json, sys, time
+t0 = time.perf_counter()
+import stickslip as ss
+from stickslip._jit import start_compiler
+from stickslip._actuator.simulate import prepare_simulate
+from stickslip._device.simulate import prepare_event_scheme
+model = ss.paper_model()
+inverse = ss.ExactInverse()
+traj = ss.periodic_trajectory(ss.Sawtooth(0.8), frequency_hz=100.0, amplitude=10.0,
+                              sample_rate_hz=1e5, cycles=1, smoothing=ss.Smoothing())
+times = {}
+for name, fn in (
+    ("numba start (start_compiler)", start_compiler),
+    ("actuator kernel (prepare_simulate)", lambda: prepare_simulate(model)),
+    ("event scheme + cycle metrics (prepare_event_scheme)", prepare_event_scheme),
+    ("streamed exact inverse (feedforward)", lambda: ss.feedforward(model, traj, inverse)),
+):
+    t = time.perf_counter()
+    fn()
+    times[name] = time.perf_counter() - t
+print(json.dumps(times))
+"""
+
+
+def bench_compile() -> None:
+    import json
+    import tempfile
+
+    cold: dict[str, float] = {}
+    warm: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(3):
+            env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / f"c{k}"))
+            for dest in (cold, warm):  # the first run compiles, the second loads
+                out = subprocess.run(
+                    [sys.executable, "-c", COMPILE], capture_output=True, text=True, env=env
+                )
+                if out.returncode != 0:
+                    raise RuntimeError(out.stderr[-400:])
+                for name, t in json.loads(out.stdout).items():
+                    dest[name] = min(dest.get(name, float("inf")), t)
+    print("compiled kernels: cold numba cache (compiled) and warm (loaded), best of 3")
+    for name in cold:
+        print(f"  {name:52} {cold[name]:6.2f} s   {warm[name] * 1e3:6.0f} ms")
+
+
 if __name__ == "__main__":
     main()
+    bench_compile()

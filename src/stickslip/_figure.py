@@ -1,12 +1,12 @@
 """Figure layout without a layout pass.
 
 ``fig.tight_layout()`` draws the figure once to measure its labels, then ``savefig`` draws it
-again: about 0.3 s a figure, 40 % of each of the report's figures. The project's figures all
+again, which nearly doubles the cost of a figure. The project's figures all
 have the same furniture (a title on top, tick labels and a label on the left and below), so
 fixed margins in inches place them as well, without the measuring draw.
 
 The tick labels of log axes are plain text (``10³``, ``10⁻⁶``): matplotlib's own are
-mathtext, whose parser cost 0.1-0.2 s in each of the report's log-scaled figures.
+mathtext, whose parser is a large part of drawing a small log-scaled figure.
 """
 
 from __future__ import annotations

@@ -2,12 +2,12 @@
 
 Kernels called from Python keep ``@numba.njit(cache=True, ...)``. A helper that only other
 compiled functions call is compiled with :func:`inner`: without the wrappers that let Python
-(or C) call it, a third of the compile time of a small function. LLVM inlines such helpers
-into their callers as it did with numba's ``inline="always"``, whose IR-level inlining cost
-about 2 s of compile time per kernel family on a cold cache (the event kernel: 4.1 s -> 2.1 s;
-the machine code keeps the same calls, checked with ``inspect_asm``; bench_grid's cold
-``stickslip reproduce``). The LuGre kernels keep ``inline="always"`` for their own helpers:
-there LLVM leaves calls that cost 30 % (bench_device).
+(or C) call it, which are much of the compile time of a small function. LLVM inlines such
+helpers into their callers as numba's ``inline="always"`` did, without the cost of numba's
+IR-level inlining on a cold cache (the machine code keeps the same calls, checked with
+``inspect_asm``; the compile times are in ``benchmarks/bench_startup.py``). The LuGre kernels
+keep ``inline="always"`` for their own helpers: there LLVM leaves calls that cost speed
+(``benchmarks/bench_device.py``).
 
 Calling an :func:`inner` function from Python crashes the interpreter: test one through a
 compiled wrapper.
@@ -39,8 +39,8 @@ def _one(x: float) -> float:
 
 
 def start_compiler() -> None:
-    """Start numba in this process: its first compiled call (even one loaded from the cache)
-    costs 0.2-0.3 s once, measured on this project's machine. A process about to fork a
-    helper calls this first, so that the helper inherits a started numba instead of paying
-    again (``stickslip reproduce``)."""
+    """Start numba in this process: its first compiled call, even one loaded from the cache,
+    has a one-time cost (``benchmarks/bench_startup.py``). A process about to fork a helper
+    calls this first, so that the helper inherits a started numba instead of paying again
+    (``stickslip reproduce``)."""
     _one(1.0)

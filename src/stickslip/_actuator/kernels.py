@@ -158,7 +158,7 @@ _CHUNK = 512
 
 def _readonly(a: NDArray[np.float64]) -> NDArray[np.float64]:
     """A read-only view of ``a`` (no copy): numba types read-only and writable arrays apart,
-    so a kernel called with both compiles twice (3-8 s each on a cold cache); the inputs of
+    so a kernel called with both compiles twice (seconds each on a cold cache); the inputs of
     the big kernels are always passed read-only."""
     if not a.flags.writeable:
         return a
@@ -274,8 +274,8 @@ def _group4(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
 
 def _make_sections_kernel(big: int, small: int) -> Any:
     """The sections kernel for groups of ``big`` and ``small`` sections (the two sizes
-    :func:`section_groups` gives): compiled (and cached) for those sizes only, about 1 s less
-    compile time than one kernel for every size on a cold cache."""
+    :func:`section_groups` gives): compiled (and cached) for those sizes only, so a cold
+    cache compiles one or two of the four groups (``benchmarks/bench_startup.py``)."""
 
     @numba.njit(cache=True, nogil=True)
     def kernel(m, groups, taps_y, taps_dy, u, pre, post, w, y, dy):

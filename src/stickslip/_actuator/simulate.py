@@ -471,9 +471,9 @@ def prepare_simulate(model: ActuatorModel) -> None:
     """Compile the kernel of :func:`simulate` (or load it from numba's disk cache) on 64
     samples of ``model``.
 
-    About 3 s on a cold cache. A process that will need it soon while another process
-    compiles other kernels calls this first (``stickslip reproduce``), so that each kernel is
-    compiled once; on a warm cache it costs well under a millisecond.
+    Seconds on a cold cache (``benchmarks/bench_startup.py``). A process that will need it
+    soon while another process compiles other kernels calls this first (``stickslip
+    reproduce``), so that each kernel is compiled once; on a warm cache it costs milliseconds.
     """
     simulate(model, np.zeros(64), 100_000.0)
 

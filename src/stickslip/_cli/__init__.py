@@ -8,7 +8,7 @@ __all__ = ["console"]
 def console() -> None:
     """The ``stickslip`` script and ``python -m stickslip``.
 
-    Ctrl-C while the command-line modules load (the first ~0.15 s) ends the process with the
+    Ctrl-C while the command-line modules load (a fraction of a second) ends the process with the
     same one line and exit code 130 as Ctrl-C during a command, not with a traceback; then
     :func:`stickslip._cli.main.console` runs the command.
     """

@@ -198,10 +198,10 @@ def console() -> None:
     without the interpreter's teardown.
 
     Everything is written and closed when :func:`main` returns (outputs are staged and
-    renamed, pools shut down); what is left is the garbage collection of every module
-    (numba, scipy, matplotlib), 0.6 s of a warm ``stickslip reproduce`` measured on this
-    project's 2-core machine (bench_grid). The streams are flushed and the ``atexit``
-    functions run (multiprocessing's, Dask's) before the process ends.
+    renamed, pools shut down); what is left is the teardown of every module (numba, scipy,
+    matplotlib), a noticeable part of a short command (``benchmarks/bench_grid.py``). The
+    streams are flushed and the ``atexit`` functions run (multiprocessing's, Dask's) before
+    the process ends.
     """
     code = main()
     try:

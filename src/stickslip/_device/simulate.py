@@ -352,10 +352,10 @@ def prepare_event_scheme() -> None:
     """Compile the kernels of the Coulomb ``"event"`` scheme and of the cycle metrics (or
     load them from numba's disk cache) on a problem of 64 samples.
 
-    On a cold cache they take about 5 s to compile. A process that will need them soon and
-    has other kernels compiling elsewhere calls this first, so that each kernel is compiled
-    once and the other process loads it from the cache (``stickslip reproduce`` does, in its
-    second process); on a warm cache it costs a few milliseconds.
+    On a cold cache they take seconds to compile (``benchmarks/bench_startup.py``). A process
+    that will need them soon while another compiles other kernels calls this first, so that
+    each kernel is compiled once and the other process loads it from the cache (``stickslip
+    reproduce`` does, in its second process); on a warm cache it costs milliseconds.
     """
     from .bodies import RotaryDisk
 

@@ -360,7 +360,7 @@ def _lstsq(a: NDArray[np.float64], b: NDArray[np.float64]) -> tuple[NDArray[np.f
     The systems are tall and narrow (thousands of rows, a dozen columns). They are solved by
     Cholesky-QR2 (two Cholesky-QR passes; as accurate as Householder QR while the condition
     number stays below ~1e7), which needs only small matrix products: threaded LAPACK least
-    squares is ~10x slower on such shapes on a loaded machine. Worse-conditioned systems fall
+    squares is much slower on such shapes on a loaded machine. Worse-conditioned systems fall
     back to the SVD solver.
     """
     norms = np.linalg.norm(a, axis=0)
