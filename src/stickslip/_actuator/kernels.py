@@ -147,8 +147,9 @@ def simulate_recursion(
 # The samples go in chunks; a chunk reads the input record in place, or (at the two ends, where
 # the hold needs samples before or after the record) a small buffer of the padded input. Each
 # chunk is run by groups of at most 4 sections whose states stay in registers; the first group
-# writes the outputs (with the taps), the others add to them. Indices are unsigned in the loops
-# (no code for negative indices), which with the registers makes the difference: about 3x.
+# writes the outputs, the others add to them, then a pass of its own adds the hold's taps (inside
+# a group of 4 they spilled its registers). Indices are unsigned in the loops (no code for
+# negative indices), which with the registers makes the difference (bench_actuator).
 # No fastmath (not even contraction to multiply-adds): every operation rounds as written, so a
 # sample's result does not depend on which compiled variant (buffer or in place, read-only input
 # or not) ran it, and a stream of blocks gives one call's results bit for bit.
@@ -188,35 +189,41 @@ def _step(c, p, q, v):
 
 
 @inner
-def _out(first, taps, ty, td, src, j, yk, dyk, sy, sd):
-    # the outputs at a sample (inputs src[j], src[j + 1], src[j + 2] there and after it, j
-    # unsigned; outputs so far yk, dyk) with the sums sy, sd of a group's states: the first
-    # group writes them (with the taps, if any), the others add to them
-    if first and taps:
-        v0, v1, v2 = src[j], src[j + numba.uint64(1)], src[j + numba.uint64(2)]
-        ay = (ty[0] * v0 + ty[1] * v1) + ty[2] * v2
-        ad = (td[0] * v0 + td[1] * v1) + td[2] * v2
-        return ay + sy, ad + sd
+def _out(first, yk, dyk, sy, sd):
+    # the outputs at a sample (outputs so far yk, dyk) with the sums sy, sd of a group's
+    # states: the first group writes them, the others add to them (the taps come after)
     if first:
         return sy, sd
     return yk + sy, dyk + sd
 
 
 @inner
-def _group1(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+def _taps(src, ty, td, y, dy, c0, n_out):
+    # the hold's taps on the input: y[c0 + i] += ty . src[i : i + 3] (and dy), a pass of its
+    # own after the groups (inside a group of 4 they spilled its registers)
+    c0 = _u(c0)
+    for i in range(_u(n_out)):
+        k = c0 + i
+        v0, v1, v2 = src[i], src[i + numba.uint64(1)], src[i + numba.uint64(2)]
+        y[k] = y[k] + ((ty[0] * v0 + ty[1] * v1) + ty[2] * v2)
+        dy[k] = dy[k] + ((td[0] * v0 + td[1] * v1) + td[2] * v2)
+
+
+@inner
+def _group1(m, w, s, src, first, y, dy, c0, n_out, n_upd):
     a = _coefs(m, s)
     p0, q0 = w[s, 0], w[s, 1]
     c0, n_upd = _u(c0), _u(n_upd)
     for i in range(_u(n_out)):
         j, k = i, c0 + i
-        y[k], dy[k] = _out(first, taps, ty, td, src, j, y[k], dy[k], p0, a[6] * q0)
+        y[k], dy[k] = _out(first, y[k], dy[k], p0, a[6] * q0)
         if i < n_upd:
             p0, q0 = _step(a, p0, q0, src[j])
     w[s, 0], w[s, 1] = p0, q0
 
 
 @inner
-def _group2(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+def _group2(m, w, s, src, first, y, dy, c0, n_out, n_upd):
     a, b = _coefs(m, s), _coefs(m, s + 1)
     p0, q0, p1, q1 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1]
     c0, n_upd = _u(c0), _u(n_upd)
@@ -224,7 +231,7 @@ def _group2(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
         j, k = i, c0 + i
         sy = p0 + p1
         sd = a[6] * q0 + b[6] * q1
-        y[k], dy[k] = _out(first, taps, ty, td, src, j, y[k], dy[k], sy, sd)
+        y[k], dy[k] = _out(first, y[k], dy[k], sy, sd)
         if i < n_upd:
             v = src[j]
             p0, q0 = _step(a, p0, q0, v)
@@ -233,7 +240,7 @@ def _group2(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
 
 
 @inner
-def _group3(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+def _group3(m, w, s, src, first, y, dy, c0, n_out, n_upd):
     a, b, c = _coefs(m, s), _coefs(m, s + 1), _coefs(m, s + 2)
     p0, q0, p1, q1, p2, q2 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1], w[s + 2, 0], w[s + 2, 1]
     c0, n_upd = _u(c0), _u(n_upd)
@@ -241,7 +248,7 @@ def _group3(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
         j, k = i, c0 + i
         sy = (p0 + p1) + p2
         sd = (a[6] * q0 + b[6] * q1) + c[6] * q2
-        y[k], dy[k] = _out(first, taps, ty, td, src, j, y[k], dy[k], sy, sd)
+        y[k], dy[k] = _out(first, y[k], dy[k], sy, sd)
         if i < n_upd:
             v = src[j]
             p0, q0 = _step(a, p0, q0, v)
@@ -252,7 +259,7 @@ def _group3(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
 
 
 @inner
-def _group4(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
+def _group4(m, w, s, src, first, y, dy, c0, n_out, n_upd):
     a, b, c, d = _coefs(m, s), _coefs(m, s + 1), _coefs(m, s + 2), _coefs(m, s + 3)
     p0, q0, p1, q1 = w[s, 0], w[s, 1], w[s + 1, 0], w[s + 1, 1]
     p2, q2, p3, q3 = w[s + 2, 0], w[s + 2, 1], w[s + 3, 0], w[s + 3, 1]
@@ -261,7 +268,7 @@ def _group4(m, w, s, src, first, taps, ty, td, y, dy, c0, n_out, n_upd):
         j, k = i, c0 + i
         sy = (p0 + p1) + (p2 + p3)
         sd = (a[6] * q0 + b[6] * q1) + (c[6] * q2 + d[6] * q3)
-        y[k], dy[k] = _out(first, taps, ty, td, src, j, y[k], dy[k], sy, sd)
+        y[k], dy[k] = _out(first, y[k], dy[k], sy, sd)
         if i < n_upd:
             v = src[j]
             p0, q0 = _step(a, p0, q0, v)
@@ -315,21 +322,23 @@ def _make_sections_kernel(big: int, small: int) -> Any:
                 # out twice: a helper taking the size as an argument compiled all four)
                 if groups[g] == big:
                     if big == 1:
-                        _group1(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                        _group1(m, w, s, buf, first, y, dy, c0, size, n_upd)
                     elif big == 2:
-                        _group2(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                        _group2(m, w, s, buf, first, y, dy, c0, size, n_upd)
                     elif big == 3:
-                        _group3(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                        _group3(m, w, s, buf, first, y, dy, c0, size, n_upd)
                     else:
-                        _group4(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                        _group4(m, w, s, buf, first, y, dy, c0, size, n_upd)
                 elif small == 1:
-                    _group1(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                    _group1(m, w, s, buf, first, y, dy, c0, size, n_upd)
                 elif small == 2:
-                    _group2(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                    _group2(m, w, s, buf, first, y, dy, c0, size, n_upd)
                 elif small == 3:
-                    _group3(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                    _group3(m, w, s, buf, first, y, dy, c0, size, n_upd)
                 else:
-                    _group4(m, w, s, buf, first, taps, ty, td, y, dy, c0, size, n_upd)
+                    _group4(m, w, s, buf, first, y, dy, c0, size, n_upd)
+            if taps:
+                _taps(buf, ty, td, y, dy, c0, size)
 
     return kernel
 
