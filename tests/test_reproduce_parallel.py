@@ -72,3 +72,31 @@ def test_no_fork_while_other_threads_run():
     finally:
         stop.set()
         t.join()
+
+
+JOBS = """
+import json, os, time
+from stickslip._report.reproduce import _Helper, _Jobs
+
+def pid_after(seconds):
+    time.sleep(seconds)
+    return os.getpid()
+
+with _Helper() as helper:
+    jobs = _Jobs(helper)
+    slow = jobs.add(pid_after, 1.0)   # the helper starts it at once
+    quick = jobs.add(pid_after, 0.0)  # waits for the helper: this process takes it back
+    time.sleep(0.3)
+    jobs.steal()
+    print(json.dumps({"forks": helper.forks, "here": os.getpid(),
+                      "slow": jobs.result(slow), "quick": jobs.result(quick)}))
+"""
+
+
+def test_a_job_the_helper_has_not_started_is_taken_back():
+    proc = subprocess.run([sys.executable, "-c", JOBS], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    r = json.loads(proc.stdout)
+    assert r["forks"] == FORKS
+    assert r["quick"] == r["here"]  # taken back, run here
+    assert (r["slow"] != r["here"]) == FORKS  # in the helper where there is one

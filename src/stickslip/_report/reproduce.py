@@ -824,27 +824,71 @@ def _helper_part(
 
 
 class _Jobs:
-    """Independent parts of the report for the helper, in order; the ones it has not
-    started when this process runs out of its own work, this process takes back (last
-    first: the helper is then busy with the earlier ones)."""
+    """Independent parts of the report for the helper, in order, handed to it one at a time
+    (a pool queues a submitted call at once, after which it can no longer be taken back);
+    the ones it has not started when this process runs out of its own work, this process
+    takes back, last first. Without a second process each part runs when it is added."""
 
     def __init__(self, helper: _Helper) -> None:
+        import threading
+
         self._helper = helper
-        self._jobs: list[tuple[Any, Callable[..., Any], tuple[Any, ...]]] = []
-        self._taken: dict[int, Any] = {}
+        self._lock = threading.Lock()
+        self._jobs: list[tuple[Callable[..., Any], tuple[Any, ...]]] = []
+        self._sent: dict[int, Any] = {}  # job -> the helper's future
+        self._taken: dict[int, Any] = {}  # job -> its result, computed here
+        self._feeder: Any = None
 
     def add(self, fn: Callable[..., Any], *args: Any) -> int:
-        self._jobs.append((self._helper.submit(fn, *args), fn, args))
-        return len(self._jobs) - 1
+        with self._lock:
+            self._jobs.append((fn, args))
+            k = len(self._jobs) - 1
+        if self._helper.forks:
+            if self._feeder is None:
+                import threading
+
+                self._feeder = threading.Thread(target=self._feed, daemon=True)
+                self._feeder.start()
+        else:
+            self._taken[k] = fn(*args)
+        return k
+
+    def _next(self, last: bool) -> int | None:
+        free = [k for k in range(len(self._jobs)) if k not in self._sent and k not in self._taken]
+        if not free:
+            return None
+        return free[-1] if last else free[0]
+
+    def _feed(self) -> None:
+        # the helper's jobs, one after the other, in order (a thread of this process that
+        # only submits and waits)
+        from concurrent.futures import wait
+
+        while True:
+            with self._lock:
+                k = self._next(last=False)
+                if k is None:
+                    return
+                fn, args = self._jobs[k]
+                try:
+                    self._sent[k] = future = self._helper.submit(fn, *args)
+                except RuntimeError:  # the pool was shut down (an error or Ctrl-C here)
+                    return
+            wait([future])
 
     def steal(self) -> None:
-        for k in reversed(range(len(self._jobs))):
-            job, fn, args = self._jobs[k]
-            if job.cancel():
-                self._taken[k] = fn(*args)
+        while True:
+            with self._lock:
+                k = self._next(last=True)
+                if k is None:
+                    return
+                self._taken[k] = None  # claimed: the feeder skips it
+            fn, args = self._jobs[k]
+            self._taken[k] = fn(*args)
 
     def result(self, k: int) -> Any:
-        return self._taken[k] if k in self._taken else self._jobs[k][0].result()
+        self.steal()  # whatever the helper has not started is done here
+        return self._taken[k] if k in self._taken else self._sent[k].result()
 
     def wait(self) -> None:
         for k in range(len(self._jobs)):
@@ -896,6 +940,11 @@ class _Helper:
             self._pool = ProcessPoolExecutor(
                 1, mp_context=multiprocessing.get_context("fork"), initializer=_helper_init
             )
+
+    @property
+    def forks(self) -> bool:
+        """Whether there is a second process (else each part runs here when submitted)."""
+        return self._pool is not None
 
     def submit(self, fn: Callable[..., Any], *args: Any) -> Any:
         if self._pool is None:
