@@ -91,15 +91,7 @@ def test_device_chained_blocks_equal_one_simulation(paper, paper_device, method)
     r = ss.simulate(paper, u, FS)
     ref = ss.simulate_device(device.body, r.y * 1e-6, r.dy * 1e-6, FS, friction=device.friction)
     assert abs(ref.position[-1]) > 1e-3  # it moved (several steps)
-    plant = DevicePlant(device, paper, FS)
-    rng = np.random.default_rng(3)
-    xs, i = [], 0
-    while i < u.size:
-        k = int(rng.integers(1, 900))
-        xs.append(plant.play(u[i : i + k])[0])
-        i += k
-    xs.append(plant.finish()[0])
-    x = np.concatenate(xs)
+    x = _chain(DevicePlant(device, paper, FS), u, 3)
     assert x.size == u.size
     np.testing.assert_allclose(x, ref.position, rtol=0, atol=1e-14)
 

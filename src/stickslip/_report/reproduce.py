@@ -840,18 +840,18 @@ class _Jobs:
         self._feeder: Any = None
 
     def add(self, fn: Callable[..., Any], *args: Any) -> int:
+        if not self._helper.forks:
+            self._jobs.append((fn, args))
+            self._taken[len(self._jobs) - 1] = fn(*args)
+            return len(self._jobs) - 1
+        import threading
+
         with self._lock:
             self._jobs.append((fn, args))
-            k = len(self._jobs) - 1
-        if self._helper.forks:
-            if self._feeder is None:
-                import threading
-
+            if self._feeder is None:  # none running (it clears this when it runs out)
                 self._feeder = threading.Thread(target=self._feed, daemon=True)
                 self._feeder.start()
-        else:
-            self._taken[k] = fn(*args)
-        return k
+            return len(self._jobs) - 1
 
     def _next(self, last: bool) -> int | None:
         free = [k for k in range(len(self._jobs)) if k not in self._sent and k not in self._taken]
@@ -868,11 +868,13 @@ class _Jobs:
             with self._lock:
                 k = self._next(last=False)
                 if k is None:
+                    self._feeder = None
                     return
                 fn, args = self._jobs[k]
                 try:
                     self._sent[k] = future = self._helper.submit(fn, *args)
                 except RuntimeError:  # the pool was shut down (an error or Ctrl-C here)
+                    self._feeder = None
                     return
             wait([future])
 
@@ -940,6 +942,10 @@ class _Helper:
             self._pool = ProcessPoolExecutor(
                 1, mp_context=multiprocessing.get_context("fork"), initializer=_helper_init
             )
+            # the fork now, from this thread while it is the only one: a pool forks at its
+            # first submit, which may come from another thread (_Jobs' feeder), and a fork
+            # while another thread holds a lock (numba's, an import's) hangs the helper
+            self._pool.submit(int).result()
 
     @property
     def forks(self) -> bool:
