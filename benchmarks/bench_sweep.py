@@ -245,7 +245,8 @@ def python_rhs_coupled(
     case: Case, c: Contact, h: float
 ) -> Callable[[float, NDArray[np.float64]], tuple]:
     """:func:`python_rhs` with the normal force varying: both friction levels scale with
-    ``N(t) / N0``, linear between the tip samples (as in simulate_device)."""
+    ``N(t) / N0``, linear between the tip samples (as in simulate_device). A function of its
+    own, not a branch in :func:`python_rhs`: the uncoupled baseline keeps its cost per call."""
     a_, b_, c_ = (q.tolist() for q in _tip_coefficients(case, h))
     nr = normal_ratio(case, c).tolist()
     kmax = len(a_) - 1

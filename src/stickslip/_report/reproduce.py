@@ -391,13 +391,7 @@ def speed_section_of(curve: Any) -> tuple[dict[str, Any], dict[str, Any], dict[s
     calib = tomllib.loads(paper_device_path().read_text()).get("calibration", {})
     info["calibration"] = calib
     info["drive"] = drive_to_dict(drive)
-    speed = {
-        "frequency_hz": list(curve.frequency_hz),
-        "dc_gain": list(curve.speed["dc-gain"]),
-        "inverse": list(curve.speed["inverse"]),
-        "unit": curve.unit,
-    }
-    return speed, info, fig8_findings(curve)
+    return {**curve.as_dict(), "unit": curve.unit}, info, fig8_findings(curve)
 
 
 def speed_section(
@@ -426,11 +420,7 @@ def method_part(
     closed-loop moves at the frequency where that curve is fastest (what :func:`reproduce`
     gives each of its two processes)."""
     curve = speed_curve(model, (method,))
-    speed = {
-        "frequency_hz": list(curve.frequency_hz),
-        {"inverse": "inverse", "dc-gain": "dc_gain"}[method]: list(curve.speed[method]),
-    }
-    return curve, positioning_method(model, s, speed, method)
+    return curve, positioning_method(model, s, curve.as_dict(), method)
 
 
 def positioning_section(
@@ -470,8 +460,7 @@ def positioning_method(
     start = time.perf_counter()
     device, drive = load_device(paper_device_path())
     sensor = PositionSensor(resolution=s.move_sensor_resolution_rad)
-    key = {"inverse": "inverse", "dc-gain": "dc_gain"}
-    v = speed[key[method]]
+    v = speed[method.replace("-", "_")]  # the keys of SpeedCurve.as_dict
     best = max(range(len(v)), key=lambda i: v[i])
     plan = plan_positioning(
         device,
